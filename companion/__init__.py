@@ -1,0 +1,1 @@
+"""Obstacle-avoidance brain of a drone's companion computer."""

@@ -1,0 +1,39 @@
+"""The ``companion`` command: one sub-command per job; input errors are one line and exit 2."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+from typing import NoReturn
+
+from companion.commands import plan
+
+
+class UsageError(Exception):
+    """Bad input from the user: printed as one line, exit status 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> NoReturn:
+        raise UsageError(f"{self.prog}: {message} (see --help)")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="companion", description=__doc__)
+    commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    plan.add_parser(commands)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    try:
+        args = build_parser().parse_args(argv)
+        result: int = args.run(args)
+        return result
+    except UsageError as exc:
+        print(f"companion: error: {exc}", file=sys.stderr)
+        return 2
+    except ValueError as exc:  # every input-checking error of the package is a ValueError
+        print(f"companion: error: {exc}", file=sys.stderr)
+        return 2

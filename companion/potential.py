@@ -1,0 +1,140 @@
+"""The paper's artificial potential field on a grid (seed paper, as corrected by ERRATA.md).
+
+- Attraction:  ``P_g(x, y) = C * sqrt((x - x_goal)^2 + (y - y_goal)^2)``.
+- Repulsion of one obstacle (Hwang & Ahuja 1992): ``p = p_max / (1 + g)``, with ``g`` the sum of
+  ``g_i + |g_i|`` over the obstacle's faces, ``g_i`` positive outside face ``i``.
+- Boundary term: ``P_HA = 1 / (delta + sum_i (g_i + |g_i|))`` over the workspace's faces: ``1/delta``
+  everywhere inside, so it changes no decision and is not added to ``P`` (the paper does not either).
+- Total: ``P = P0 + P_g`` with ``P0 = max_i p_i``.
+
+For square obstacles on cells, ``g = 2 * d_L1`` (the Manhattan cell distance to the obstacle's
+cells), so ``P0 = p_max / (1 + 2 * d_L1)`` with ``d_L1`` the distance to the nearest occupied cell:
+one taxicab distance transform gives the whole repulsive field, whatever the number of obstacles.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+from scipy import ndimage
+
+from companion.config import FieldConfig
+from companion.grid import BoolGrid, Cell
+from companion.polygon import ConvexPolygon
+
+FloatArray = npt.NDArray[np.float64]
+
+
+def attraction(shape: tuple[int, int], goal: Cell, gain: float) -> FloatArray:
+    """``P_g = C * |p - p_goal|`` at every cell centre (the centres' half-offsets cancel)."""
+    height, width = shape
+    dx = np.arange(width, dtype=np.float64) - goal[0]
+    dy = np.arange(height, dtype=np.float64) - goal[1]
+    return gain * np.sqrt(dy[:, None] ** 2 + dx[None, :] ** 2)
+
+
+def g_square(
+    x: FloatArray | float, y: FloatArray | float, centre: tuple[float, float], side: float
+) -> FloatArray:
+    """Hwang-Ahuja ``g`` of a square of side ``l`` centred ``(x0, y0)``, exactly as the paper writes it.
+
+    ``(x, y)`` is a cell's lower-left corner index: ``g`` is 0 on the square's own cells and
+    ``2 * d_L1`` elsewhere (ERRATA.md).
+    """
+    x0, y0 = centre
+    half = side / 2.0
+    terms = (x0 - half - x, x - x0 - half + 1.0, y0 - half - y, y - y0 - half + 1.0)
+    return np.asarray(sum(t + np.abs(t) for t in terms), dtype=np.float64)
+
+
+def g_polygon(x: FloatArray | float, y: FloatArray | float, polygon: ConvexPolygon) -> FloatArray:
+    """Hwang-Ahuja ``g = sum_i (g_i + |g_i|)`` of a convex polygon: 0 inside, grows outside."""
+    g_i = polygon.face_functions(np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64))
+    return np.asarray(np.sum(g_i + np.abs(g_i), axis=0), dtype=np.float64)
+
+
+def repulsion(g: FloatArray, p_max: float) -> FloatArray:
+    """``p = p_max / (1 + g)``."""
+    return p_max / (1.0 + g)
+
+
+def boundary_term(
+    x: FloatArray | float, y: FloatArray | float, workspace: ConvexPolygon, delta: float
+) -> FloatArray:
+    """The paper's ``P_HA = 1 / (delta + sum_i (g_i + |g_i|))`` over the workspace's faces."""
+    return 1.0 / (delta + g_polygon(x, y, workspace))
+
+
+def square_cells(centre: tuple[float, float], side: float, shape: tuple[int, int]) -> BoolGrid:
+    """Cells ``[y, x]`` covered by a cell-aligned square of side ``l`` centred ``(x0, y0)``."""
+    x0, y0 = centre
+    lo_x, lo_y = x0 - side / 2.0, y0 - side / 2.0
+    if not (math.isclose(lo_x, round(lo_x)) and math.isclose(lo_y, round(lo_y))):
+        raise ValueError(
+            f"square of side {side} at ({x0}, {y0}) is not aligned with cell corners; "
+            "use a half-integer centre for an odd side, an integer centre for an even side"
+        )
+    n = round(side)
+    if not math.isclose(side, n) or n < 1:
+        raise ValueError(f"square side {side} must be a whole number of cells")
+    mask = np.zeros(shape, dtype=np.bool_)
+    x, y = round(lo_x), round(lo_y)
+    mask[max(y, 0) : max(y + n, 0), max(x, 0) : max(x + n, 0)] = True
+    return mask
+
+
+def obstacle_distance(occupied: BoolGrid) -> FloatArray:
+    """``d_L1`` from every cell to the nearest occupied one (inf where nothing is occupied)."""
+    if not occupied.any():
+        return np.full(occupied.shape, np.inf)
+    d = ndimage.distance_transform_cdt(~occupied, metric="taxicab")
+    return np.asarray(d, dtype=np.float64)
+
+
+@dataclass(eq=False)
+class PotentialField:
+    """``P = p_max / (1 + 2 d_L1) + P_g`` on a grid, updated in place as obstacles are added."""
+
+    config: FieldConfig
+    distance: FloatArray
+    """L1 cell distance to the nearest occupied cell."""
+    attraction: FloatArray
+    total: FloatArray
+
+    @classmethod
+    def build(cls, occupied: BoolGrid, goal: Cell, config: FieldConfig) -> PotentialField:
+        distance = obstacle_distance(occupied)
+        pull = attraction(occupied.shape, goal, config.attraction_gain)
+        total = repulsion(2.0 * distance, config.p_max) + pull
+        return cls(config, distance, pull, total)
+
+    @property
+    def repulsion(self) -> FloatArray:
+        """``P0 = max_i p_i``."""
+        return repulsion(2.0 * self.distance, self.config.p_max)
+
+    def add_obstacle(self, cell: Cell) -> int:
+        """Occupy ``cell`` (a virtual obstacle) and raise the field where its repulsion is higher.
+
+        Only cells nearer to ``cell`` than to every other obstacle change. They lie within the
+        current largest distance of ``cell`` (a changed cell has ``|w - v|_1 < d[w] <= max d``),
+        so the update touches that window only. Returns how many cells changed.
+        """
+        x, y = cell
+        height, width = self.distance.shape
+        reach = self.distance.max()
+        r = width + height if math.isinf(reach) else int(reach)
+        x0, x1 = max(x - r, 0), min(x + r + 1, width)
+        y0, y1 = max(y - r, 0), min(y + r + 1, height)
+        dx = np.abs(np.arange(x0, x1, dtype=np.float64) - x)
+        dy = np.abs(np.arange(y0, y1, dtype=np.float64) - y)
+        l1 = dy[:, None] + dx[None, :]
+        window = self.distance[y0:y1, x0:x1]
+        closer = l1 < window
+        window[closer] = l1[closer]
+        p = repulsion(2.0 * window[closer], self.config.p_max)
+        self.total[y0:y1, x0:x1][closer] = p + self.attraction[y0:y1, x0:x1][closer]
+        return int(np.count_nonzero(closer))
