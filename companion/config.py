@@ -44,9 +44,7 @@ class FieldConfig(Section):
 class DescentConfig(Section):
     """Bounds on the descent with virtual-obstacle escapes."""
 
-    max_steps: int = Field(
-        200_000, gt=0, description="moves before the descent gives up [steps]"
-    )
+    max_steps: int = Field(200_000, gt=0, description="moves before the descent gives up [steps]")
     max_virtual_obstacles: int = Field(
         50_000, ge=0, description="virtual obstacles placed before the descent gives up [cells]"
     )

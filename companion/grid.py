@@ -9,6 +9,7 @@ path without corner cutting exactly when they are 4-connected: reachability is 4
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
@@ -65,7 +66,9 @@ class Grid:
     def is_free(self, cell: Cell) -> bool:
         return self.contains(cell) and not bool(self.blocked[cell[1], cell[0]])
 
-    def neighbours(self, cell: Cell, blocked: BoolGrid | None = None) -> Iterator[tuple[Cell, float]]:
+    def neighbours(
+        self, cell: Cell, blocked: BoolGrid | None = None
+    ) -> Iterator[tuple[Cell, float]]:
         """Free 8-neighbours of ``cell`` with the step length (1 or sqrt 2), no corner cutting.
 
         ``blocked`` overrides the grid's own occupancy (a planner's extra obstacles).
@@ -88,7 +91,7 @@ class Grid:
 def path_length(path: Sequence[Cell]) -> float:
     """Sum of step lengths in cells: 1 for a straight step, sqrt 2 for a diagonal one."""
     total = 0.0
-    for (x0, y0), (x1, y1) in zip(path, path[1:], strict=False):
+    for (x0, y0), (x1, y1) in itertools.pairwise(path):
         total += SQRT2 if (x0 != x1 and y0 != y1) else 1.0
     return total
 

@@ -39,8 +39,16 @@ def plot_plan(
     ax.imshow(walls, cmap=ListedColormap(["#222222"]), origin=origin, extent=extent)
     if result.virtual_obstacles:
         vx, vy = np.array(result.virtual_obstacles).T
-        ax.scatter(vx, vy, marker="s", s=_cell_marker(grid), c="#ff4fa3", alpha=0.55,
-                   linewidths=0, label=f"virtual obstacles ({len(vx)})")
+        ax.scatter(
+            vx,
+            vy,
+            marker="s",
+            s=_cell_marker(grid),
+            c="#ff4fa3",
+            alpha=0.55,
+            linewidths=0,
+            label=f"virtual obstacles ({len(vx)})",
+        )
     px, py = np.array(result.path).T
     ax.plot(px, py, color="white", linewidth=2.2)
     ax.plot(px, py, color="#ff7f0e", linewidth=1.2, label=f"path ({result.length:.1f} cells)")

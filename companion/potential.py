@@ -1,10 +1,11 @@
 """The paper's artificial potential field on a grid (seed paper, as corrected by ERRATA.md).
 
 - Attraction:  ``P_g(x, y) = C * sqrt((x - x_goal)^2 + (y - y_goal)^2)``.
-- Repulsion of one obstacle (Hwang & Ahuja 1992): ``p = p_max / (1 + g)``, with ``g`` the sum of
-  ``g_i + |g_i|`` over the obstacle's faces, ``g_i`` positive outside face ``i``.
-- Boundary term: ``P_HA = 1 / (delta + sum_i (g_i + |g_i|))`` over the workspace's faces: ``1/delta``
-  everywhere inside, so it changes no decision and is not added to ``P`` (the paper does not either).
+- Repulsion of one obstacle (Hwang & Ahuja 1992): ``p = p_max / (1 + g)``, with ``g`` the sum
+  of ``g_i + |g_i|`` over the obstacle's faces, ``g_i`` positive outside face ``i``.
+- Boundary term: ``P_HA = 1 / (delta + sum_i (g_i + |g_i|))`` over the workspace's faces:
+  ``1/delta`` everywhere inside, so it changes no decision and is not added to ``P`` (nor does
+  the paper add it).
 - Total: ``P = P0 + P_g`` with ``P0 = max_i p_i``.
 
 For square obstacles on cells, ``g = 2 * d_L1`` (the Manhattan cell distance to the obstacle's
@@ -39,7 +40,7 @@ def attraction(shape: tuple[int, int], goal: Cell, gain: float) -> FloatArray:
 def g_square(
     x: FloatArray | float, y: FloatArray | float, centre: tuple[float, float], side: float
 ) -> FloatArray:
-    """Hwang-Ahuja ``g`` of a square of side ``l`` centred ``(x0, y0)``, exactly as the paper writes it.
+    """Hwang-Ahuja ``g`` of a square of side ``l`` centred ``(x0, y0)``, as the paper writes it.
 
     ``(x, y)`` is a cell's lower-left corner index: ``g`` is 0 on the square's own cells and
     ``2 * d_L1`` elsewhere (ERRATA.md).

@@ -61,8 +61,7 @@ def run(args: argparse.Namespace) -> int:
     elapsed_ms = (time.perf_counter() - began) * 1e3
 
     if args.plot:
-        origin = "lower" if args.example else "upper"
-        plot_plan(grid, result, start, goal, args.plot, title, origin=origin)
+        plot_plan(grid, result, start, goal, args.plot, title, "lower" if args.example else "upper")
     if args.json:
         print(json.dumps(summary(result, elapsed_ms)))
     else:
