@@ -15,7 +15,6 @@ $(VENV)/.installed: pyproject.toml
 
 demo: setup
 	$(BIN)/companion plan --example paper --plot paper-example.png
-	@echo "picture: $(CURDIR)/paper-example.png"
 
 lint: setup
 	$(BIN)/ruff check .

@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from companion.grid import Cell, Grid
-from companion.potential import square_cells
+from companion.potential import add_square
 
 WIDTH, HEIGHT = 4, 5
 OBSTACLE_CENTRES: tuple[tuple[float, float], ...] = ((1.5, 4.5), (1.5, 2.5), (3.5, 2.5))
@@ -38,5 +38,5 @@ def grid() -> Grid:
     """The example's 4 x 5 occupancy grid."""
     blocked = np.zeros((HEIGHT, WIDTH), dtype=np.bool_)
     for centre in OBSTACLE_CENTRES:
-        blocked |= square_cells(centre, OBSTACLE_SIDE, blocked.shape)
+        add_square(blocked, centre, OBSTACLE_SIDE)
     return Grid(blocked)

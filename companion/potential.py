@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -29,12 +30,20 @@ from companion.polygon import ConvexPolygon
 FloatArray = npt.NDArray[np.float64]
 
 
-def attraction(shape: tuple[int, int], goal: Cell, gain: float) -> FloatArray:
-    """``P_g = C * |p - p_goal|`` at every cell centre (the centres' half-offsets cancel)."""
+def attraction(
+    shape: tuple[int, int], goal: Cell, gain: float, corner: Cell = (0, 0)
+) -> FloatArray:
+    """``P_g = C * |p - p_goal|`` at every cell centre (the centres' half-offsets cancel).
+
+    ``shape`` cells from ``corner``: the whole grid by default, or a window of it.
+    """
     height, width = shape
-    dx = np.arange(width, dtype=np.float64) - goal[0]
-    dy = np.arange(height, dtype=np.float64) - goal[1]
-    return gain * np.sqrt(dy[:, None] ** 2 + dx[None, :] ** 2)
+    dx = np.arange(corner[0], corner[0] + width, dtype=np.float64) - goal[0]
+    dy = np.arange(corner[1], corner[1] + height, dtype=np.float64) - goal[1]
+    pull = np.add.outer(dy * dy, dx * dx)
+    np.sqrt(pull, out=pull)
+    pull *= gain
+    return pull
 
 
 def g_square(
@@ -57,9 +66,9 @@ def g_polygon(x: FloatArray | float, y: FloatArray | float, polygon: ConvexPolyg
     return np.asarray(np.sum(g_i + np.abs(g_i), axis=0), dtype=np.float64)
 
 
-def repulsion(g: FloatArray, p_max: float) -> FloatArray:
+def repulsion(g: npt.NDArray[np.floating[Any]], p_max: float) -> FloatArray:
     """``p = p_max / (1 + g)``."""
-    return p_max / (1.0 + g)
+    return np.asarray(p_max / (1.0 + g), dtype=np.float64)
 
 
 def boundary_term(
@@ -69,8 +78,8 @@ def boundary_term(
     return 1.0 / (delta + g_polygon(x, y, workspace))
 
 
-def square_cells(centre: tuple[float, float], side: float, shape: tuple[int, int]) -> BoolGrid:
-    """Cells ``[y, x]`` covered by a cell-aligned square of side ``l`` centred ``(x0, y0)``."""
+def add_square(occupied: BoolGrid, centre: tuple[float, float], side: float) -> None:
+    """Mark the cells ``[y, x]`` of a cell-aligned square of side ``l`` centred ``(x0, y0)``."""
     x0, y0 = centre
     lo_x, lo_y = x0 - side / 2.0, y0 - side / 2.0
     if not (math.isclose(lo_x, round(lo_x)) and math.isclose(lo_y, round(lo_y))):
@@ -81,18 +90,19 @@ def square_cells(centre: tuple[float, float], side: float, shape: tuple[int, int
     n = round(side)
     if not math.isclose(side, n) or n < 1:
         raise ValueError(f"square side {side} must be a whole number of cells")
-    mask = np.zeros(shape, dtype=np.bool_)
     x, y = round(lo_x), round(lo_y)
-    mask[max(y, 0) : max(y + n, 0), max(x, 0) : max(x + n, 0)] = True
-    return mask
+    occupied[max(y, 0) : max(y + n, 0), max(x, 0) : max(x + n, 0)] = True
 
 
-def obstacle_distance(occupied: BoolGrid) -> FloatArray:
-    """``d_L1`` from every cell to the nearest occupied one (inf where nothing is occupied)."""
+def obstacle_distance(occupied: BoolGrid) -> npt.NDArray[np.float32]:
+    """``d_L1`` from every cell to the nearest occupied one (inf where nothing is occupied).
+
+    float32 holds these whole numbers exactly (below 2**24) and infinity, at half the memory.
+    """
     if not occupied.any():
-        return np.full(occupied.shape, np.inf)
+        return np.full(occupied.shape, np.inf, dtype=np.float32)
     d = ndimage.distance_transform_cdt(~occupied, metric="taxicab")
-    return np.asarray(d, dtype=np.float64)
+    return d.astype(np.float32)
 
 
 @dataclass(eq=False)
@@ -100,17 +110,20 @@ class PotentialField:
     """``P = p_max / (1 + 2 d_L1) + P_g`` on a grid, updated in place as obstacles are added."""
 
     config: FieldConfig
-    distance: FloatArray
+    goal: Cell
+    distance: npt.NDArray[np.float32]
     """L1 cell distance to the nearest occupied cell."""
-    attraction: FloatArray
     total: FloatArray
 
     @classmethod
     def build(cls, occupied: BoolGrid, goal: Cell, config: FieldConfig) -> PotentialField:
+        """One distance transform; the arrays are computed in place (fresh pages are costly)."""
         distance = obstacle_distance(occupied)
-        pull = attraction(occupied.shape, goal, config.attraction_gain)
-        total = repulsion(2.0 * distance, config.p_max) + pull
-        return cls(config, distance, pull, total)
+        total = np.multiply(distance, 2.0, dtype=np.float64)
+        total += 1.0
+        np.divide(config.p_max, total, out=total)  # p_max / (1 + 2 d)
+        total += attraction(occupied.shape, goal, config.attraction_gain)
+        return cls(config, goal, distance, total)
 
     @property
     def repulsion(self) -> FloatArray:
@@ -136,6 +149,7 @@ class PotentialField:
         window = self.distance[y0:y1, x0:x1]
         closer = l1 < window
         window[closer] = l1[closer]
-        p = repulsion(2.0 * window[closer], self.config.p_max)
-        self.total[y0:y1, x0:x1][closer] = p + self.attraction[y0:y1, x0:x1][closer]
+        p = repulsion(2.0 * l1[closer], self.config.p_max)
+        pull = attraction((y1 - y0, x1 - x0), self.goal, self.config.attraction_gain, (x0, y0))
+        self.total[y0:y1, x0:x1][closer] = p + pull[closer]
         return int(np.count_nonzero(closer))

@@ -11,12 +11,12 @@ from companion.config import FieldConfig
 from companion.polygon import ConvexPolygon
 from companion.potential import (
     PotentialField,
+    add_square,
     attraction,
     g_polygon,
     g_square,
     obstacle_distance,
     repulsion,
-    square_cells,
 )
 
 CONFIG = FieldConfig()
@@ -59,7 +59,7 @@ def test_distance_transform_field_equals_direct_formula(
     goal = (data.draw(st.integers(0, shape[1] - 1)), data.draw(st.integers(0, shape[0] - 1)))
     occupied = np.zeros(shape, dtype=np.bool_)
     for centre, side in squares:
-        occupied |= square_cells(centre, side, shape)
+        add_square(occupied, centre, side)
     if not occupied.any():  # every square fell outside the grid
         return
     field = PotentialField.build(occupied, goal, CONFIG)
@@ -80,7 +80,7 @@ def test_incremental_obstacles_equal_a_rebuild(
     shape, squares = case
     occupied = np.zeros(shape, dtype=np.bool_)
     for centre, side in squares:
-        occupied |= square_cells(centre, side, shape)
+        add_square(occupied, centre, side)
     field = PotentialField.build(occupied, (0, 0), CONFIG)
     for x, y in extra:
         if x < shape[1] and y < shape[0]:
@@ -98,7 +98,7 @@ def test_repulsion_is_highest_on_obstacles(
     shape, squares = case
     occupied = np.zeros(shape, dtype=np.bool_)
     for centre, side in squares:
-        occupied |= square_cells(centre, side, shape)
+        add_square(occupied, centre, side)
     field = PotentialField.build(occupied, (0, 0), CONFIG)
     rep = field.repulsion
     assert np.all(rep[occupied] == CONFIG.p_max)
@@ -124,7 +124,7 @@ def test_distance_is_manhattan_to_nearest_occupied_cell() -> None:
 
 def test_misaligned_square_is_refused() -> None:
     with pytest.raises(ValueError, match="not aligned"):
-        square_cells((1.0, 1.0), 1.0, (4, 4))
+        add_square(np.zeros((4, 4), dtype=np.bool_), (1.0, 1.0), 1.0)
 
 
 @given(st.integers(2, 6), st.integers(0, 8), st.integers(0, 8))
@@ -207,6 +207,8 @@ def test_rasterised_cells_are_exactly_those_the_polygon_overlaps(
                 assert gap < resolution / 20, (i, j, gap)
 
 
-def test_square_polygon_rasterises_like_square_cells() -> None:
+def test_square_polygon_rasterises_like_a_painted_square() -> None:
     square = ConvexPolygon.rectangle(2.0, 1.0, 5.0, 4.0)
-    np.testing.assert_array_equal(square.cells((6, 7)), square_cells((3.5, 2.5), 3.0, (6, 7)))
+    painted = np.zeros((6, 7), dtype=np.bool_)
+    add_square(painted, (3.5, 2.5), 3.0)
+    np.testing.assert_array_equal(square.cells((6, 7)), painted)

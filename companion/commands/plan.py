@@ -70,7 +70,7 @@ def run(args: argparse.Namespace) -> int:
             print("note: the paper's P_g column is reproduced exactly; its g and Pi tables depart")
             print("      from its own formulas and are not (docs/paper-example.md says how).")
         if args.plot:
-            print(f"picture: {args.plot}")
+            print(f"picture: {args.plot.resolve()}")
     sys.stdout.flush()
     return 0
 
