@@ -32,5 +32,9 @@ def movingai() -> Path:
 
 
 def map_names() -> list[str]:
-    """Every ``.map`` in the benchmark folder, for parametrize ids (empty if it is missing)."""
-    return sorted(p.name for p in MOVINGAI.glob("*.map"))
+    """Every ``.map`` in the benchmark folder, for parametrize.
+
+    If the folder is missing, one placeholder keeps the test, whose ``movingai`` fixture then
+    fails in CI and skips elsewhere with the reason, instead of vanishing as an empty set.
+    """
+    return sorted(p.name for p in MOVINGAI.glob("*.map")) or ["(no Moving AI maps found)"]
