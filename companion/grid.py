@@ -88,6 +88,29 @@ class Grid:
                 yield (nx, ny), 1.0
 
 
+STEP_COSTS: tuple[float, ...] = tuple(SQRT2 if dx and dy else 1.0 for dx, dy in MOVES)
+
+
+def move_masks(blocked: BoolGrid) -> npt.NDArray[np.uint8]:
+    """Bit ``k`` of ``masks[y, x]`` is set when move ``MOVES[k]`` from ``(x, y)`` is legal.
+
+    Vectorised over the grid, so searches look moves up instead of re-testing occupancy.
+    """
+    height, width = blocked.shape
+    free = np.zeros((height + 2, width + 2), dtype=np.bool_)  # a blocked border of one cell
+    free[1:-1, 1:-1] = ~blocked
+    inner = free[1:-1, 1:-1]
+    masks = np.zeros((height, width), dtype=np.uint8)
+    for bit, (dx, dy) in enumerate(MOVES):
+        target = free[1 + dy : 1 + dy + height, 1 + dx : 1 + dx + width]
+        legal = inner & target
+        if dx and dy:
+            legal &= free[1 : 1 + height, 1 + dx : 1 + dx + width]
+            legal &= free[1 + dy : 1 + dy + height, 1 : 1 + width]
+        masks |= legal.astype(np.uint8) << bit
+    return masks
+
+
 def path_length(path: Sequence[Cell]) -> float:
     """Sum of step lengths in cells: 1 for a straight step, sqrt 2 for a diagonal one."""
     total = 0.0

@@ -6,13 +6,14 @@ import argparse
 import json
 import sys
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from companion import paper_example
 from companion.config import PlannerConfig, load_toml
 from companion.grid import Cell, Grid
-from companion.movingai import parse_map
+from companion.movingai import parse_map, parse_scenarios
 from companion.planners import PLANNERS
 from companion.planners.interface import PlanResult
 from companion.plotting import plot_plan
@@ -24,11 +25,12 @@ def add_parser(commands: Any) -> None:
         help="plan a path on a grid map",
         description="Plan from start to goal on a Moving AI .map file or on the paper's example.",
     )
-    where = p.add_mutually_exclusive_group(required=True)
-    where.add_argument("map", nargs="?", type=Path, help="a Moving AI .map file")
-    where.add_argument("--example", choices=["paper"], help="the seed paper's worked example")
+    p.add_argument("map", nargs="?", type=Path, help="a Moving AI .map file")
+    p.add_argument("--example", choices=["paper"], help="the seed paper's worked example")
     p.add_argument("--start", type=parse_cell, help="start cell X,Y (column, row)")
     p.add_argument("--goal", type=parse_cell, help="goal cell X,Y (column, row)")
+    p.add_argument("--scen", type=Path, help="a Moving AI .scen file: start and goal from --row")
+    p.add_argument("--row", type=int, default=0, help="scenario row, 0 = the first (default 0)")
     p.add_argument("--planner", choices=sorted(PLANNERS), default="apf")
     p.add_argument("--config", type=Path, help="planner TOML ([field], [descent]); see configs/")
     p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -44,17 +46,69 @@ def parse_cell(text: str) -> Cell:
     return (int(parts[0]), int(parts[1]))
 
 
+@dataclass(frozen=True)
+class Problem:
+    """What to plan: a grid, its endpoints, a title, and the optimal length when a file gives it."""
+
+    grid: Grid
+    start: Cell
+    goal: Cell
+    title: str
+    optimal: float | None = None
+
+
+def problem(args: argparse.Namespace) -> Problem:
+    """The grid and endpoints the arguments name, checked against each other."""
+    if args.example and (args.map or args.scen):
+        raise ValueError("--example paper takes no map and no --scen")
+    if args.example:
+        return Problem(
+            paper_example.grid(),
+            args.start or paper_example.START,
+            args.goal or paper_example.GOAL,
+            "the paper's worked example (4 x 5)",
+        )
+    if args.scen:
+        return scenario_problem(args)
+    if args.map is None:
+        raise ValueError("give a MAP file, --scen FILE, or --example paper")
+    if args.start is None or args.goal is None:
+        raise ValueError("--start X,Y and --goal X,Y are needed with a map")
+    grid = parse_map(args.map)
+    return Problem(grid, args.start, args.goal, f"{args.map.name} ({grid.width} x {grid.height})")
+
+
+def scenario_problem(args: argparse.Namespace) -> Problem:
+    """Start, goal and optimal length from a ``.scen`` row; the map from MAP or beside the file."""
+    rows = parse_scenarios(args.scen)
+    if not 0 <= args.row < len(rows):
+        raise ValueError(f"{args.scen}: --row {args.row} is not in 0..{len(rows) - 1}")
+    row = rows[args.row]
+    map_path = args.map or find_map(args.scen, row.map_name)
+    grid = parse_map(map_path)
+    if (grid.width, grid.height) != (row.width, row.height):
+        raise ValueError(
+            f"{args.scen}: row {args.row} is for a {row.width} x {row.height} map, "
+            f"{map_path} is {grid.width} x {grid.height}"
+        )
+    title = f"{map_path.name} ({grid.width} x {grid.height}), {args.scen.name} row {args.row}"
+    start, goal = args.start or row.start, args.goal or row.goal
+    optimal = row.optimal_length if (start, goal) == (row.start, row.goal) else None
+    return Problem(grid, start, goal, title, optimal)
+
+
+def find_map(scen: Path, name: str) -> Path:
+    """The scenario's map beside it or one folder up (``grid-scen/`` keeps its maps there)."""
+    for folder in (scen.parent, scen.parent.parent):
+        if (folder / name).is_file():
+            return folder / name
+    raise ValueError(f"{scen}: its map {name} is not beside it nor one folder up; give MAP")
+
+
 def run(args: argparse.Namespace) -> int:
     config = load_toml(PlannerConfig, args.config) if args.config else PlannerConfig()
-    if args.example:
-        grid, title = paper_example.grid(), "the paper's worked example (4 x 5)"
-        start, goal = args.start or paper_example.START, args.goal or paper_example.GOAL
-    else:
-        if args.start is None or args.goal is None:
-            raise ValueError("--start X,Y and --goal X,Y are needed with a map")
-        grid, title = parse_map(args.map), f"{args.map.name} ({{w}} x {{h}})"
-        start, goal = args.start, args.goal
-        title = title.format(w=grid.width, h=grid.height)
+    task = problem(args)
+    grid, start, goal, title = task.grid, task.start, task.goal, task.title
 
     began = time.perf_counter()
     result = PLANNERS[args.planner](grid, start, goal, config)
@@ -63,9 +117,9 @@ def run(args: argparse.Namespace) -> int:
     if args.plot:
         plot_plan(grid, result, start, goal, args.plot, title, "lower" if args.example else "upper")
     if args.json:
-        print(json.dumps(summary(result, elapsed_ms)))
+        print(json.dumps(summary(result, elapsed_ms, task.optimal)))
     else:
-        print(describe(result, grid, title, elapsed_ms))
+        print(describe(result, title, elapsed_ms, task.optimal))
         if args.example:
             print("note: the paper's P_g column is reproduced exactly; its g and Pi tables depart")
             print("      from its own formulas and are not (docs/paper-example.md says how).")
@@ -75,9 +129,9 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def summary(result: PlanResult, elapsed_ms: float) -> dict[str, Any]:
-    """The ``--json`` object; the same fields for every planner."""
-    return {
+def summary(result: PlanResult, elapsed_ms: float, optimal: float | None) -> dict[str, Any]:
+    """The ``--json`` object; the same fields for every planner (``optimal`` with ``--scen``)."""
+    fields: dict[str, Any] = {
         "planner": result.planner,
         "reached": result.reached,
         "length": result.length,
@@ -89,12 +143,17 @@ def summary(result: PlanResult, elapsed_ms: float) -> dict[str, Any]:
         "detail": result.detail,
         "stats": dict(result.stats),
     }
+    if optimal is not None:
+        fields["optimal"] = optimal
+        fields["length_ratio"] = result.length / optimal if optimal > 0 else None
+    return fields
 
 
-def describe(result: PlanResult, grid: Grid, title: str, elapsed_ms: float) -> str:
+def describe(result: PlanResult, title: str, elapsed_ms: float, optimal: float | None) -> str:
     outcome = "reached the goal" if result.reached else f"did not reach the goal ({result.detail})"
+    versus = f" (optimal {optimal:.2f})" if optimal is not None else ""
     return (
-        f"{result.planner} on {title}: {outcome} in {result.steps} steps, "
-        f"length {result.length:.2f} cells, {len(result.virtual_obstacles)} virtual obstacles, "
-        f"{elapsed_ms:.1f} ms"
+        f"{result.planner} on {title}: {outcome}; {result.steps} steps, "
+        f"length {result.length:.2f} cells{versus}, "
+        f"{len(result.virtual_obstacles)} virtual obstacles, {elapsed_ms:.1f} ms"
     )

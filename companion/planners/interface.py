@@ -11,13 +11,17 @@ import numpy.typing as npt
 
 from companion.grid import Cell, Grid, path_length
 
-FailureReason = Literal["unreachable", "budget_exhausted", "too_large", "no_path_found"]
-"""Why a plan did not reach the goal: no path exists; the planner's work bound ran out; the grid
-is larger than the planner accepts; the planner stopped without finding one (heuristics)."""
+FailureReason = Literal["unreachable", "budget_exhausted", "no_path_found"]
+"""Why a plan did not reach the goal: no path exists; the planner's work bound ran out; the
+planner stopped without finding one (a heuristic such as the genetic algorithm)."""
 
 
 class PlanningInputError(ValueError):
-    """Start or goal that no planner can take (outside the grid, on a blocked cell)."""
+    """Input a planner cannot take (start or goal outside the grid or blocked, ...)."""
+
+
+class GridTooLargeError(PlanningInputError):
+    """The grid is above the planner's configured size limit; the message names the limit."""
 
 
 @dataclass(frozen=True, eq=False)
