@@ -7,7 +7,7 @@ import sys
 from collections.abc import Sequence
 from typing import NoReturn
 
-from companion.commands import plan
+from companion.commands import bench, plan
 
 
 class UsageError(Exception):
@@ -23,6 +23,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="companion", description=__doc__)
     commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     plan.add_parser(commands)
+    bench.add_parser(commands)
     return parser
 
 

@@ -62,8 +62,8 @@ class GeneticConfig(Section):
     """The genetic algorithm over waypoint paths; seeded, so a run repeats exactly."""
 
     seed: int = Field(0, ge=0, description="random seed [-]")
-    population: int = Field(60, ge=4, description="individuals per generation [-]")
-    generations: int = Field(120, ge=1, description="generations evolved [-]")
+    population: int = Field(40, ge=4, description="individuals per generation [-]")
+    generations: int = Field(100, ge=1, description="generations evolved [-]")
     waypoints: int = Field(6, ge=1, description="largest number of waypoints of a path [-]")
     crossover_rate: float = Field(
         0.8, ge=0, le=1, description="probability two parents exchange tails [-]"

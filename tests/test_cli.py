@@ -109,3 +109,57 @@ def test_unreached_plan_still_exits_0(tmp_path: Path, capsys: pytest.CaptureFixt
     summary = run_json(capsys, "plan", str(walled), "--start", "0,0", "--goal", "2,0")
     assert summary["reached"] is False
     assert summary["reason"] == "unreachable"
+
+
+@pytest.mark.parametrize("planner", ["apf", "astar", "dijkstra", "floyd", "dp", "ga"])
+def test_every_planner_plans_a_moving_ai_row_with_the_same_fields(
+    movingai: Path, planner: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    scen = movingai / "room-32-32-4-random-1.scen"
+    summary = run_json(capsys, "plan", "--scen", str(scen), "--row", "2", "--planner", planner)
+    row = parse_scenarios(scen)[2]
+    assert summary["planner"] == planner
+    assert summary["optimal"] == row.optimal_length
+    assert summary["path"][0] == list(row.start)  # type: ignore[index]
+    if summary["reached"]:
+        assert summary["length_ratio"] == pytest.approx(
+            float(summary["length"]) / row.optimal_length
+        )  # type: ignore[arg-type]
+    if planner in ("astar", "dijkstra", "floyd", "dp"):
+        assert summary["length_ratio"] == pytest.approx(1.0, abs=1e-6)
+
+
+def test_floyd_on_a_large_map_is_refused_naming_the_limit(movingai: Path) -> None:
+    done = companion(
+        "plan", "--scen", str(movingai / "den312d-random-1.scen"), "--planner", "floyd"
+    )
+    assert done.returncode == 2
+    assert "above the limit of 2048 ([floyd] max_cells)" in done.stderr
+
+
+def test_scen_row_out_of_range_is_refused(movingai: Path) -> None:
+    done = companion("plan", "--scen", str(movingai / "maze-32-32-2-random-1.scen"), "--row", "999")
+    assert done.returncode == 2
+    assert "--row 999 is not in 0..332" in done.stderr
+
+
+def test_bench_quick_writes_csv_json_and_plots(movingai: Path, tmp_path: Path) -> None:
+    out = tmp_path / "bench"
+    done = companion("bench", "--quick", "--out", str(out), "--movingai", str(movingai))
+    assert done.returncode == 0, done.stderr
+    assert "growth exponent" in done.stdout
+    assert "s left" in done.stderr  # the progress bar reported while it ran
+    report = json.loads((out / "bench.json").read_text())
+    planners = {s["planner"] for s in report["samples"]}
+    assert {"apf", "astar", "dijkstra", "floyd", "dp", "ga"} <= planners
+    assert {"pyastar2d", "networkx"} <= planners  # the reference extra is in the dev set-up
+    assert set(report["exponents"]) >= {"apf", "astar", "dp"}
+    assert {s["source"] for s in report["samples"]} == {"random", "movingai"}
+    exact = [s for s in report["samples"] if s["planner"] in ("astar", "dijkstra", "dp")]
+    assert all(s["reached"] and s["length_ratio"] == pytest.approx(1.0) for s in exact)
+    header = (out / "bench.csv").read_text().splitlines()[0].split(",")
+    assert {"planner", "cells", "time_ms", "reached", "length_ratio", "nodes_expanded"} <= set(
+        header
+    )
+    for png in ("time_vs_cells.png", "quality.png"):
+        assert (out / png).read_bytes().startswith(PNG)
