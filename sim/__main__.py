@@ -1,0 +1,53 @@
+"""``python -m sim SCENARIO [--instance I] [--connect ZENOH_ENDPOINT]``: run the simulator by hand.
+
+For MAVSDK, MAVProxy or QGroundControl on loopback; stops cleanly on Ctrl-C. A bad scenario file
+is one line on stderr and exit status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import sys
+
+from companion.config import ConfigError
+from companion.zenoh_session import ZenohConfig
+from sim.app import SimOptions, run
+from sim.scenario import resolve
+
+ZENOH_BASE_PORT = 7447
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m sim", description=__doc__.splitlines()[0])
+    parser.add_argument("scenario", help="a scenario .toml file or a shipped name (u-trap, ...)")
+    parser.add_argument(
+        "--instance",
+        type=int,
+        default=0,
+        choices=range(0, 40),
+        metavar="I",
+        help="vehicle instance: UDP 14580+I -> 14540+I, sysid 1+I (default 0)",
+    )
+    parser.add_argument(
+        "--connect",
+        metavar="ZENOH_ENDPOINT",
+        help="connect to this Zenoh endpoint (default: listen on "
+        f"tcp/127.0.0.1:{ZENOH_BASE_PORT}+I)",
+    )
+    args = parser.parse_args(argv)
+    try:
+        if args.connect:
+            zenoh = ZenohConfig(connect=[args.connect])
+        else:
+            zenoh = ZenohConfig(listen=[f"tcp/127.0.0.1:{ZENOH_BASE_PORT + args.instance}"])
+        options = SimOptions(resolve(args.scenario), args.instance, zenoh)
+        asyncio.run(run(options))
+    except (ConfigError, ValueError) as exc:
+        print(f"python -m sim: error: {exc}", file=sys.stderr)
+        return 2
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,108 @@
+"""The simulator as a process: autopilot stub on UDP and obstacle sensor on Zenoh, real time."""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import signal
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from companion.wire import DEFAULT_PREFIX, obstacle_key
+from companion.zenoh_session import ZenohConfig, open_session
+from sim.autopilot import AutopilotConfig, AutopilotServer, ports
+from sim.scenario import Scenario, load
+from sim.sensor import Sensor, publish
+from sim.world import World
+
+
+@dataclass(frozen=True)
+class SimOptions:
+    scenario: Path
+    instance: int = 0
+    zenoh: ZenohConfig = field(default_factory=ZenohConfig)
+    prefix: str = DEFAULT_PREFIX
+
+    @property
+    def vehicle(self) -> str:
+        return f"drone{self.instance}"
+
+
+def autopilot_config(scenario: Scenario, instance: int) -> AutopilotConfig:
+    """The stub for ``scenario``: boots at its start, takes off to its altitude."""
+    return AutopilotConfig(
+        instance=instance,
+        start=scenario.vehicle.start,
+        takeoff_alt_m=scenario.vehicle.altitude_m,
+        limits=scenario.vehicle.limits(),
+    )
+
+
+class Simulation:
+    """Autopilot and sensor for one scenario: ``async with Simulation(...) as sim:``."""
+
+    def __init__(self, options: SimOptions, scenario: Scenario, world: World) -> None:
+        self.options = options
+        self.scenario = scenario
+        self.world = world
+        self.server = AutopilotServer(autopilot_config(scenario, options.instance))
+        self.sensor = Sensor(world, scenario.sensor)
+        self.key = obstacle_key(options.prefix, options.vehicle, self.sensor.source)
+        self._stack = contextlib.AsyncExitStack()
+
+    async def __aenter__(self) -> Simulation:
+        loop = asyncio.get_running_loop()
+        await self._stack.enter_async_context(self.server)
+        self.session = await loop.run_in_executor(None, open_session, self.options.zenoh)
+        self._stack.callback(self.session.close)
+        publisher = self.session.declare_publisher(self.key)
+        self._stack.callback(publisher.undeclare)
+        started = loop.time()
+        autopilot = self.server.autopilot
+
+        def pose() -> tuple[tuple[float, float], float]:
+            n, e, _ = autopilot.state.position
+            return (float(n), float(e)), autopilot.state.yaw
+
+        task = asyncio.create_task(
+            publish(self.sensor, publisher.put, pose, lambda: loop.time() - started, time.time),
+            name="sensor",
+        )
+        self._stack.push_async_callback(_cancel, task)
+        return self
+
+    async def __aexit__(self, *exc: object) -> None:
+        await self._stack.aclose()
+
+
+async def _cancel(task: asyncio.Task[None]) -> None:
+    task.cancel()
+    with contextlib.suppress(asyncio.CancelledError):
+        await task
+
+
+async def run(options: SimOptions) -> None:
+    """Run until SIGINT or SIGTERM, printing where everything listens."""
+    scenario, world = load(options.scenario)
+    stop = asyncio.Event()
+    loop = asyncio.get_running_loop()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        loop.add_signal_handler(sig, stop.set)
+    async with Simulation(options, scenario, world) as sim:
+        bind, peer = ports(options.instance)
+        listen = sim.options.zenoh.listen if sim.options.zenoh.mode != "client" else []
+        print(f"scenario {scenario.name}: {options.scenario}", flush=True)
+        print(
+            f"autopilot: MAVLink on udp 127.0.0.1:{bind}, sending to 127.0.0.1:{peer}, "
+            f"sysid {1 + options.instance} (MAVSDK: udpin://0.0.0.0:{peer})",
+            flush=True,
+        )
+        print(
+            f"sensor: zenoh key {sim.key} at {scenario.sensor.rate_hz:g} Hz; zenoh "
+            f"{sim.options.zenoh.mode}, listen {listen or '-'}, connect "
+            f"{sim.options.zenoh.connect or '-'}",
+            flush=True,
+        )
+        await stop.wait()
+    print("stopped", flush=True)

@@ -1,0 +1,187 @@
+"""Scenario files: a TOML world a user can write by hand, checked before anything flies.
+
+Unknown keys, missing required keys and impossible values (a negative radius, a start inside an
+obstacle, a missing map file) are refused with one line naming the file and the key.
+Positions are ``[north, east]`` metres in the local frame; the map file's path is relative to
+the scenario file.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from pathlib import Path
+from typing import Annotated, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+
+from companion.config import ConfigError
+from companion.movingai import MapFormatError, parse_map
+from companion.polygon import ConvexPolygon
+from sim.vehicle import Limits
+from sim.world import Box, CellMap, Cylinder, Polygon, Shape, World
+
+Position = tuple[float, float]
+SHIPPED = Path(__file__).parent / "scenarios"
+
+
+class Spec(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+
+class VehicleSpec(Spec):
+    start: Position
+    altitude_m: float = Field(gt=0, le=500)
+    radius_m: float = Field(0.4, gt=0, le=10)
+    max_speed_mps: float = Field(3.0, gt=0, le=30)
+    max_accel_mps2: float = Field(3.0, gt=0, le=20)
+    max_climb_mps: float = Field(2.0, gt=0, le=10)
+    max_descent_mps: float = Field(1.0, gt=0, le=10)
+    max_yaw_rate_dps: float = Field(90.0, gt=0, le=720)
+
+    def limits(self) -> Limits:
+        return Limits(
+            max_speed_mps=self.max_speed_mps,
+            max_climb_mps=self.max_climb_mps,
+            max_descent_mps=self.max_descent_mps,
+            max_accel_mps2=self.max_accel_mps2,
+            max_yaw_rate_rps=math.radians(self.max_yaw_rate_dps),
+        )
+
+
+class GoalSpec(Spec):
+    position: Position
+
+
+class BoxSpec(Spec):
+    kind: Literal["box"]
+    center: Position
+    size: tuple[Annotated[float, Field(gt=0)], Annotated[float, Field(gt=0)]]
+    velocity: Position = (0.0, 0.0)
+
+
+class CylinderSpec(Spec):
+    kind: Literal["cylinder"]
+    center: Position
+    radius: float = Field(gt=0)
+    velocity: Position = (0.0, 0.0)
+
+
+class PolygonSpec(Spec):
+    kind: Literal["polygon"]
+    vertices: list[Position] = Field(min_length=3)
+
+    @field_validator("vertices")
+    @classmethod
+    def _convex(cls, vertices: list[Position]) -> list[Position]:
+        ConvexPolygon.from_vertices(vertices)  # raises ValueError with the reason
+        return vertices
+
+
+ObstacleSpec = Annotated[BoxSpec | CylinderSpec | PolygonSpec, Field(discriminator="kind")]
+
+
+class WorldSpec(Spec):
+    map: Path | None = None
+    resolution_m: float = Field(1.0, gt=0, le=100)
+
+
+class SensorSpec(Spec):
+    range_m: float = Field(15.0, gt=0, le=200)
+    rate_hz: float = Field(10.0, gt=0, le=100)
+    noise_m: float = Field(0.05, ge=0, le=5)
+    dropout: float = Field(0.0, ge=0, lt=1)
+    false_alarm_rate: float = Field(0.0, ge=0, le=100)
+    latency_s: float = Field(0.02, ge=0, le=2)
+    fov_deg: float = Field(360.0, gt=0, le=360)
+    max_points: int = Field(400, ge=0, le=100_000)
+    seed: int = Field(0, ge=0)
+
+
+class Scenario(Spec):
+    name: str = Field(min_length=1, max_length=64)
+    time_limit_s: float = Field(gt=0, le=3600)
+    vehicle: VehicleSpec
+    goal: GoalSpec
+    obstacles: list[ObstacleSpec] = []
+    world: WorldSpec = WorldSpec()
+    sensor: SensorSpec = SensorSpec()
+
+
+class ScenarioError(ConfigError):
+    """A scenario file that cannot be flown; the message names the file and the key."""
+
+
+def shape_of(spec: BoxSpec | CylinderSpec | PolygonSpec) -> Shape:
+    if isinstance(spec, BoxSpec):
+        return Box(spec.center, spec.size, spec.velocity)
+    if isinstance(spec, CylinderSpec):
+        return Cylinder(spec.center, spec.radius, spec.velocity)
+    return Polygon(ConvexPolygon.from_vertices(spec.vertices))
+
+
+def build_world(scenario: Scenario, base: Path) -> World:
+    """The true world of ``scenario``; ``base`` is the folder its map path is relative to."""
+    cells = None
+    if scenario.world.map is not None:
+        path = scenario.world.map if scenario.world.map.is_absolute() else base / scenario.world.map
+        cells = CellMap(parse_map(path).blocked, scenario.world.resolution_m)
+    return World(tuple(shape_of(o) for o in scenario.obstacles), cells)
+
+
+def _key(loc: tuple[int | str, ...]) -> str:
+    out = ""
+    for part in loc:
+        if isinstance(part, int):
+            out += f"[{part}]"
+        elif part not in ("box", "cylinder", "polygon"):  # discriminator tags add nothing
+            out += f".{part}" if out else str(part)
+    return out or "(top level)"
+
+
+def load(path: Path) -> tuple[Scenario, World]:
+    """Read and check a scenario file; raise :class:`ScenarioError` with one line."""
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise ScenarioError(f"{path}: cannot read ({exc.strerror})") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ScenarioError(f"{path}: not valid TOML ({exc})") from None
+    try:
+        scenario = Scenario.model_validate(data)
+    except ValidationError as exc:
+        first = exc.errors()[0]
+        key = _key(first["loc"])
+        if first["type"] == "extra_forbidden":
+            raise ScenarioError(f"{path}: unknown key '{key}'") from None
+        if first["type"] == "missing":
+            raise ScenarioError(f"{path}: missing key '{key}'") from None
+        message = first["msg"].removeprefix("Value error, ")
+        raise ScenarioError(f"{path}: {key} = {first.get('input')!r}: {message}") from None
+    try:
+        world = build_world(scenario, path.parent)
+    except MapFormatError as exc:
+        raise ScenarioError(f"{path}: world.map: {exc}") from None
+    for name, point in (
+        ("vehicle.start", scenario.vehicle.start),
+        ("goal.position", scenario.goal.position),
+    ):
+        clearance = world.clearance(point, 0.0)
+        if clearance < scenario.vehicle.radius_m:
+            raise ScenarioError(
+                f"{path}: {name} = {list(point)} is inside or within vehicle.radius_m "
+                f"({scenario.vehicle.radius_m} m) of an obstacle (clearance {clearance:.2f} m)"
+            )
+    return scenario, world
+
+
+def resolve(name_or_path: str) -> Path:
+    """A shipped scenario by name (``u-trap``) or a file path."""
+    candidate = Path(name_or_path)
+    if candidate.suffix == ".toml" or candidate.exists():
+        return candidate
+    shipped = SHIPPED / f"{name_or_path}.toml"
+    if shipped.is_file():
+        return shipped
+    names = ", ".join(sorted(p.stem for p in SHIPPED.glob("*.toml")))
+    raise ScenarioError(f"no scenario '{name_or_path}': give a .toml file or one of {names}")

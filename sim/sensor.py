@@ -1,0 +1,136 @@
+"""The simulated obstacle sensor: scans the true world and publishes reports over Zenoh.
+
+Within range (and field of view, centred on the heading) it reports the discrete obstacles as
+objects (centre, velocity for moving ones, footprint, covariance) and map cells as surface points,
+each scan stamped and numbered. Noise, dropout, false alarms and latency come from the scenario's
+``[sensor]`` table, all drawn from one seeded generator, so a scan sequence repeats exactly.
+No occlusion: the sensor sees through obstacles (a simplification, conservative for planning).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import math
+from collections.abc import Callable
+
+import numpy as np
+
+from companion.wire import DetectedObject, ObstacleReport
+from sim.scenario import SensorSpec
+from sim.world import Cylinder, Polygon, Shape, World
+
+FALSE_ALARM_SIZE_M = 0.5
+
+
+class Sensor:
+    """One sensor's seeded state: ``scan`` is pure but for the generator and the counter."""
+
+    def __init__(self, world: World, spec: SensorSpec, source: str = "sim-sensor") -> None:
+        self.world = world
+        self.spec = spec
+        self.source = source
+        self.rng = np.random.default_rng(spec.seed)
+        self.seq = 0
+
+    def _visible(
+        self, position: tuple[float, float], yaw: float, target: tuple[float, float]
+    ) -> bool:
+        if self.spec.fov_deg >= 360.0:
+            return True
+        bearing = math.atan2(target[1] - position[1], target[0] - position[0])
+        return abs(math.remainder(bearing - yaw, math.tau)) <= math.radians(self.spec.fov_deg) / 2
+
+    def _object(self, shape: Shape, t: float) -> DetectedObject:
+        sigma = self.spec.noise_m
+        if isinstance(shape, Polygon):
+            lo, hi = shape.vertices.min(axis=0), shape.vertices.max(axis=0)
+            centre, size, kind = (lo + hi) / 2, hi - lo, "box"
+            velocity = None
+        else:
+            centre = np.array(shape.center_at(t))
+            if isinstance(shape, Cylinder):
+                size, kind = np.array([2 * shape.radius] * 2), "circle"
+            else:
+                size, kind = np.array(shape.size), "box"
+            moving = shape.velocity != (0.0, 0.0)
+            velocity = np.array(shape.velocity) + self.rng.normal(0, sigma, 2) if moving else None
+        measured = centre + self.rng.normal(0.0, sigma, 2)
+        variance = max(sigma, 1e-3) ** 2
+        return DetectedObject(
+            position_m=(float(measured[0]), float(measured[1])),
+            size_m=(float(size[0]), float(size[1])),
+            shape=kind,
+            velocity_mps=None if velocity is None else (float(velocity[0]), float(velocity[1])),
+            covariance_m2=((variance, 0.0), (0.0, variance)),
+        )
+
+    def scan(
+        self, position: tuple[float, float], yaw: float, t: float, stamp: float
+    ) -> ObstacleReport:
+        """What the sensor reports from ``position`` at world time ``t``, stamped ``stamp``."""
+        spec, rng = self.spec, self.rng
+        objects = []
+        for shape in self.world.shapes:
+            if shape.distance(position, t) > spec.range_m:
+                continue
+            if not self._visible(position, yaw, shape.center_at(t)) or rng.random() < spec.dropout:
+                continue
+            objects.append(self._object(shape, t))
+        for _ in range(rng.poisson(spec.false_alarm_rate)):
+            r, bearing = (
+                spec.range_m * math.sqrt(rng.random()),
+                yaw + rng.uniform(-math.pi, math.pi),
+            )
+            objects.append(
+                DetectedObject(
+                    position_m=(
+                        position[0] + r * math.cos(bearing),
+                        position[1] + r * math.sin(bearing),
+                    ),
+                    size_m=(FALSE_ALARM_SIZE_M, FALSE_ALARM_SIZE_M),
+                    shape="circle",
+                )
+            )
+        points: list[tuple[float, float]] = []
+        if self.world.cells is not None and spec.max_points > 0:
+            surface = self.world.cells.surface_cells
+            near = surface[np.hypot(*(surface - np.asarray(position)).T) <= spec.range_m]
+            keep = [p for p in near if self._visible(position, yaw, (p[0], p[1]))]
+            kept = np.array(keep).reshape(-1, 2)
+            kept = kept[rng.random(len(kept)) >= spec.dropout]
+            if len(kept) > spec.max_points:
+                kept = kept[np.sort(rng.choice(len(kept), spec.max_points, replace=False))]
+            noisy = kept + rng.normal(0.0, spec.noise_m, kept.shape)
+            points = [(float(n), float(e)) for n, e in noisy]
+        report = ObstacleReport(
+            source=self.source,
+            seq=self.seq,
+            stamp_s=stamp,
+            objects=tuple(objects),
+            points_m=tuple(points),
+        )
+        self.seq += 1
+        return report
+
+
+Pose = Callable[[], tuple[tuple[float, float], float]]
+"""Returns the vehicle's ``([north, east], yaw)`` now."""
+
+
+async def publish(
+    sensor: Sensor,
+    put: Callable[[bytes], None],
+    pose: Pose,
+    world_time: Callable[[], float],
+    stamp: Callable[[], float],
+) -> None:
+    """Scan at the sensor's rate and hand each report to ``put`` after the configured latency."""
+    loop = asyncio.get_running_loop()
+    period = 1.0 / sensor.spec.rate_hz
+    next_scan = loop.time()
+    while True:
+        position, yaw = pose()
+        report = sensor.scan(position, yaw, world_time(), stamp())
+        loop.call_later(sensor.spec.latency_s, put, report.to_json())
+        next_scan += period
+        await asyncio.sleep(max(0.0, next_scan - loop.time()))

@@ -1,0 +1,73 @@
+"""Exact clearance and collisions on boxes, cylinders, polygons and map cells."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from companion.polygon import ConvexPolygon
+from sim.world import Box, CellMap, Cylinder, Polygon, World
+
+BOX = Box(center=(10.0, 0.0), size=(2.0, 4.0))  # north 9..11, east -2..2
+CYLINDER = Cylinder(center=(0.0, 5.0), radius=1.0, velocity=(1.0, 0.0))
+TRIANGLE = Polygon(ConvexPolygon.from_vertices([(5.0, 5.0), (7.0, 5.0), (6.0, 8.0)]))
+
+
+@pytest.mark.parametrize(
+    ("point", "expected"),
+    [((10.0, 5.0), 3.0), ((14.0, 6.0), 5.0), ((10.0, 0.0), -1.0), ((10.5, 1.8), -0.2)],
+    ids=["beside", "corner", "centre", "inside-near-edge"],
+)
+def test_box_distance_is_exact(point: tuple[float, float], expected: float) -> None:
+    assert BOX.distance(point, 0.0) == pytest.approx(expected)
+
+
+def test_moving_cylinder_distance_follows_its_centre() -> None:
+    assert CYLINDER.distance((0.0, 8.0), 0.0) == pytest.approx(2.0)
+    assert CYLINDER.distance((4.0, 8.0), 4.0) == pytest.approx(2.0)  # moved 4 m north
+    assert CYLINDER.distance((0.0, 5.0), 0.0) == pytest.approx(-1.0)
+
+
+def test_polygon_distance_is_exact() -> None:
+    assert TRIANGLE.distance((6.0, 4.0), 0.0) == pytest.approx(1.0)  # below the base
+    assert TRIANGLE.distance((8.0, 5.0), 0.0) == pytest.approx(1.0)  # beyond a vertex
+    assert TRIANGLE.distance((6.0, 5.5), 0.0) == pytest.approx(-0.5)  # inside, near the base
+
+
+@given(st.floats(-5, 15), st.floats(-5, 15))
+def test_polygon_distance_matches_dense_sampling(n: float, e: float) -> None:
+    t = np.linspace(0.0, 1.0, 2001)[:, None]
+    v = TRIANGLE.vertices
+    boundary = np.vstack([v[i] + t * (v[(i + 1) % 3] - v[i]) for i in range(3)])
+    brute = float(np.min(np.hypot(*(boundary - (n, e)).T)))
+    d = TRIANGLE.distance((n, e), 0.0)
+    assert abs(abs(d) - brute) < 2e-3
+
+
+@given(st.floats(-3, 10), st.floats(-3, 10))
+def test_cell_map_distance_matches_brute_force(n: float, e: float) -> None:
+    blocked = np.zeros((6, 7), dtype=np.bool_)
+    blocked[2, 1:5] = True
+    blocked[4, 5] = True
+    cells = CellMap(blocked, 1.0)
+    if cells.occupied((n, e)):
+        assert cells.distance((n, e)) <= 0.0
+        return
+    ys, xs = np.nonzero(blocked)
+    dn = np.maximum(np.abs(n - (ys + 0.5)) - 0.5, 0.0)
+    de = np.maximum(np.abs(e - (xs + 0.5)) - 0.5, 0.0)
+    assert cells.distance((n, e)) == pytest.approx(float(np.min(np.hypot(dn, de))))
+
+
+def test_world_clearance_and_collision_use_the_vehicle_radius() -> None:
+    world = World((BOX, CYLINDER))
+    assert world.clearance((10.0, 3.0), 0.0) == pytest.approx(1.0)
+    assert not world.collides((10.0, 3.0), 0.4, 0.0)
+    assert world.collides((10.0, 2.3), 0.4, 0.0)
+    assert world.clearance((100.0, 100.0), 0.0) == pytest.approx(
+        math.hypot(100.0 - 11.0, 100.0 - 2.0)
+    )
