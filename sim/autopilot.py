@@ -128,12 +128,10 @@ class Autopilot:
             messages = parser.parse_buffer(datagram) or []
         except Exception:  # pymavlink raises bare MAVError and friends on hostile input
             messages = []
-        if parser.total_receive_errors or not messages:
-            self.counters["malformed"] += 1
-        for message in messages:
-            if isinstance(message, mavlink.MAVLink_bad_data):
-                self.counters["malformed"] += 1
-                continue
+        good = [m for m in messages if not isinstance(m, mavlink.MAVLink_bad_data)]
+        if parser.total_receive_errors or len(good) < len(messages) or not good:
+            self.counters["malformed"] += 1  # once per datagram
+        for message in good:
             try:
                 self._dispatch(message, now)
             except (ValueError, TypeError, OverflowError):  # NaN where a number must be whole
@@ -261,7 +259,9 @@ class Autopilot:
             self.intervals[message_id] = math.inf
         else:
             self.intervals[message_id] = interval_us / 1e6
-        self.due[message_id] = now
+        self.due[message_id] = now + (
+            0.0 if math.isfinite(self.intervals[message_id]) else math.inf
+        )
         return True
 
     def _arm(self, arm: bool, force: bool, now: float) -> bool:
@@ -277,16 +277,15 @@ class Autopilot:
             return True
         if not self.on_ground and not force:
             return False
-        self._disarm()
+        self._disarm(now, "disarm command")
         return True
 
-    def _disarm(self) -> None:
+    def _disarm(self, now: float, why: str) -> None:
         self.armed = False
         position = self.state.position.copy()
         position[2] = 0.0
         self.state = replace(self.state, position=position, velocity=np.zeros(3))
-        self.mode = HOLD
-        self.hold_point = position.copy()
+        self._set_mode(HOLD, now, why)
         self._heartbeat()
 
     def _param_value(self, name: str) -> None:
@@ -367,8 +366,8 @@ class Autopilot:
             return Setpoint(position=np.array([*self.hold_point[:2], altitude]))
         if self.rtl_phase == "return":
             if np.hypot(*(position[:2] - home[:2])) < 0.3:
-                self.hold_point = np.array([*home[:2], position[2]])
                 self._set_mode(LAND, now, "rtl home reached")
+                self.hold_point = np.array([*home[:2], position[2]])  # land on home itself
             return Setpoint(position=np.array([*home[:2], position[2]]))
         return Setpoint(position=self.hold_point)
 
@@ -393,7 +392,7 @@ class Autopilot:
         if self.on_ground and self.mode == LAND:
             self.landed_since = self.landed_since if self.landed_since is not None else t
             if t - self.landed_since >= self.config.disarm_after_land_s:
-                self._disarm()
+                self._disarm(t, "landed: auto-disarm")
         else:
             self.landed_since = t if self.on_ground else None
 

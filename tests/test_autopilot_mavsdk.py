@@ -40,7 +40,7 @@ def test_a_whole_flight_with_telemetry_that_agrees_with_truth() -> None:
             home = await first(tel.subscribe_home(), lambda h: math.isfinite(h.latitude_deg), 10)
             assert abs(home.relative_altitude_m) < 0.5
             await take_off(d, server)
-            assert truth.mode_name == "HOLD"
+            assert truth.mode_name == (await tel.flight_mode()).name == "HOLD"
             assert truth.state.position[2] < -(ALTITUDE - 0.15)
 
             # Offboard: refused without a stream, accepted after streaming for the warm-up.
@@ -50,6 +50,8 @@ def test_a_whole_flight_with_telemetry_that_agrees_with_truth() -> None:
             await condition(lambda: truth.setpoint_time - began >= 1.05, 5)
             await off.start()
             await first(tel.subscribe_flight_mode(), lambda m: m.name == "OFFBOARD", 3)
+            assert truth.mode_name == "OFFBOARD"
+            assert (await tel.landed_state()).name == "IN_AIR"
 
             target = np.array([7.0, 2.0, -ALTITUDE])
             await off.set_position_ned(PositionNedYaw(*target, 90.0))

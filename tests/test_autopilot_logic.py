@@ -1,0 +1,182 @@
+"""The autopilot stub's rules on a simulated clock, fed real MAVLink packets (no sockets)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from pymavlink.dialects.v20 import common as mavlink
+
+from sim.autopilot import HOLD, LAND, OFFBOARD, RTL, Autopilot, AutopilotConfig
+
+GCS_SYSID, GCS_COMPID = 245, 190
+POSITION_ONLY = 0x9F8
+VELOCITY_ONLY = 0x9C7
+
+
+class Capture:
+    def __init__(self) -> None:
+        self.packets: list[bytes] = []
+
+    def write(self, packet: bytes) -> None:
+        self.packets.append(packet)
+
+    def messages(self) -> list[object]:
+        parser = mavlink.MAVLink(None)
+        out = [m for p in self.packets for m in (parser.parse_buffer(p) or [])]
+        self.packets.clear()
+        return out
+
+
+class Harness:
+    """An autopilot, a client's MAVLink encoder, and a clock that moves only when told."""
+
+    def __init__(self, **config: object) -> None:
+        self.out = Capture()
+        self.now = 100.0
+        self.ap = Autopilot(AutopilotConfig(**config), self.out, self.now)  # type: ignore[arg-type]
+        self.client = mavlink.MAVLink(None, srcSystem=GCS_SYSID, srcComponent=GCS_COMPID)
+
+    def send(self, message: object) -> None:
+        self.ap.receive(message.pack(self.client), self.now)  # type: ignore[attr-defined]
+
+    def command(self, command: int, *params: float) -> int:
+        p = list(params) + [math.nan] * (7 - len(params))
+        self.send(self.client.command_long_encode(1, 1, command, 0, *p))
+        (ack,) = [m for m in self.out.messages() if m.get_type() == "COMMAND_ACK"]
+        assert ack.command == command
+        assert (ack.target_system, ack.target_component) == (GCS_SYSID, GCS_COMPID)
+        return int(ack.result)
+
+    def setpoint(
+        self,
+        mask: int,
+        n: float = 0.0,
+        e: float = 0.0,
+        d: float = 0.0,
+        vn: float = 0.0,
+        ve: float = 0.0,
+        vd: float = 0.0,
+    ) -> None:
+        self.send(
+            self.client.set_position_target_local_ned_encode(
+                0, 1, 1, mavlink.MAV_FRAME_LOCAL_NED, mask, n, e, d, vn, ve, vd, 0, 0, 0, 0, 0
+            )
+        )
+
+    def run(self, seconds: float, stream: tuple[int, ...] | None = None) -> None:
+        """Advance the clock; with ``stream``, send that setpoint at 20 Hz meanwhile."""
+        end = self.now + seconds
+        for tick in range(round(seconds / 0.01)):  # the real server's loop period
+            self.now = round(self.now + 0.01, 6)
+            if stream is not None and tick % 5 == 0:
+                self.setpoint(*stream)
+            self.ap.advance(self.now)
+        self.now = end
+
+    def airborne(self) -> None:
+        assert self.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1) == 0
+        assert self.command(mavlink.MAV_CMD_NAV_TAKEOFF) == 0
+        self.run(8.0)
+        assert self.ap.mode == HOLD
+
+    def offboard(self, n: float, e: float) -> None:
+        target = (POSITION_ONLY, n, e, -self.ap.params["MIS_TAKEOFF_ALT"])
+        self.run(1.1, stream=target)
+        assert self.command(mavlink.MAV_CMD_DO_SET_MODE, 129, 6, 0) == 0
+        self.run(8.0, stream=target)
+
+
+def test_takeoff_climbs_to_the_takeoff_altitude_then_holds() -> None:
+    h = Harness(takeoff_alt_m=4.0)
+    h.airborne()
+    assert h.ap.state.position[2] == pytest.approx(-4.0, abs=0.1)
+
+
+def test_offboard_loss_falls_back_to_hold_after_com_of_loss_t() -> None:
+    h = Harness(offboard_loss_s=0.7)
+    h.airborne()
+    h.offboard(5.0, 0.0)
+    assert h.ap.mode == OFFBOARD
+    last = h.ap.setpoint_time
+    h.run(2.0)
+    when, mode, why = h.ap.mode_changes[-1]
+    assert (mode, why) == ("HOLD", "offboard setpoints lost (COM_OF_LOSS_T)")
+    assert 0.7 <= when - last <= 0.7 + 0.02  # to the physics step
+
+
+def test_offboard_needs_a_warm_stream_and_an_armed_vehicle() -> None:
+    h = Harness()
+    h.setpoint(POSITION_ONLY)
+    rejected = int(mavlink.MAV_RESULT_TEMPORARILY_REJECTED)
+    assert h.command(mavlink.MAV_CMD_DO_SET_MODE, 1, 6, 0) == rejected  # disarmed
+    h.airborne()
+    h.run(0.3, stream=(POSITION_ONLY, 0.0, 0.0, -2.5))
+    assert h.command(mavlink.MAV_CMD_DO_SET_MODE, 129, 6, 0) == rejected  # stream too young
+    h.run(0.8, stream=(POSITION_ONLY, 0.0, 0.0, -2.5))
+    assert h.command(mavlink.MAV_CMD_DO_SET_MODE, 129, 6, 0) == 0
+
+
+def test_rtl_climbs_flies_home_and_lands() -> None:
+    h = Harness(start=(2.0, 3.0), takeoff_alt_m=3.0)
+    h.airborne()
+    h.offboard(12.0, -5.0)
+    assert np.hypot(*(h.ap.state.position[:2] - (12.0, -5.0))) < 0.3
+    assert h.command(mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH) == 0
+    assert h.ap.mode == RTL
+    h.run(25.0)
+    assert [m for _, m, _ in h.ap.mode_changes][-3:] == ["RTL", "LAND", "HOLD"]
+    assert np.hypot(*(h.ap.state.position[:2] - (2.0, 3.0))) < 0.3
+    assert not h.ap.armed  # disarmed after landing, as PX4 does
+
+
+def test_land_command_lands_where_it_is() -> None:
+    h = Harness()
+    h.airborne()
+    assert h.command(mavlink.MAV_CMD_NAV_LAND) == 0
+    assert h.ap.mode == LAND
+    h.run(10.0)
+    assert h.ap.on_ground
+    assert not h.ap.armed
+
+
+def test_message_intervals_are_honoured() -> None:
+    h = Harness()
+    h.out.messages()
+    assert h.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 32, 100_000) == 0  # LOCAL_POSITION 10 Hz
+    assert h.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 30, -1) == 0  # ATTITUDE off
+    h.run(2.0)
+    kinds = [m.get_type() for m in h.out.messages()]
+    assert kinds.count("LOCAL_POSITION_NED") == pytest.approx(20, abs=1)
+    assert kinds.count("ATTITUDE") == 0
+    assert kinds.count("GLOBAL_POSITION_INT") == pytest.approx(100, abs=2)  # default 50 Hz
+    assert kinds.count("HEARTBEAT") == pytest.approx(2, abs=1)
+
+
+def test_requested_messages_and_parameters_are_answered() -> None:
+    h = Harness(takeoff_alt_m=3.0)
+    assert h.command(mavlink.MAV_CMD_REQUEST_MESSAGE, 242) == 0
+    assert h.command(mavlink.MAV_CMD_REQUEST_MESSAGE, 148) == 0
+    h.send(h.client.param_set_encode(1, 1, b"MIS_TAKEOFF_ALT", 6.5, mavlink.MAV_PARAM_TYPE_REAL32))
+    (value,) = [m for m in h.out.messages() if m.get_type() == "PARAM_VALUE"]
+    assert (value.param_id, value.param_value) == ("MIS_TAKEOFF_ALT", 6.5)
+    assert h.command(31999) == mavlink.MAV_RESULT_UNSUPPORTED
+
+
+def test_bad_input_is_counted_never_raised() -> None:
+    h = Harness()
+    h.send(h.client.command_long_encode(1, 1, mavlink.MAV_CMD_REQUEST_MESSAGE, 0, *[math.nan] * 7))
+    h.setpoint(POSITION_ONLY, n=math.inf)
+    h.send(
+        h.client.set_position_target_local_ned_encode(
+            0, 1, 1, mavlink.MAV_FRAME_BODY_NED, POSITION_ONLY, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0
+        )
+    )
+    h.send(h.client.command_long_encode(9, 1, mavlink.MAV_CMD_NAV_LAND, 0, *[0.0] * 7))
+    h.ap.receive(b"\x00\x01\x02", h.now)
+    assert h.ap.counters["malformed"] == 2  # the NaN command and the junk
+    assert h.ap.counters["bad_setpoint"] == 1
+    assert h.ap.counters["unexpected"] == 1  # a body-frame setpoint
+    assert h.ap.counters["not_for_us"] == 1
+    assert h.ap.setpoint is None
