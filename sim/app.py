@@ -58,6 +58,8 @@ class Simulation:
         self._stack.callback(self.session.close)
         publisher = self.session.declare_publisher(self.key)
         self._stack.callback(publisher.undeclare)
+        token = self.session.liveliness().declare_token(self.key)  # the source is alive
+        self._stack.callback(token.undeclare)
         started = loop.time()
         autopilot = self.server.autopilot
 

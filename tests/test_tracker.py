@@ -1,0 +1,129 @@
+"""The filterpy tracker: covariance behaviour, following, gating, track life, crossings."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from companion.tracker import Tracker, TrackerConfig, motion, predict_all
+from companion.wire import DetectedObject, ObstacleReport
+
+
+def detection(n: float, e: float, sigma: float = 0.1) -> DetectedObject:
+    v = sigma**2
+    return DetectedObject(position_m=(n, e), size_m=(1.0, 1.0), covariance_m2=((v, 0.0), (0.0, v)))
+
+
+def report(seq: int, stamp: float, *objects: DetectedObject, source: str = "s") -> ObstacleReport:
+    return ObstacleReport(source=source, seq=seq, stamp_s=stamp, objects=objects)
+
+
+def confirmed_tracker(n: float = 0.0, e: float = 0.0) -> Tracker:
+    tracker = Tracker()
+    for k in range(3):
+        tracker.step([report(k, 0.1 * k, detection(n, e))], 0.1 * k)
+    return tracker
+
+
+def test_three_hits_confirm_a_track() -> None:
+    tracker = Tracker()
+    assert not tracker.step([report(0, 0.0, detection(1, 2))], 0.0)[0].confirmed
+    tracker.step([report(1, 0.1, detection(1, 2))], 0.1)
+    (track,) = tracker.step([report(2, 0.2, detection(1, 2))], 0.2)
+    assert track.confirmed
+    assert track.hits == 3
+
+
+def test_a_tentative_track_that_cannot_reach_m_of_n_is_dropped() -> None:
+    tracker = Tracker(TrackerConfig(confirm_hits=3, confirm_window=4))
+    tracker.step([report(0, 0.0, detection(1, 2))], 0.0)
+    tracker.step([report(1, 0.1)], 0.1)
+    assert len(tracker.tracks) == 1
+    tracker.step([report(2, 0.2)], 0.2)  # 1 hit, 2 scans left: 3 is out of reach
+    assert tracker.tracks == []
+
+
+def test_a_track_without_updates_is_deleted_after_its_time() -> None:
+    tracker = confirmed_tracker()
+    assert tracker.step([], 0.2 + 1.4)
+    assert tracker.step([], 0.2 + 1.6) == []
+
+
+@given(st.lists(st.floats(0.01, 2.0), min_size=1, max_size=10))
+def test_covariance_stays_symmetric_psd_and_grows_without_updates(gaps: list[float]) -> None:
+    tracker = confirmed_tracker()
+    now, last_trace = 0.2, -np.inf
+    for gap in gaps:
+        now += gap
+        (estimate,) = tracker.estimates(now)
+        p = estimate.covariance
+        np.testing.assert_allclose(p, p.T, atol=1e-12)
+        assert np.linalg.eigvalsh(p).min() >= -1e-12
+        assert np.trace(p) > last_trace
+        last_trace = float(np.trace(p))
+
+
+@given(st.floats(0.0, 3.0))
+def test_batch_prediction_equals_filterpy(dt: float) -> None:
+    tracker = confirmed_tracker()
+    (track,) = tracker.tracks
+    x, p = predict_all(tracker.tracks, track.time + dt, tracker.config.process_noise)
+    f, q = motion(dt, tracker.config.process_noise)
+    np.testing.assert_allclose(x[0], f @ track.filter.x, atol=1e-12)
+    np.testing.assert_allclose(p[0], f @ track.filter.P @ f.T + q, atol=1e-12)
+
+
+def test_a_constant_velocity_target_is_followed() -> None:
+    rng = np.random.default_rng(4)
+    tracker, errors = Tracker(), []
+    for k in range(80):
+        t = 0.1 * k
+        truth = np.array([2.0 + 1.5 * t, -1.0 - 0.5 * t])
+        noisy = truth + rng.normal(0.0, 0.1, 2)
+        (est,) = tracker.step([report(k, t, detection(*noisy))], t)
+        if k >= 20:
+            errors.append(np.hypot(*(np.array(est.position_m) - truth)))
+    assert np.sqrt(np.mean(np.square(errors))) < 0.1  # below the measurement noise
+    assert est.velocity_mps == pytest.approx((1.5, -0.5), abs=0.1)
+
+
+def test_gating_rejects_a_far_outlier() -> None:
+    tracker = confirmed_tracker()
+    before = tracker.tracks[0].filter.x.copy()
+    tracker.step([report(3, 0.3, detection(15.0, 0.0))], 0.3)
+    assert len(tracker.tracks) == 2  # the outlier started a tentative track of its own
+    track = tracker.tracks[0]
+    assert track.hits == 3
+    assert abs(track.filter.x[0] - before[0]) < 0.5
+
+
+def test_two_targets_crossing_keep_their_ids() -> None:
+    rng = np.random.default_rng(11)
+    tracker, owner = Tracker(), set()
+    for k in range(200):
+        t = 0.1 * k
+        a, b = np.array([t - 10.0, 0.0]), np.array([0.0, t - 10.0])  # cross at t = 10 s, 1 m/s
+        seen = [detection(*(p + rng.normal(0.0, 0.1, 2))) for p in (a, b)]
+        estimates = [e for e in tracker.step([report(k, t, *seen)], t) if e.confirmed]
+        if len(estimates) == 2:
+            owner.add(min(estimates, key=lambda e: np.hypot(*(np.array(e.position_m) - a))).id)
+    assert len(owner) == 1
+
+
+def test_dropping_a_source_deletes_the_tracks_only_it_saw() -> None:
+    tracker = Tracker()
+    for k in range(3):
+        tracker.step(
+            [
+                report(k, 0.1 * k, detection(0, 0), source="a"),
+                report(k, 0.1 * k, detection(0, 0), detection(30, 30), source="b"),
+            ],
+            0.1 * k,
+        )
+    assert len(tracker.tracks) == 2
+    tracker.drop_source("b")
+    (left,) = tracker.tracks
+    assert left.sources == {"a"}
+    assert left.filter.x[0] == pytest.approx(0.0, abs=0.5)
