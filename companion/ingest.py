@@ -85,14 +85,12 @@ class SourceHealth:
         return self.lost / total if total else 0.0
 
 
-def _finite(value: Any) -> bool:
-    if isinstance(value, float):
-        return math.isfinite(value)
-    if isinstance(value, dict):
-        return all(_finite(v) for v in value.values())
-    if isinstance(value, list):
-        return all(_finite(v) for v in value)
-    return True
+class _NotFiniteError(ValueError):
+    """Raised by the JSON reader on ``NaN``, ``Infinity`` or ``-Infinity``."""
+
+
+def _refuse_constant(name: str) -> float:
+    raise _NotFiniteError(name)
 
 
 def _rotate(vector: tuple[float, float], yaw: float) -> tuple[float, float]:
@@ -172,11 +170,11 @@ class Ingest:
         if len(payload) > c.max_payload_bytes:
             return Rejection("too_large", source, f"{len(payload)} bytes > {c.max_payload_bytes}")
         try:
-            data = json.loads(payload)
+            data = json.loads(payload, parse_constant=_refuse_constant)
+        except _NotFiniteError as exc:
+            return Rejection("not_finite", source, f"{exc} in the report")
         except (ValueError, UnicodeDecodeError) as exc:
             return Rejection("invalid_json", source, str(exc)[:120])
-        if not _finite(data):
-            return Rejection("not_finite", source, "NaN or infinity in the report")
         try:
             report = ObstacleReport.model_validate(data)
         except ValidationError as exc:

@@ -1,8 +1,11 @@
 """From payloads to tracks: ingest checks each report, the tracker fuses the objects.
 
-The stage the daemon runs for every batch off the wire: accepted reports go to the tracker in
-stamp order; their surface points are kept, with their stamps, as static evidence for the grid
-(not tracked); a source whose liveliness token disappears is dropped from both at once.
+The stage the daemon runs for every batch off the wire: every payload is judged; of the accepted
+reports, the newest of each source goes to the tracker (in stamp order). A batch holds several
+reports of one source only when the loop has fallen behind, and then the older scans are
+superseded by the newer one (counted): the obstacle picture stays current instead of queueing.
+Surface points are kept, with their stamps, as static evidence for the grid (not tracked); a
+source whose liveliness token disappears is dropped from all of it at once.
 """
 
 from __future__ import annotations
@@ -34,17 +37,23 @@ class Perception:
         self.tracker = tracker
         self.evidence: deque[Evidence] = deque(maxlen=evidence_limit)
         self.estimates: list[TrackEstimate] = []
+        self.superseded = 0
+        """Accepted reports not fused because a newer one of their source came in the same batch."""
 
     def take(
         self, items: Iterable[tuple[str, bytes]], now: float
     ) -> list[ObstacleReport | Rejection]:
         """Judge ``(source, payload)`` pairs, track the accepted ones; return every verdict."""
         verdicts = [self.ingest.accept(source, payload, now) for source, payload in items]
-        reports = [v for v in verdicts if isinstance(v, ObstacleReport)]
-        for r in reports:
+        newest: dict[str, ObstacleReport] = {}
+        for v in verdicts:
+            if isinstance(v, ObstacleReport):
+                self.superseded += v.source in newest
+                newest[v.source] = v  # accepted in sequence order: later is newer
+        for r in newest.values():
             if r.points_m:
                 self.evidence.append(Evidence(r.source, r.stamp_s, r.points_m))
-        self.estimates = self.tracker.step(reports, now)
+        self.estimates = self.tracker.step(newest.values(), now)
         return verdicts
 
     def drop_source(self, source: str) -> None:
@@ -56,6 +65,7 @@ class Perception:
 
     def status(self, now: float) -> dict[str, Any]:
         return self.ingest.status(now) | {
+            "superseded": self.superseded,
             "tracks": len(self.tracker.tracks),
             "confirmed_tracks": sum(t.confirmed for t in self.tracker.tracks),
         }

@@ -4,14 +4,17 @@ Each track is a constant-velocity filter in the horizontal plane, state ``[n, e,
 ``F = [[I, dt I], [0, I]]`` with ``dt`` from the report stamps, and white-acceleration process
 noise of spectral density ``q``: ``Q = q [[dt^3/3 I, dt^2/2 I], [dt^2/2 I, dt I]]``
 (Bar-Shalom, Li & Kirubarajan 2001, sec. 6.2). A detection measures the position with the
-report's covariance, else the configured sigma; a velocity the sensor reports starts a new
-track's velocity (a filter has one measurement size, and positions carry the motion anyway).
+report's covariance, else the configured sigma; a velocity the sensor reports is a second 2-D
+measurement, applied as a sequential update (equal to one joint update for independent noise).
 
 Association per report: a detection may update a track only inside its gate (squared Mahalanobis
-distance ``y^T S^-1 y`` below the chi-square bound); the assignment minimising the total distance
+distance ``y^T S^-1 y`` below the chi-square bound, for the position and, when reported, for the
+velocity, which tells crossing targets apart); the assignment minimising the total distance
 is solved globally (scipy's ``linear_sum_assignment``). Track life: tentative until ``M`` hits
 in the last ``N`` scans of the sources that see it, then confirmed; deleted after
-``delete_after_s`` without an update. Points are not tracked. Time only comes in as arguments.
+``delete_after_s`` without an update. A detection left unassigned starts a tentative track
+unless it lies within an existing track's footprint. Points are not tracked. Time only comes
+in as arguments.
 """
 
 from __future__ import annotations
@@ -33,6 +36,7 @@ from companion.wire import DetectedObject, ObstacleReport
 
 FloatArray = npt.NDArray[np.float64]
 H_POSITION = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]])
+H_VELOCITY = np.array([[0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]])
 NOT_ALLOWED = 1e12
 
 
@@ -46,13 +50,16 @@ class TrackerConfig(Section):
         0.2, gt=0, description="position noise when a report gives no covariance [m]"
     )
     velocity_sigma_mps: float = Field(
-        0.5, gt=0, description="uncertainty of a reported velocity that starts a track [m/s]"
+        0.3, gt=0, description="noise of a velocity the sensor reports [m/s]"
     )
     initial_speed_sigma_mps: float = Field(
         2.0, gt=0, description="velocity uncertainty of a new track [m/s]"
     )
     gate_chi2: float = Field(
-        13.8, gt=0, description="gate on the squared Mahalanobis distance (99.9 % for 2 dof)"
+        18.4,
+        gt=0,
+        description="gate on the squared Mahalanobis distance (99.99 % for 2 dof: a tighter "
+        "gate loses real detections over a long run and starts duplicate tracks)",
     )
     confirm_hits: int = Field(3, ge=1, description="M: hits that confirm a track")
     confirm_window: int = Field(5, ge=1, description="N: within this many scans")
@@ -91,6 +98,22 @@ def predict_all(tracks: Sequence[Track], now: float, q: float) -> tuple[FloatArr
     out_p[:, 2:, :2] = p21 + dt * p22 + q * dt**2 / 2.0 * eye
     out_p[:, 2:, 2:] = p22 + q * dt * eye
     return out_x, out_p
+
+
+@dataclass(frozen=True)
+class Measurement:
+    position: FloatArray
+    position_noise: FloatArray
+    velocity: FloatArray | None
+    velocity_noise: FloatArray
+
+
+def _mahalanobis(mean: FloatArray, cov: FloatArray, z: FloatArray, r: FloatArray) -> FloatArray:
+    """``y^T (C + R)^-1 y`` for every track (mean, cov) and measurement (z, R), all 2-D."""
+    s = cov[:, None] + r[None, :]  # (T, D, 2, 2)
+    y0, y1 = (z[None, :, :] - mean[:, None, :]).transpose(2, 0, 1)
+    a, b, d = s[..., 0, 0], s[..., 0, 1], s[..., 1, 1]
+    return np.asarray((d * y0 * y0 - 2.0 * b * y0 * y1 + a * y1 * y1) / (a * d - b * b))
 
 
 @dataclass
@@ -133,6 +156,8 @@ class Tracker:
     def __init__(self, config: TrackerConfig | None = None) -> None:
         self.config = config or TrackerConfig()
         self.tracks: list[Track] = []
+        self._position_noise = np.eye(2) * self.config.measurement_sigma_m**2
+        self._velocity_noise = np.eye(2) * self.config.velocity_sigma_mps**2
         self._ids = itertools.count(1)
 
     def step(self, reports: Iterable[ObstacleReport], now: float) -> list[TrackEstimate]:
@@ -183,11 +208,15 @@ class Tracker:
             track.filter.predict(F=f, Q=q)
             track.time = stamp
 
-    def _measurement(self, o: DetectedObject) -> tuple[FloatArray, FloatArray]:
-        """``(z, R)`` of a detection's position."""
-        if o.covariance_m2 is not None:
-            return np.array(o.position_m), np.array(o.covariance_m2, dtype=np.float64)
-        return np.array(o.position_m), np.eye(2) * self.config.measurement_sigma_m**2
+    def _measurement(self, o: DetectedObject) -> Measurement:
+        """Position (and velocity, when reported) with their noise."""
+        r = (
+            np.array(o.covariance_m2, dtype=np.float64)
+            if o.covariance_m2 is not None
+            else self._position_noise
+        )
+        velocity = None if o.velocity_mps is None else np.array(o.velocity_mps)
+        return Measurement(np.array(o.position_m), r, velocity, self._velocity_noise)
 
     def _scan(self, report: ObstacleReport) -> None:
         stamp = report.stamp_s
@@ -204,8 +233,10 @@ class Tracker:
         for i, track in enumerate(self.tracks):
             hit = i in matched
             if hit:
-                z, r = measurements[matched[i]]
-                track.filter.update(z, R=r)
+                m = measurements[matched[i]]
+                track.filter.update(m.position, R=m.position_noise, H=H_POSITION)
+                if m.velocity is not None:
+                    track.filter.update(m.velocity, R=m.velocity_noise, H=H_VELOCITY)
                 self._refresh(track, report.objects[matched[i]], report.source, stamp)
             if report.source in track.sources or hit:
                 track.window.append(hit)
@@ -214,23 +245,43 @@ class Tracker:
         self._judge_tentative()
         seen = set(matched.values())
         for j, o in enumerate(report.objects):
-            if j not in seen:
-                self.tracks.append(self._new_track(o, measurements[j], report.source, stamp))
+            if j not in seen and not self._inside_a_track(measurements[j].position):
+                self.tracks.append(self._new_track(measurements[j], o, report.source, stamp))
 
-    def _gated_costs(self, measurements: Sequence[tuple[FloatArray, FloatArray]]) -> FloatArray:
+    def _gated_costs(self, measurements: Sequence[Measurement]) -> FloatArray:
         """Squared Mahalanobis distances, tracks x detections; NOT_ALLOWED outside the gate."""
         cost = np.full((len(self.tracks), len(measurements)), NOT_ALLOWED)
         if not self.tracks or not measurements:
             return cost
-        x = np.stack([t.filter.x for t in self.tracks])[:, :2]  # (T, 2)
-        p = np.stack([t.filter.P for t in self.tracks])[:, :2, :2]  # (T, 2, 2)
-        z = np.stack([m[0] for m in measurements])  # (D, 2)
-        r = np.stack([m[1] for m in measurements])  # (D, 2, 2)
-        s = p[:, None] + r[None, :]  # (T, D, 2, 2): S = H P H^T + R
-        y0, y1 = (z[None, :, :] - x[:, None, :]).transpose(2, 0, 1)
-        a, b, d = s[..., 0, 0], s[..., 0, 1], s[..., 1, 1]
-        d2 = (d * y0 * y0 - 2.0 * b * y0 * y1 + a * y1 * y1) / (a * d - b * b)  # y^T S^-1 y
-        return np.where(d2 < self.config.gate_chi2, d2, NOT_ALLOWED)
+        x = np.stack([t.filter.x for t in self.tracks]).reshape(-1, 4)  # (T, 4)
+        p = np.stack([t.filter.P for t in self.tracks])  # (T, 4, 4)
+        gate = self.config.gate_chi2
+        d2 = _mahalanobis(
+            x[:, :2],
+            p[:, :2, :2],
+            np.stack([m.position for m in measurements]),
+            np.stack([m.position_noise for m in measurements]),
+        )
+        allowed = d2 < gate
+        moving = [j for j, m in enumerate(measurements) if m.velocity is not None]
+        if moving:
+            v2 = _mahalanobis(
+                x[:, 2:],
+                p[:, 2:, 2:],
+                np.stack([measurements[j].velocity for j in moving]),  # type: ignore[misc]
+                np.stack([measurements[j].velocity_noise for j in moving]),
+            )
+            d2[:, moving] += v2
+            allowed[:, moving] &= v2 < gate
+        return np.where(allowed, d2, NOT_ALLOWED)
+
+    def _inside_a_track(self, position: FloatArray) -> bool:
+        """A detection within an existing track's footprint is that object, never a new one."""
+        return any(
+            abs(position[0] - t.filter.x[0]) <= t.size_m[0] / 2
+            and abs(position[1] - t.filter.x[1]) <= t.size_m[1] / 2
+            for t in self.tracks
+        )
 
     def _refresh(self, track: Track, o: DetectedObject, source: str, stamp: float) -> None:
         w = self.config.size_smoothing
@@ -256,25 +307,15 @@ class Tracker:
             kept.append(t)
         self.tracks = kept
 
-    def _new_track(
-        self,
-        o: DetectedObject,
-        measurement: tuple[FloatArray, FloatArray],
-        source: str,
-        stamp: float,
-    ) -> Track:
-        z, r = measurement
+    def _new_track(self, m: Measurement, o: DetectedObject, source: str, stamp: float) -> Track:
         kf = KalmanFilter(dim_x=4, dim_z=2)
-        velocity = o.velocity_mps or (0.0, 0.0)
-        kf.x = np.array([z[0], z[1], *velocity])
-        sigma = (
-            self.config.velocity_sigma_mps
-            if o.velocity_mps
-            else self.config.initial_speed_sigma_mps
-        )
+        moving = m.velocity is not None
+        kf.x = np.concatenate((m.position, m.velocity if m.velocity is not None else np.zeros(2)))
         kf.P = np.zeros((4, 4))
-        kf.P[:2, :2] = r
-        kf.P[2:, 2:] = np.eye(2) * sigma**2
+        kf.P[:2, :2] = m.position_noise
+        kf.P[2:, 2:] = (
+            m.velocity_noise if moving else np.eye(2) * self.config.initial_speed_sigma_mps**2
+        )
         kf.H = H_POSITION
         track = Track(next(self._ids), kf, stamp, o.size_m, o.shape, stamp, stamp)
         track.sources.add(source)

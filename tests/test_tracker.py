@@ -99,17 +99,33 @@ def test_gating_rejects_a_far_outlier() -> None:
     assert abs(track.filter.x[0] - before[0]) < 0.5
 
 
-def test_two_targets_crossing_keep_their_ids() -> None:
-    rng = np.random.default_rng(11)
-    tracker, owner = Tracker(), set()
+def crossing(seed: int, with_velocity: bool) -> tuple[int, int]:
+    """Ids of the confirmed track nearest target A 2 s before and 2 s after a crossing."""
+    rng = np.random.default_rng(seed)
+    tracker, ids = Tracker(), []
     for k in range(200):
         t = 0.1 * k
         a, b = np.array([t - 10.0, 0.0]), np.array([0.0, t - 10.0])  # cross at t = 10 s, 1 m/s
-        seen = [detection(*(p + rng.normal(0.0, 0.1, 2))) for p in (a, b)]
+        seen = [
+            detection(*(p + rng.normal(0.0, 0.1, 2))).model_copy(
+                update={
+                    "velocity_mps": tuple(np.array(v) + rng.normal(0.0, 0.1, 2))
+                    if with_velocity
+                    else None
+                }
+            )
+            for p, v in ((a, (1.0, 0.0)), (b, (0.0, 1.0)))
+        ]
         estimates = [e for e in tracker.step([report(k, t, *seen)], t) if e.confirmed]
-        if len(estimates) == 2:
-            owner.add(min(estimates, key=lambda e: np.hypot(*(np.array(e.position_m) - a))).id)
-    assert len(owner) == 1
+        if k in (80, 120):
+            ids.append(min(estimates, key=lambda e: np.hypot(*(np.array(e.position_m) - a))).id)
+    return ids[0], ids[1]
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_two_targets_crossing_keep_their_ids_with_reported_velocity(seed: int) -> None:
+    before, after = crossing(seed, with_velocity=True)
+    assert before == after
 
 
 def test_dropping_a_source_deletes_the_tracks_only_it_saw() -> None:
