@@ -10,7 +10,6 @@ source whose liveliness token disappears is dropped from all of it at once.
 
 from __future__ import annotations
 
-from collections import deque
 from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Any
@@ -32,10 +31,11 @@ class Evidence:
 class Perception:
     """Ingest, tracker and point evidence; ``now`` always comes in from the caller."""
 
-    def __init__(self, ingest: Ingest, tracker: Tracker, evidence_limit: int = 256) -> None:
+    def __init__(self, ingest: Ingest, tracker: Tracker) -> None:
         self.ingest = ingest
         self.tracker = tracker
-        self.evidence: deque[Evidence] = deque(maxlen=evidence_limit)
+        self.evidence: list[Evidence] = []
+        """Point evidence accepted since the last :meth:`drain_evidence`."""
         self.estimates: list[TrackEstimate] = []
         self.superseded = 0
         """Accepted reports not fused because a newer one of their source came in the same batch."""
@@ -56,12 +56,15 @@ class Perception:
         self.estimates = self.tracker.step(newest.values(), now)
         return verdicts
 
+    def drain_evidence(self) -> list[Evidence]:
+        """The point evidence that arrived since the last call (the grid remembers it)."""
+        out, self.evidence = self.evidence, []
+        return out
+
     def drop_source(self, source: str) -> None:
         self.ingest.drop_source(source)
         self.tracker.drop_source(source)
-        self.evidence = deque(
-            (e for e in self.evidence if e.source != source), maxlen=self.evidence.maxlen
-        )
+        self.evidence = [e for e in self.evidence if e.source != source]
 
     def status(self, now: float) -> dict[str, Any]:
         return self.ingest.status(now) | {

@@ -1,7 +1,8 @@
 """The simulated obstacle sensor: scans the true world and publishes reports over Zenoh.
 
 Within range (and field of view, centred on the heading) it reports the discrete obstacles as
-objects (centre, velocity for moving ones, footprint, covariance) and map cells as surface points,
+objects (centre, velocity for moving ones, footprint, covariance) and map walls as points on
+their exposed faces (where a range sensor's returns lie),
 each scan stamped and numbered. Noise, dropout, false alarms and latency come from the scenario's
 ``[sensor]`` table, all drawn from one seeded generator, so a scan sequence repeats exactly.
 No occlusion: the sensor sees through obstacles (a simplification, conservative for planning).
@@ -93,7 +94,7 @@ class Sensor:
             )
         points: list[tuple[float, float]] = []
         if self.world.cells is not None and spec.max_points > 0:
-            surface = self.world.cells.surface_cells
+            surface = self.world.cells.surface_points
             near = surface[np.hypot(*(surface - np.asarray(position)).T) <= spec.range_m]
             keep = [p for p in near if self._visible(position, yaw, (p[0], p[1]))]
             kept = np.array(keep).reshape(-1, 2)

@@ -90,6 +90,7 @@ class CellMap:
     resolution: float
     _tree: cKDTree = field(init=False, repr=False)
     _centres: npt.NDArray[np.float64] = field(init=False, repr=False)
+    _faces: npt.NDArray[np.float64] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         padded = np.pad(self.blocked, 1, constant_values=False)
@@ -101,11 +102,24 @@ class CellMap:
         centres = (np.column_stack((ys, xs)) + 0.5) * self.resolution
         object.__setattr__(self, "_centres", centres)
         object.__setattr__(self, "_tree", cKDTree(centres if len(centres) else np.zeros((0, 2))))
+        faces = []
+        for dy, dx in ((-1, 0), (1, 0), (0, -1), (0, 1)):  # a face towards a free neighbour
+            open_side = (
+                inner
+                & ~padded[1 + dy : padded.shape[0] - 1 + dy, 1 + dx : padded.shape[1] - 1 + dx]
+            )
+            fy, fx = np.nonzero(open_side)
+            for along in (0.25, 0.75):  # two returns per exposed face
+                north = fy + 0.5 + 0.5 * dy + (along - 0.5) * (dx != 0)
+                east = fx + 0.5 + 0.5 * dx + (along - 0.5) * (dy != 0)
+                faces.append(np.column_stack((north, east)) * self.resolution)
+        object.__setattr__(self, "_faces", np.vstack(faces) if faces else np.zeros((0, 2)))
 
     @property
-    def surface_cells(self) -> npt.NDArray[np.float64]:
-        """Centres ``[north, east]`` of the blocked cells that touch free space."""
-        return self._centres
+    def surface_points(self) -> npt.NDArray[np.float64]:
+        """Points ``[north, east]`` on the faces of blocked cells that face free space: where a
+        range sensor's returns lie."""
+        return self._faces
 
     def occupied(self, point: Vector2) -> bool:
         y, x = int(point[0] // self.resolution), int(point[1] // self.resolution)

@@ -65,7 +65,7 @@ def test_map_cells_come_as_surface_points_within_range_and_budget() -> None:
     report = sensor.scan((15.0, 20.0), 0.0, 0.0, 0.0)
     assert len(report.points_m) == 5
     for n, e in report.points_m:
-        assert n == 20.5
+        assert n in (20.0, 21.0)  # on the wall's faces, not inside it
         assert np.hypot(n - 15.0, e - 20.0) <= 10.0
 
 

@@ -1,0 +1,65 @@
+"""The safety governor: every setpoint that leaves is finite and within the envelope."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from hypothesis import given
+from hypothesis import strategies as st
+
+from companion.governor import GovernorConfig, Setpoint, govern
+from companion.rolling_grid import Geofence
+
+CONFIG = GovernorConfig(max_speed_mps=3.0, max_vertical_mps=1.0, max_accel_mps2=2.0)
+FENCE = Geofence(-50.0, 50.0, -50.0, 50.0)
+DT = 0.05
+
+
+def open_space(n: float, e: float, dn: float, de: float) -> float:
+    return math.inf
+
+
+any_float = st.floats(allow_nan=True, allow_infinity=True, width=64)
+vector = st.lists(st.floats(-100, 100), min_size=3, max_size=3).map(np.array)
+
+
+@given(st.lists(any_float, min_size=7, max_size=7), vector, vector)
+def test_no_setpoint_leaves_outside_the_limits(
+    raw: list[float], position: np.ndarray, previous: np.ndarray
+) -> None:
+    previous = previous / max(1.0, float(np.linalg.norm(previous)))  # a sane last setpoint
+    candidate = Setpoint(np.array(raw[:3]), np.array(raw[3:6]), raw[6])
+    out = govern(candidate, position, previous, open_space, CONFIG, DT, FENCE).setpoint
+    assert out.finite()
+    assert math.hypot(out.velocity[0], out.velocity[1]) <= CONFIG.max_speed_mps + 1e-9
+    assert abs(out.velocity[2]) <= CONFIG.max_vertical_mps + 1e-9
+    if candidate.finite():
+        assert np.linalg.norm(out.velocity - previous) <= CONFIG.max_accel_mps2 * DT + 1e-9
+    if FENCE.contains(position[0], position[1]):
+        assert FENCE.contains(out.position[0], out.position[1])
+
+
+def test_non_finite_input_brakes_where_the_vehicle_is() -> None:
+    here = np.array([1.0, 2.0, -5.0])
+    out = govern(
+        Setpoint(np.array([np.nan, 0, 0]), np.zeros(3), 0.0),
+        here,
+        np.zeros(3),
+        open_space,
+        CONFIG,
+        DT,
+    )
+    assert out.reasons == ("non_finite",)
+    np.testing.assert_array_equal(out.setpoint.position, here)
+    np.testing.assert_array_equal(out.setpoint.velocity, np.zeros(3))
+
+
+@given(st.floats(0.0, 10.0), st.floats(0.1, 3.0))
+def test_it_keeps_the_braking_distance_to_what_is_ahead(free: float, speed: float) -> None:
+    here = np.array([0.0, 0.0, -5.0])
+    going = Setpoint(here, np.array([speed, 0.0, 0.0]), 0.0)
+    out = govern(going, here, going.velocity, lambda n, e, dn, de: free, CONFIG, DT)
+    v = out.setpoint.velocity[0]
+    assert v**2 / (2 * CONFIG.max_accel_mps2) <= max(free - CONFIG.braking_margin_m, 0.0) + 1e-9
+    assert out.setpoint.position[0] == v * DT  # the target moves with the velocity, no further
