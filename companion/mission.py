@@ -1,0 +1,146 @@
+"""The mission state machine, pure: what the daemon should be doing, and why it changed.
+
+``waiting_for_link -> ready -> arming -> takeoff -> navigating -> holding | landing -> landed``,
+with ``failsafe_hold`` reachable from every flying state. Start-up never arms by itself unless
+``auto_arm`` is configured. When the autopilot leaves OFFBOARD (the pilot or its own failsafe)
+the daemon does not fight it: it holds off (``holding``, reason ``pilot_override``) and re-enters
+only on a ``resume`` command. Each step returns the new state, the reason for a change, and the
+actions the shell must take.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from enum import StrEnum
+
+
+class Mode(StrEnum):
+    WAITING_FOR_LINK = "waiting_for_link"
+    READY = "ready"
+    ARMING = "arming"
+    TAKEOFF = "takeoff"
+    NAVIGATING = "navigating"
+    HOLDING = "holding"
+    FAILSAFE_HOLD = "failsafe_hold"
+    LANDING = "landing"
+    LANDED = "landed"
+
+
+FLYING = {Mode.TAKEOFF, Mode.NAVIGATING, Mode.HOLDING, Mode.FAILSAFE_HOLD, Mode.LANDING}
+OFFBOARD_MODES = {Mode.NAVIGATING, Mode.FAILSAFE_HOLD}
+"""States in which the daemon streams its own setpoints."""
+
+
+class Action(StrEnum):
+    ARM = "arm"
+    TAKEOFF = "takeoff"
+    START_OFFBOARD = "start_offboard"
+    HOLD = "hold"
+    LAND = "land"
+
+
+@dataclass(frozen=True)
+class Inputs:
+    """What the shell knows this tick."""
+
+    connected: bool
+    healthy: bool
+    armed: bool
+    in_air: bool
+    offboard: bool
+    """The autopilot reports OFFBOARD."""
+    altitude_m: float
+    goal_set: bool
+    goal_reached: bool
+    data_lost: bool
+    command: str | None = None
+    """``hold``, ``land``, ``resume`` or ``goal`` (a new goal arrived)."""
+
+
+@dataclass(frozen=True)
+class Mission:
+    mode: Mode = Mode.WAITING_FOR_LINK
+    reason: str = "start-up"
+    auto_arm: bool = False
+    altitude_m: float = 5.0
+    offboard_requested: bool = False
+    offboard_active: bool = False
+    """The autopilot has been in OFFBOARD since the daemon asked for it."""
+
+
+def _to(m: Mission, mode: Mode, reason: str, offboard: bool | None = None) -> Mission:
+    requested = m.offboard_requested if offboard is None else offboard
+    return replace(
+        m,
+        mode=mode,
+        reason=reason,
+        offboard_requested=requested,
+        offboard_active=m.offboard_active and requested,
+    )
+
+
+def step(m: Mission, i: Inputs) -> tuple[Mission, list[Action]]:
+    """The next state and the actions that take the vehicle there."""
+    if not i.connected:
+        if m.mode != Mode.WAITING_FOR_LINK:
+            return _to(m, Mode.WAITING_FOR_LINK, "autopilot link lost", False), []
+        return m, []
+    if m.mode == Mode.WAITING_FOR_LINK:
+        if not i.healthy:
+            return m, []
+        if i.in_air:  # the link came back mid-flight: hold, wait for the operator's resume
+            return _to(m, Mode.HOLDING, "link regained in flight", False), []
+        return _to(m, Mode.READY, "autopilot connected and healthy"), []
+
+    if i.command == "land" and m.mode in FLYING:
+        return _to(m, Mode.LANDING, "land command", False), [Action.LAND]
+    if i.command == "hold" and m.mode in FLYING and m.mode != Mode.LANDING:
+        return _to(m, Mode.HOLDING, "hold command", False), [Action.HOLD]
+
+    if m.mode in OFFBOARD_MODES and m.offboard_requested:
+        if i.offboard and not m.offboard_active:
+            m = replace(m, offboard_active=True)
+        elif m.offboard_active and not i.offboard and i.in_air:
+            return _to(m, Mode.HOLDING, "pilot_override", False), []
+
+    if m.mode == Mode.READY:
+        if i.in_air and i.goal_set and i.command in ("resume", "goal"):
+            return _to(m, Mode.NAVIGATING, "goal set in flight", True), [Action.START_OFFBOARD]
+        if m.auto_arm and i.goal_set and i.healthy:
+            return _to(m, Mode.ARMING, "auto_arm with a goal"), [Action.ARM]
+        return m, []
+    if m.mode == Mode.ARMING:
+        if i.armed:
+            return _to(m, Mode.TAKEOFF, "armed"), [Action.TAKEOFF]
+        return m, []
+    if m.mode == Mode.TAKEOFF:
+        if i.altitude_m >= m.altitude_m - 0.3:
+            return _to(m, Mode.NAVIGATING, "takeoff altitude reached", True), [
+                Action.START_OFFBOARD
+            ]
+        return m, []
+    if m.mode == Mode.NAVIGATING:
+        if i.data_lost:
+            return _to(m, Mode.FAILSAFE_HOLD, "obstacles_lost"), []
+        if i.goal_reached:
+            return _to(m, Mode.HOLDING, "goal reached", False), [Action.HOLD]
+        return m, []
+    if m.mode == Mode.FAILSAFE_HOLD:
+        if not i.data_lost:
+            return _to(m, Mode.NAVIGATING, "obstacle data back"), []
+        return m, []
+    if m.mode == Mode.HOLDING:
+        if i.command in ("resume", "goal") and i.goal_set and i.in_air:
+            return _to(m, Mode.NAVIGATING, f"{i.command} command", True), [Action.START_OFFBOARD]
+        if not i.in_air and not i.armed:
+            return _to(m, Mode.LANDED, "on the ground, disarmed"), []
+        return m, []
+    if m.mode == Mode.LANDING:
+        if not i.in_air and not i.armed:
+            return _to(m, Mode.LANDED, "landed and disarmed"), []
+        return m, []
+    if m.mode == Mode.LANDED:
+        if i.command == "goal" and m.auto_arm:
+            return _to(m, Mode.READY, "new goal"), []
+        return m, []
+    return m, []
