@@ -7,7 +7,7 @@ import sys
 from collections.abc import Sequence
 from typing import NoReturn
 
-from companion.commands import bench, plan
+from companion.commands import bench, plan, run
 
 
 class UsageError(Exception):
@@ -24,6 +24,7 @@ def build_parser() -> argparse.ArgumentParser:
     commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     plan.add_parser(commands)
     bench.add_parser(commands)
+    run.add_parsers(commands)
     return parser
 
 

@@ -59,10 +59,10 @@ class ControlSection(Section):
 class GeofenceSection(Section):
     """An axis-aligned box the vehicle stays inside, local frame [m]."""
 
-    north_min: float = -1_000.0
-    north_max: float = 1_000.0
-    east_min: float = -1_000.0
-    east_max: float = 1_000.0
+    north_min: float = Field(-1_000.0, description="southern edge [m]")
+    north_max: float = Field(1_000.0, description="northern edge [m]")
+    east_min: float = Field(-1_000.0, description="western edge [m]")
+    east_max: float = Field(1_000.0, description="eastern edge [m]")
 
     @model_validator(mode="after")
     def _ordered(self) -> GeofenceSection:
