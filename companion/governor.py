@@ -3,8 +3,8 @@
 Independent of the planner, in this order, each step adding its reason code when it acts:
 finite numbers (else ``non_finite``: brake), inside the geofence (``geofence``), horizontal speed
 within the limit (``speed_limit``), the change from the last setpoint within the acceleration
-limit over one tick (``accel_limit``), and stopping before the nearest occupied cell ahead:
-``|v| <= sqrt(2 a (d - margin))`` with ``d`` the free distance along the direction of travel
+limit over one tick (``accel_limit``; a brake to zero is not limited), and stopping before the
+nearest occupied cell ahead: ``|v| <= sqrt(2 a (d - margin))`` with ``d`` the free distance along the direction of travel
 (``braking_distance``). A brake setpoint holds the current position with zero velocity.
 
 The autopilot follows ``v_ff + K_p (p_sp - p)``, so a position target far ahead would drive the
@@ -108,7 +108,8 @@ def govern(
         reasons.append("speed_limit")
     change = velocity - previous_velocity
     step = float(np.linalg.norm(change))
-    if step > config.max_accel_mps2 * dt:
+    braking = not np.any(velocity)  # a stop is never rate-limited: stopping is always allowed
+    if step > config.max_accel_mps2 * dt and not braking:
         velocity = previous_velocity + change * (config.max_accel_mps2 * dt / step)
         reasons.append("accel_limit")
     speed = math.hypot(velocity[0], velocity[1])

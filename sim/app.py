@@ -49,6 +49,8 @@ class Simulation:
         self.server = AutopilotServer(autopilot_config(scenario, options.instance))
         self.sensor = Sensor(world, scenario.sensor)
         self.key = obstacle_key(options.prefix, options.vehicle, self.sensor.source)
+        self.started_at = 0.0
+        """The loop time the world's clock started (moving obstacles move from here)."""
         self._stack = contextlib.AsyncExitStack()
 
     async def __aenter__(self) -> Simulation:
@@ -60,19 +62,23 @@ class Simulation:
         self._stack.callback(publisher.undeclare)
         token = self.session.liveliness().declare_token(self.key)  # the source is alive
         self._stack.callback(token.undeclare)
-        started = loop.time()
+        started = self.started_at = loop.time()
         autopilot = self.server.autopilot
 
         def pose() -> tuple[tuple[float, float], float]:
             n, e, _ = autopilot.state.position
             return (float(n), float(e)), autopilot.state.yaw
 
-        task = asyncio.create_task(
+        self.sensor_task = asyncio.create_task(
             publish(self.sensor, publisher.put, pose, lambda: loop.time() - started, time.time),
             name="sensor",
         )
-        self._stack.push_async_callback(_cancel, task)
+        self._stack.push_async_callback(_cancel, self.sensor_task)
         return self
+
+    def stop_sensor(self) -> None:
+        """Fault injection: the sensor falls silent (its liveliness token stays)."""
+        self.sensor_task.cancel()
 
     async def __aexit__(self, *exc: object) -> None:
         await self._stack.aclose()

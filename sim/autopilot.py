@@ -15,7 +15,7 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import math
-from collections import Counter
+from collections import Counter, deque
 from dataclasses import dataclass, field, replace
 from typing import Any, Protocol, cast
 
@@ -105,6 +105,8 @@ class Autopilot:
         self.due = dict.fromkeys(self.intervals, now)
         self.counters: Counter[str] = Counter()
         self.unexpected_types: Counter[str] = Counter()
+        self.setpoint_log: deque[tuple[float, Setpoint]] = deque(maxlen=2000)
+        """The last setpoints received, with their times: what the companion really sent."""
         self.mode_changes: list[tuple[float, str, str]] = []
         """(time, mode, why) for every mode change."""
 
@@ -189,6 +191,7 @@ class Autopilot:
         self.setpoint = Setpoint(position, velocity, yaw)
         self.setpoint_time = now
         self.counters["setpoints"] += 1
+        self.setpoint_log.append((now, self.setpoint))
 
     def _ack(self, m: Any, result: int) -> None:
         self.mav.command_ack_send(m.command, result, 0, 0, m.get_srcSystem(), m.get_srcComponent())
@@ -501,19 +504,22 @@ class _Datagrams(asyncio.DatagramProtocol):
     def __init__(self, peer: tuple[str, int]) -> None:
         self.peers = {peer}
         self.transport: asyncio.DatagramTransport | None = None
-        self.inbox: list[tuple[bytes, float]] = []
         self.autopilot: Autopilot | None = None
+        self.muted = False
+        """A cut radio link: nothing in, nothing out (the vehicle flies on)."""
 
     def connection_made(self, transport: asyncio.BaseTransport) -> None:
         self.transport = cast(asyncio.DatagramTransport, transport)  # selector's is no subclass
 
     def datagram_received(self, data: bytes, addr: tuple[str | Any, int]) -> None:
+        if self.muted:
+            return
         self.peers.add((str(addr[0]), int(addr[1])))
         if self.autopilot is not None:
             self.autopilot.receive(data, asyncio.get_running_loop().time())
 
     def write(self, packet: bytes) -> None:
-        if self.transport is not None:
+        if self.transport is not None and not self.muted:
             for peer in self.peers:
                 self.transport.sendto(packet, peer)
 
@@ -540,8 +546,13 @@ class AutopilotServer:
         )
         self.autopilot = Autopilot(self.config, protocol, loop.time())
         protocol.autopilot = self.autopilot
+        self._protocol = protocol
         self._task = asyncio.create_task(self._run(), name=f"autopilot-{self.config.instance}")
         return self
+
+    def cut_link(self, cut: bool) -> None:
+        """Fault injection: drop every datagram both ways while ``cut``."""
+        self._protocol.muted = cut
 
     async def _run(self) -> None:
         loop = asyncio.get_running_loop()

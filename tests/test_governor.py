@@ -34,7 +34,7 @@ def test_no_setpoint_leaves_outside_the_limits(
     assert out.finite()
     assert math.hypot(out.velocity[0], out.velocity[1]) <= CONFIG.max_speed_mps + 1e-9
     assert abs(out.velocity[2]) <= CONFIG.max_vertical_mps + 1e-9
-    if candidate.finite():
+    if candidate.finite() and np.any(out.velocity):  # a brake to zero is exempt
         assert np.linalg.norm(out.velocity - previous) <= CONFIG.max_accel_mps2 * DT + 1e-9
     if FENCE.contains(position[0], position[1]):
         assert FENCE.contains(out.position[0], out.position[1])

@@ -1,0 +1,134 @@
+"""The daemon in the loop: real MAVSDK 4 over UDP loopback, real Zenoh on 127.0.0.1."""
+
+from __future__ import annotations
+
+import asyncio
+import math
+import time
+
+import numpy as np
+import pytest
+
+from companion.mission import Mode
+from companion.zenoh_session import open_session
+from sim.autopilot import HOLD
+from tests.aio import condition, run
+from tests.flying import flying
+from tests.zenoh_helpers import client_config
+
+
+@pytest.mark.parametrize(("name", "instance"), [("u-trap", 11), ("forest", 12)])
+def test_the_daemon_flies_the_scenario_to_the_goal_without_collision(
+    name: str, instance: int
+) -> None:
+    async def mission() -> None:
+        async with flying(name, instance) as f:
+            await condition(lambda: f.daemon.goal_reached, f.scenario.time_limit_s)
+            n, e, _ = f.truth.state.position
+            goal = f.scenario.goal.position
+            assert math.hypot(n - goal[0], e - goal[1]) < 1.0
+            assert f.min_clearance > f.scenario.vehicle.radius_m
+            assert f.daemon.stats.summary()["p50_ms"] < 50.0
+
+    run(mission(), timeout=240)
+
+
+def zero_velocity_since(truth: object, t0: float) -> float | None:
+    """When the stub first received a setpoint with no velocity after ``t0`` (its loop time)."""
+    for t, sp in truth.setpoint_log:  # type: ignore[attr-defined]
+        if t >= t0 and sp.velocity is not None and np.linalg.norm(sp.velocity) < 1e-6:
+            return float(t)
+    return None
+
+
+def test_sensor_silence_brakes_and_holds_within_the_configured_age() -> None:
+    async def silence() -> None:
+        async with flying("u-trap", 13) as f:
+            await f.navigating(speed=1.0)
+            stopped = time.monotonic()  # the simulator's loop clock is the monotonic clock
+            f.in_sim(f.sim.stop_sensor)
+            hold_after = f.daemon.config.staleness.hold_after_s
+            tick = 1.0 / f.daemon.config.control.rate_hz
+            await condition(
+                lambda: zero_velocity_since(f.truth, stopped) is not None, hold_after + 2.0
+            )
+            braked = zero_velocity_since(f.truth, stopped)
+            assert braked is not None
+            assert braked - stopped <= hold_after + tick + 0.05
+            assert "obstacles_lost" in f.daemon.reasons
+            await condition(lambda: f.daemon.mission.mode == Mode.FAILSAFE_HOLD, 1.0)
+
+    run(silence(), timeout=120)
+
+
+def test_a_stalled_tick_sends_a_brake_not_the_stale_setpoint() -> None:
+    async def stall() -> None:
+        async with flying("u-trap", 14) as f:
+            await f.navigating(speed=1.0)
+            d = f.daemon
+            original = d.pipeline.tick
+            stalled: dict[str, float] = {}
+
+            def hung(*args: object, **kwargs: object):  # type: ignore[no-untyped-def]
+                d.pipeline.tick = original
+                stalled["from"] = time.monotonic()
+                time.sleep(1.0)  # the fault: a tick that hangs for a second, blocking the loop
+                return original(*args, **kwargs)
+
+            d.pipeline.tick = hung
+            await condition(lambda: "from" in stalled and d.stats.stalls >= 1, 5.0)
+            await condition(lambda: zero_velocity_since(f.truth, stalled["from"]) is not None, 1.0)
+            braked = zero_velocity_since(f.truth, stalled["from"])
+            assert braked is not None
+            assert braked - stalled["from"] <= d.config.control.stall_s + 0.15
+            assert d.counters["stall_brakes"] >= 1
+
+    run(stall(), timeout=120)
+
+
+def test_a_lost_autopilot_link_is_waited_for_and_regained() -> None:
+    async def cut() -> None:
+        async with flying("u-trap", 15) as f:
+            await f.navigating(speed=1.0)
+            f.in_sim(f.sim.server.cut_link, True)
+            await condition(lambda: f.daemon.mission.mode == Mode.WAITING_FOR_LINK, 6.0)
+            f.in_sim(f.sim.server.cut_link, False)
+            await condition(lambda: f.daemon.mission.mode == Mode.HOLDING, 6.0)
+            assert f.daemon.mission.reason == "link regained in flight"
+
+    run(cut(), timeout=120)
+
+
+def test_the_pilots_hold_is_respected_until_a_resume_command() -> None:
+    async def pilot() -> None:
+        async with flying("u-trap", 16) as f:
+            await f.navigating(speed=1.0)
+            d, ap = f.daemon, f.truth
+            f.in_sim(ap._set_mode, HOLD, ap.time, "pilot switch")  # the RC switch, on the autopilot
+            await condition(lambda: d.mission.mode == Mode.HOLDING, 3.0)
+            assert d.mission.reason == "pilot_override"
+            requests = d.counters["action_start_offboard"]
+            loop = asyncio.get_running_loop()
+            until = loop.time() + 2.0
+            await condition(lambda: loop.time() >= until or ap.mode != HOLD, 3.0)
+            assert ap.mode == HOLD  # the daemon did not fight it
+            assert d.counters["action_start_offboard"] == requests
+            session = await loop.run_in_executor(
+                None, open_session, client_config(int(f.endpoint.rsplit(":", 1)[1]))
+            )
+            try:
+                await condition(
+                    lambda: _put_resume(session, d) or d.mission.mode == Mode.NAVIGATING,
+                    10.0,
+                    every=0.2,
+                )
+            finally:
+                session.close()
+            await condition(lambda: ap.mode_name == "OFFBOARD", 5.0)
+
+    run(pilot(), timeout=120)
+
+
+def _put_resume(session: object, daemon: object) -> bool:
+    session.put(f"{daemon.keys.prefix}/{daemon.keys.vehicle}/cmd/resume", b"{}")  # type: ignore[attr-defined]
+    return False
