@@ -4,8 +4,9 @@ Independent of the planner, in this order, each step adding its reason code when
 finite numbers (else ``non_finite``: brake), inside the geofence (``geofence``), horizontal speed
 within the limit (``speed_limit``), the change from the last setpoint within the acceleration
 limit over one tick (``accel_limit``; a brake to zero is not limited), and stopping before the
-nearest occupied cell ahead: ``|v| <= sqrt(2 a (d - margin))`` with ``d`` the free distance along the direction of travel
-(``braking_distance``). A brake setpoint holds the current position with zero velocity.
+nearest occupied cell ahead: ``|v| <= sqrt(2 a (d - margin))`` with ``d`` the free distance
+along the direction of travel (``braking_distance``). A brake setpoint holds the current
+position with zero velocity.
 
 The autopilot follows ``v_ff + K_p (p_sp - p)``, so a position target far ahead would drive the
 vehicle past any velocity cap: when the vehicle is to move, the horizontal target is placed one

@@ -35,7 +35,8 @@ def test_the_daemon_flies_the_scenario_to_the_goal_without_collision(
 
 def zero_velocity_since(truth: object, t0: float) -> float | None:
     """When the stub first received a setpoint with no velocity after ``t0`` (its loop time)."""
-    for t, sp in truth.setpoint_log:  # type: ignore[attr-defined]
+    log = list(truth.setpoint_log)  # type: ignore[attr-defined]  # one atomic copy: another thread appends
+    for t, sp in log:
         if t >= t0 and sp.velocity is not None and np.linalg.norm(sp.velocity) < 1e-6:
             return float(t)
     return None
