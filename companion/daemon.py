@@ -12,6 +12,7 @@ forever). Losing the autopilot link never ends the process: it waits for it to c
 from __future__ import annotations
 
 import asyncio
+import gc
 import json
 import logging
 import math
@@ -322,6 +323,9 @@ class Daemon:
                 while not await self.link.wait_for_autopilot(c.mavlink.connect_timeout_s):
                     log.warning("no autopilot on %s yet; still waiting", c.mavlink.url)
                 self.zenoh.announce(self.keys.alive)
+                # Everything built so far lives as long as the process: keep the collector from
+                # rescanning it, which otherwise costs the control tick ~10 ms pauses.
+                gc.freeze()
                 notify("READY=1")
                 if ready is not None:
                     ready.set()

@@ -4,10 +4,13 @@ Each tick, on the current occupancy:
 1. The target is the mission goal's cell, or, when the goal lies outside the window, the last
    window cell on the straight line towards it; if that is occupied or cut off, the reachable
    free cell nearest the goal.
-2. If the straight line to the target is free, it is the local goal (``direct``). Otherwise the
-   local goal is the point ``lookahead_m`` along an A* route to the target (``route``), so the
+2. If the straight line to the target is free, the local goal is on it, at most ``lookahead_m``
+   away (``direct``). Otherwise the
+   local goal is the point ``lookahead_m`` along an A* route to the target (``route``; searched
+   on cells twice the size first, a quarter of the work, then on the fine cells), so the
    potential field never faces a trap larger than its escape budget. The route is kept and
-   reused while its cells stay free, and refreshed every ``replan_s``.
+   reused while its cells stay free and it still leads near the target, refreshed every
+   ``replan_s``.
 3. The paper's potential field is descended from the vehicle to the local goal, placing virtual
    obstacles where it is trapped (``escape``); they are remembered on the grid. If the descent
    fails its budget the route itself is followed.
@@ -43,10 +46,14 @@ class NavigatorConfig(Section):
     )
     carrot_m: float = Field(1.5, gt=0, le=50, description="the setpoint heads this far down [m]")
     lookahead_m: float = Field(6.0, gt=0, le=200, description="local goal along the route [m]")
-    replan_s: float = Field(2.0, gt=0, le=60, description="the route is refreshed every [s]")
+    replan_s: float = Field(5.0, gt=0, le=60, description="the route is refreshed every [s]")
     goal_tolerance_m: float = Field(0.5, gt=0, le=10, description="goal reached within [m]")
     max_steps: int = Field(3000, gt=0, description="descent steps per tick [steps]")
     max_virtual_obstacles: int = Field(400, ge=0, description="escapes per tick [cells]")
+
+
+ROUTE_TARGET_SLACK_CELLS = 8
+"""A route is reused while its target cell is within this many cells of the new one."""
 
 
 @dataclass(frozen=True)
@@ -106,7 +113,8 @@ class Navigator:
         if target is None:
             return Decision(Setpoint.brake(position, yaw), None, (), ("no_free_cell",))
         if line_free(occupancy, start, target):
-            local, route_cells = target, [start, target]
+            local = toward(start, target, c.lookahead_m / grid.resolution)
+            route_cells = [start, local]
             reasons.append("direct")
             self.route = []
         else:
@@ -173,17 +181,57 @@ class Navigator:
         ox, oy = grid.origin
         world_target = (target[0] + ox, target[1] + oy)
         cells = [(i - ox, j - oy) for i, j in self.route]
-        fresh = now - self.route_time < self.config.replan_s and world_target == self.route_target
+        near = (
+            self.route_target is not None
+            and max(
+                abs(world_target[0] - self.route_target[0]),
+                abs(world_target[1] - self.route_target[1]),
+            )
+            <= ROUTE_TARGET_SLACK_CELLS
+        )  # a far goal's target cell slides with the window
+        fresh = now - self.route_time < self.config.replan_s and near
         if fresh and cells and all(grid.inside(c) and not occupancy[c[1], c[0]] for c in cells):
             nearest = min(
                 range(len(cells)),
                 key=lambda k: (cells[k][0] - start[0]) ** 2 + (cells[k][1] - start[1]) ** 2,
             )
             return [start, *cells[nearest + 1 :]]
-        result = astar.plan(Grid(occupancy), start, target)
-        self.route = [(x + ox, y + oy) for x, y in result.path] if result.reached else []
+        path = coarse_route(occupancy, start, target) or fine_route(occupancy, start, target)
+        self.route = [(x + ox, y + oy) for x, y in path]
         self.route_time, self.route_target = now, world_target
-        return list(result.path) if result.reached else []
+        return path
+
+
+def fine_route(occupancy: BoolGrid, start: Cell, target: Cell) -> list[Cell]:
+    result = astar.plan(Grid(occupancy), start, target)
+    return list(result.path) if result.reached else []
+
+
+def coarse_route(occupancy: BoolGrid, start: Cell, target: Cell) -> list[Cell]:
+    """A* on cells twice the size (a coarse cell is blocked if any of its four is: conservative),
+    a quarter of the nodes; the route is then drawn back on the fine cells, each coarse step
+    joined by a straight line that must be free. Empty when there is no such route (a gap
+    narrower than a coarse cell): the caller searches the fine grid then."""
+    h, w = occupancy.shape
+    pooled = np.zeros(((h + 1) // 2, (w + 1) // 2), dtype=np.bool_)
+    for dy in (0, 1):
+        for dx in (0, 1):
+            part = occupancy[dy::2, dx::2]
+            pooled[: part.shape[0], : part.shape[1]] |= part
+    cs, ct = (start[0] // 2, start[1] // 2), (target[0] // 2, target[1] // 2)
+    if pooled[cs[1], cs[0]] or pooled[ct[1], ct[0]]:
+        return []
+    result = astar.plan(Grid(pooled), cs, ct)
+    if not result.reached:
+        return []
+    corners = (
+        [start]
+        + [(min(2 * x + 1, w - 1), min(2 * y + 1, h - 1)) for x, y in result.path[1:-1]]
+        + [target]
+    )
+    if not all(line_free(occupancy, a, b) for a, b in itertools.pairwise(corners)):
+        return []
+    return corners
 
 
 def grid_virtual(grid: RollingGrid, now: float) -> BoolGrid:
@@ -230,6 +278,15 @@ def visible_carrot(occupancy: BoolGrid, path: list[Cell], cells: float) -> Cell:
             break
         carrot = b
     return carrot if carrot != path[0] or len(path) == 1 else path[1]
+
+
+def toward(start: Cell, target: Cell, cells: float) -> Cell:
+    """The cell on the straight line from ``start`` to ``target``, at most ``cells`` away."""
+    dx, dy = target[0] - start[0], target[1] - start[1]
+    length = math.hypot(dx, dy)
+    if length <= cells:
+        return target
+    return (start[0] + round(dx * cells / length), start[1] + round(dy * cells / length))
 
 
 def path_length_cells(path: list[Cell]) -> float:

@@ -9,14 +9,12 @@ value here, not an exception: older than ``slow_after_s`` the speed is halved
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
 from pydantic import Field
-from scipy import ndimage
 
 from companion.config import Section
 from companion.governor import FreeDistance, GovernorConfig, Setpoint, govern
@@ -121,7 +119,9 @@ class Pipeline:
                     candidate.yaw,
                 )
                 reasons.append("obstacles_stale")
-        free = free_distance_of(self.grid, occupancy)
+        top = self.governor.max_speed_mps
+        reach = top * top / (2.0 * self.governor.max_accel_mps2) + self.governor.braking_margin_m
+        free = free_distance_of(self.grid, occupancy, reach + self.grid.resolution)
         governed = govern(
             candidate, position, self.last_velocity, free, self.governor, self.dt, self.geofence
         )
@@ -129,32 +129,35 @@ class Pipeline:
         return Tick(governed.setpoint, (*reasons, *governed.reasons), decision, occupancy)
 
 
-def free_distance_of(grid: RollingGrid, occupancy: npt.NDArray[np.bool_]) -> FreeDistance:
-    """``free(n, e, dn, de)``: metres free ahead, marched on the distance to the occupancy.
+def free_distance_of(
+    grid: RollingGrid, occupancy: npt.NDArray[np.bool_], reach_m: float
+) -> FreeDistance:
+    """``free(n, e, dn, de)``: metres free ahead, sampling the occupancy every half cell out to
+    ``reach_m`` (beyond it nothing can matter this tick).
 
     From inside the inflated margin (not a collision: closer than radius + margin), moving
     out or along it is allowed a cell at a time, moving deeper is not.
     """
-    if not occupancy.any():
-        return lambda n, e, dn, de: math.inf
-    clearance = ndimage.distance_transform_edt(~occupancy) * grid.resolution
-    depth = ndimage.distance_transform_edt(occupancy) * grid.resolution
+    step = grid.resolution / 2
+    distances = np.arange(step, reach_m + step, step)
+
+    def occupied(
+        north: npt.NDArray[np.float64], east: npt.NDArray[np.float64]
+    ) -> npt.NDArray[np.bool_]:
+        x = np.floor(east / grid.resolution).astype(np.int64) - grid.origin[0]
+        y = np.floor(north / grid.resolution).astype(np.int64) - grid.origin[1]
+        inside = (x >= 0) & (x < grid.cells) & (y >= 0) & (y < grid.cells)
+        hit = np.zeros(len(x), dtype=np.bool_)
+        hit[inside] = occupancy[y[inside], x[inside]]
+        return hit
 
     def free(north: float, east: float, dn: float, de: float) -> float:
-        x, y = grid.to_cell(north, east)
-        if grid.inside((x, y)) and occupancy[y, x]:
-            ax, ay = grid.to_cell(north + dn * grid.resolution, east + de * grid.resolution)
-            outward = not grid.inside((ax, ay)) or depth[ay, ax] <= depth[y, x]
+        hits = occupied(north + dn * distances, east + de * distances)
+        if occupied(np.array([north]), np.array([east]))[0]:
+            # Inside the margin: a cell's step out, or along it, is allowed; deeper is not.
+            outward = not hits[:4].all()  # the next cell (two half-cell samples) is not all margin
             return 2.0 * grid.resolution if outward else 0.0
-        travelled = 0.0
-        for _ in range(64):
-            x, y = grid.to_cell(north + dn * travelled, east + de * travelled)
-            if not grid.inside((x, y)):
-                return travelled + grid.resolution
-            room = float(clearance[y, x])
-            if room <= 0.0:
-                return travelled
-            travelled += max(room - grid.resolution / 2, grid.resolution / 2)
-        return travelled
+        first = int(np.argmax(hits)) if hits.any() else len(distances)
+        return float(distances[first - 1]) if first > 0 else 0.0
 
     return free

@@ -7,8 +7,8 @@ whole cells and the remembered layers (point evidence, virtual obstacles, both s
 shifted with numpy slices, keeping the overlap and clearing what entered (Nav2's
 ``Costmap2D::updateOrigin``). Layers are painted in a configured order and combined by max:
 tracked objects inflated by the vehicle radius, a safety margin and ``k`` sigma of their position
-uncertainty (moving ones also along their predicted positions), point evidence younger than
-its decay time inflated the same way, virtual obstacles, and the geofence.
+uncertainty (moving ones over their whole sweep to the predicted position), point evidence
+younger than its decay time inflated the same way, virtual obstacles, and the geofence.
 """
 
 from __future__ import annotations
@@ -45,7 +45,6 @@ class GridConfig(Section):
     prediction_horizon_s: float = Field(
         1.5, ge=0, le=10, description="moving tracks are painted this far ahead [s]"
     )
-    prediction_step_s: float = Field(0.25, gt=0, le=5, description="... at this interval [s]")
     point_decay_s: float = Field(3.0, gt=0, description="point evidence is forgotten after [s]")
     virtual_decay_s: float = Field(
         20.0, gt=0, description="a virtual obstacle is forgotten after [s]"
@@ -185,44 +184,39 @@ class RollingGrid:
 
     def _paint_track(self, grid: BoolGrid, track: TrackEstimate) -> None:
         c = self.config
-        sigma = math.sqrt(max(float(np.linalg.eigvalsh(track.covariance[:2, :2]).max()), 0.0))
+        (a, b), (_, d) = track.covariance[:2, :2]
+        sigma = math.sqrt(max((a + d) / 2 + math.hypot((a - d) / 2, b), 0.0))  # largest eigen
         grow = self.radius + c.safety_margin_m + c.uncertainty_sigmas * sigma
         half_n, half_e = track.size_m[0] / 2 + grow, track.size_m[1] / 2 + grow
-        steps = [0.0]
-        speed = math.hypot(*track.velocity_mps)
-        if speed > 0.1 and c.prediction_horizon_s > 0:
-            count = int(c.prediction_horizon_s / c.prediction_step_s)
-            steps += [c.prediction_step_s * k for k in range(1, count + 1)]
-        for t in steps:
-            pn = track.position_m[0] + track.velocity_mps[0] * t
-            pe = track.position_m[1] + track.velocity_mps[1] * t
-            self._paint_shape(grid, pn, pe, half_n, half_e, track.shape == "circle", grow)
-
-    def _paint_shape(
-        self,
-        grid: BoolGrid,
-        pn: float,
-        pe: float,
-        half_n: float,
-        half_e: float,
-        circle: bool,
-        grow: float,
-    ) -> None:
+        pn, pe = track.position_m
+        vn, ve = track.velocity_mps
+        sweep = c.prediction_horizon_s if math.hypot(vn, ve) > 0.1 else 0.0
+        # The footprint swept from now to the horizon: the shape moved along a segment.
+        end_n, end_e = pn + vn * sweep, pe + ve * sweep
         r = self.resolution
-        y0 = max(math.floor((pn - half_n) / r) - self.origin[1], 0)
-        y1 = min(math.floor((pn + half_n) / r) - self.origin[1] + 1, self.cells)
-        x0 = max(math.floor((pe - half_e) / r) - self.origin[0], 0)
-        x1 = min(math.floor((pe + half_e) / r) - self.origin[0] + 1, self.cells)
+        y0 = max(math.floor((min(pn, end_n) - half_n) / r) - self.origin[1], 0)
+        y1 = min(math.floor((max(pn, end_n) + half_n) / r) - self.origin[1] + 1, self.cells)
+        x0 = max(math.floor((min(pe, end_e) - half_e) / r) - self.origin[0], 0)
+        x1 = min(math.floor((max(pe, end_e) + half_e) / r) - self.origin[0] + 1, self.cells)
         if y0 >= y1 or x0 >= x1:
             return
         n = (self.origin[1] + np.arange(y0, y1) + 0.5) * r - pn
         e = (self.origin[0] + np.arange(x0, x1) + 0.5) * r - pe
-        if circle:
-            inside = n[:, None] ** 2 + e[None, :] ** 2 <= half_n**2
+        dn, de = end_n - pn, end_e - pe
+        length2 = dn * dn + de * de
+        if length2 > 0:  # offset of each cell from the nearest point of the segment
+            t = np.clip((n[:, None] * dn + e[None, :] * de) / length2, 0.0, 1.0)
+            on = np.asarray(n[:, None] - t * dn, dtype=np.float64)
+            oe = np.asarray(e[None, :] - t * de, dtype=np.float64)
+        else:
+            on = np.asarray(n[:, None], dtype=np.float64)
+            oe = np.asarray(e[None, :], dtype=np.float64)
+        if track.shape == "circle":
+            inside = on**2 + oe**2 <= half_n**2
         else:  # a box grown by ``grow`` with rounded corners
-            dn = np.maximum(np.abs(n) - (half_n - grow), 0.0)
-            de = np.maximum(np.abs(e) - (half_e - grow), 0.0)
-            inside = dn[:, None] ** 2 + de[None, :] ** 2 <= grow**2 + 1e-12
+            qn = np.maximum(np.abs(on) - (half_n - grow), 0.0)
+            qe = np.maximum(np.abs(oe) - (half_e - grow), 0.0)
+            inside = qn**2 + qe**2 <= grow**2 + 1e-12
         grid[y0:y1, x0:x1] |= inside
 
 

@@ -79,7 +79,7 @@ def test_a_track_is_inflated_by_radius_margin_and_uncertainty() -> None:
 
 
 def test_a_moving_track_is_painted_along_its_predicted_positions() -> None:
-    g = grid_at(0.0, 0.0, prediction_horizon_s=1.0, prediction_step_s=0.5)
+    g = grid_at(0.0, 0.0, prediction_horizon_s=1.0)
     occupied = g.occupancy([track(-3.0, 0.0, v=(2.0, 0.0), size=0.2)], 0.0)
     x, y = g.to_cell(-1.0, 0.0)  # where it will be in 1 s
     assert occupied[y, x]
