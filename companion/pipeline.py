@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 from pydantic import Field
+from scipy import ndimage
 
 from companion.config import Section
 from companion.governor import FreeDistance, GovernorConfig, Setpoint, govern
@@ -135,11 +136,12 @@ def free_distance_of(
     """``free(n, e, dn, de)``: metres free ahead, sampling the occupancy every half cell out to
     ``reach_m`` (beyond it nothing can matter this tick).
 
-    From inside the inflated margin (not a collision: closer than radius + margin), moving
-    out or along it is allowed a cell at a time, moving deeper is not.
+    From inside the inflated margin (not a collision: closer than radius + margin), a step
+    that goes no deeper into it is allowed, a cell at a time.
     """
     step = grid.resolution / 2
     distances = np.arange(step, reach_m + step, step)
+    lazy: dict[str, npt.NDArray[np.float64]] = {}
 
     def occupied(
         north: npt.NDArray[np.float64], east: npt.NDArray[np.float64]
@@ -152,11 +154,16 @@ def free_distance_of(
         return hit
 
     def free(north: float, east: float, dn: float, de: float) -> float:
-        hits = occupied(north + dn * distances, east + de * distances)
-        if occupied(np.array([north]), np.array([east]))[0]:
-            # Inside the margin: a cell's step out, or along it, is allowed; deeper is not.
-            outward = not hits[:4].all()  # the next cell (two half-cell samples) is not all margin
+        x, y = grid.to_cell(north, east)
+        if grid.inside((x, y)) and occupancy[y, x]:
+            # Inside the margin: a cell's step is allowed where the depth into it does not grow.
+            if "depth" not in lazy:  # only here, and once per tick: it is a full transform
+                lazy["depth"] = ndimage.distance_transform_edt(occupancy)
+            depth = lazy["depth"]
+            ax, ay = grid.to_cell(north + dn * grid.resolution, east + de * grid.resolution)
+            outward = not grid.inside((ax, ay)) or depth[ay, ax] <= depth[y, x]
             return 2.0 * grid.resolution if outward else 0.0
+        hits = occupied(north + dn * distances, east + de * distances)
         first = int(np.argmax(hits)) if hits.any() else len(distances)
         return float(distances[first - 1]) if first > 0 else 0.0
 

@@ -19,6 +19,8 @@ from scipy.spatial import cKDTree
 from companion.polygon import ConvexPolygon
 
 Vector2 = tuple[float, float]
+SURFACE_SPACING_M = 0.25
+"""Spacing of the simulated surface returns along a wall [m]."""
 
 
 @dataclass(frozen=True)
@@ -103,13 +105,16 @@ class CellMap:
         object.__setattr__(self, "_centres", centres)
         object.__setattr__(self, "_tree", cKDTree(centres if len(centres) else np.zeros((0, 2))))
         faces = []
-        for dy, dx in ((-1, 0), (1, 0), (0, -1), (0, 1)):  # a face towards a free neighbour
+        # Returns every SURFACE_SPACING_M along each face that looks onto a free cell, corners
+        # included, as a scanning range sensor sees a wall.
+        count = max(2, math.ceil(self.resolution / SURFACE_SPACING_M) + 1)
+        for dy, dx in ((-1, 0), (1, 0), (0, -1), (0, 1)):
             open_side = (
                 inner
                 & ~padded[1 + dy : padded.shape[0] - 1 + dy, 1 + dx : padded.shape[1] - 1 + dx]
             )
             fy, fx = np.nonzero(open_side)
-            for along in (0.25, 0.75):  # two returns per exposed face
+            for along in np.linspace(0.0, 1.0, count):
                 north = fy + 0.5 + 0.5 * dy + (along - 0.5) * (dx != 0)
                 east = fx + 0.5 + 0.5 * dx + (along - 0.5) * (dy != 0)
                 faces.append(np.column_stack((north, east)) * self.resolution)
