@@ -1,0 +1,59 @@
+"""CPU of the whole daemon process while it flies: `companion run` against `python -m sim`.
+
+Starts the simulator (u-trap, instance 5) and the daemon as separate processes, as on a drone,
+and reads the daemon's user + system CPU time from /proc over 20 s of flight (from 8 s after
+start, past take-off). Run: ``python benchmarks/daemon_cpu.py``.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+INSTANCE = 5
+
+
+def cpu_seconds(pid: int) -> float:
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def main() -> None:
+    companion = Path(sys.executable).with_name("companion")
+    sim = subprocess.Popen(
+        [sys.executable, "-m", "sim", "u-trap", "--instance", str(INSTANCE)],
+        cwd=REPO,
+        stdout=subprocess.DEVNULL,
+    )
+    env = os.environ | {
+        "COMPANION_VEHICLE__ID": f"drone{INSTANCE}",
+        "COMPANION_MAVLINK__URL": f"udpin://0.0.0.0:{14540 + INSTANCE}",
+        "COMPANION_ZENOH__CONNECT": f'["tcp/127.0.0.1:{7447 + INSTANCE}"]',
+    }
+    daemon = subprocess.Popen(
+        [str(companion), "run", "--config", "configs/sim.toml", "--log-level", "WARNING"],
+        cwd=REPO,
+        env=env,
+    )
+    try:
+        time.sleep(8.0)  # start-up and take-off
+        before, began = cpu_seconds(daemon.pid), time.monotonic()
+        time.sleep(20.0)
+        used = cpu_seconds(daemon.pid) - before
+        share = 100.0 * used / (time.monotonic() - began)
+        print(
+            f"daemon process CPU over 20 s of flight at 20 Hz: {share:.1f} % of one core "
+            "(target under 15 %)"
+        )
+    finally:
+        for process in (daemon, sim):
+            process.terminate()
+            process.wait(10)
+
+
+if __name__ == "__main__":
+    main()
