@@ -12,8 +12,7 @@ from companion.config import GeneticConfig, PlannerConfig, load_toml
 from companion.planners import PLANNERS
 from companion.progress import ProgressBar
 from companion.references import available
-from companion.study import Sweep, run
-from companion.study_report import table, write
+from companion.study import Sweep
 
 DEFAULT_MOVINGAI = Path("../shared/benchmarks/movingai")
 QUICK_MAX_CELLS = 4096
@@ -103,6 +102,9 @@ def sweep_for(args: argparse.Namespace) -> Sweep:
 
 
 def run_bench(args: argparse.Namespace) -> int:
+    from companion.study import run  # the study and its plots load only for this command
+    from companion.study_report import table, write
+
     sweep = sweep_for(args)
     references = {} if args.no_reference else available()
     progress = ProgressBar() if not os.environ.get("COMPANION_NO_PROGRESS") else None

@@ -16,7 +16,6 @@ from companion.grid import Cell, Grid
 from companion.movingai import parse_map, parse_scenarios
 from companion.planners import PLANNERS
 from companion.planners.interface import PlanResult
-from companion.plotting import plot_plan
 
 
 def add_parser(commands: Any) -> None:
@@ -115,6 +114,8 @@ def run(args: argparse.Namespace) -> int:
     elapsed_ms = (time.perf_counter() - began) * 1e3
 
     if args.plot:
+        from companion.plotting import plot_plan  # matplotlib only when a picture is asked for
+
         plot_plan(grid, result, start, goal, args.plot, title, "lower" if args.example else "upper")
     if args.json:
         print(json.dumps(summary(result, elapsed_ms, task.optimal)))
