@@ -113,12 +113,16 @@ def validate(model: type[Model], data: dict[str, Any], source: str) -> Model:
         raise ConfigError(_describe(exc, source)) from None
 
 
+def read_toml(path: Path, error: type[ConfigError] = ConfigError) -> dict[str, Any]:
+    """The tables of a TOML file, or ``error`` with one line saying why it cannot be read."""
+    try:
+        return tomllib.loads(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise error(f"{path}: cannot read ({exc.strerror})") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise error(f"{path}: not valid TOML ({exc})") from None
+
+
 def load_toml(model: type[Model], path: Path) -> Model:
     """Read a TOML file into ``model``."""
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise ConfigError(f"{path}: cannot read ({exc.strerror})") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"{path}: not valid TOML ({exc})") from None
-    return validate(model, data, str(path))
+    return validate(model, read_toml(path), str(path))

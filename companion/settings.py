@@ -15,7 +15,7 @@ from typing import Any
 
 from pydantic import Field, model_validator
 
-from companion.config import ConfigError, PlannerConfig, Section, validate
+from companion.config import ConfigError, PlannerConfig, Section, read_toml, validate
 from companion.governor import GovernorConfig
 from companion.ingest import IngestConfig
 from companion.navigator import NavigatorConfig
@@ -119,11 +119,5 @@ def with_environment(data: dict[str, Any], environ: Mapping[str, str]) -> dict[s
 
 def load(path: Path, environ: Mapping[str, str] | None = None) -> CompanionConfig:
     """Read, override from the environment, check."""
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise ConfigError(f"{path}: cannot read ({exc.strerror})") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"{path}: not valid TOML ({exc})") from None
-    merged = with_environment(data, os.environ if environ is None else environ)
+    merged = with_environment(read_toml(path), os.environ if environ is None else environ)
     return validate(CompanionConfig, merged, str(path))

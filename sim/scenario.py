@@ -9,13 +9,12 @@ the scenario file.
 from __future__ import annotations
 
 import math
-import tomllib
 from pathlib import Path
 from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
-from companion.config import ConfigError
+from companion.config import ConfigError, read_toml
 from companion.movingai import MapFormatError, parse_map
 from companion.polygon import ConvexPolygon
 from sim.vehicle import Limits
@@ -141,12 +140,7 @@ def _key(loc: tuple[int | str, ...]) -> str:
 
 def load(path: Path) -> tuple[Scenario, World]:
     """Read and check a scenario file; raise :class:`ScenarioError` with one line."""
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise ScenarioError(f"{path}: cannot read ({exc.strerror})") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ScenarioError(f"{path}: not valid TOML ({exc})") from None
+    data = read_toml(path, ScenarioError)
     try:
         scenario = Scenario.model_validate(data)
     except ValidationError as exc:

@@ -35,6 +35,14 @@ def square_maps(draw: st.DrawFn) -> tuple[tuple[int, int], list[tuple[tuple[floa
     return (height, width), squares
 
 
+def painted(shape: tuple[int, int], squares: list[tuple[tuple[float, float], int]]) -> np.ndarray:
+    """The occupancy of ``squares`` on a grid of ``shape``."""
+    occupied = np.zeros(shape, dtype=np.bool_)
+    for centre, side in squares:
+        add_square(occupied, centre, side)
+    return occupied
+
+
 def direct_field(
     shape: tuple[int, int], squares: list[tuple[tuple[float, float], int]], goal: tuple[int, int]
 ) -> np.ndarray:
@@ -57,9 +65,7 @@ def test_distance_transform_field_equals_direct_formula(
 ) -> None:
     shape, squares = case
     goal = (data.draw(st.integers(0, shape[1] - 1)), data.draw(st.integers(0, shape[0] - 1)))
-    occupied = np.zeros(shape, dtype=np.bool_)
-    for centre, side in squares:
-        add_square(occupied, centre, side)
+    occupied = painted(shape, squares)
     if not occupied.any():  # every square fell outside the grid
         return
     field = PotentialField.build(occupied, goal, CONFIG)
@@ -78,9 +84,7 @@ def test_incremental_obstacles_equal_a_rebuild(
     extra: list[tuple[int, int]],
 ) -> None:
     shape, squares = case
-    occupied = np.zeros(shape, dtype=np.bool_)
-    for centre, side in squares:
-        add_square(occupied, centre, side)
+    occupied = painted(shape, squares)
     field = PotentialField.build(occupied, (0, 0), CONFIG)
     for x, y in extra:
         if x < shape[1] and y < shape[0]:
@@ -96,9 +100,7 @@ def test_repulsion_is_highest_on_obstacles(
     case: tuple[tuple[int, int], list[tuple[tuple[float, float], int]]],
 ) -> None:
     shape, squares = case
-    occupied = np.zeros(shape, dtype=np.bool_)
-    for centre, side in squares:
-        add_square(occupied, centre, side)
+    occupied = painted(shape, squares)
     field = PotentialField.build(occupied, (0, 0), CONFIG)
     rep = field.repulsion
     assert np.all(rep[occupied] == CONFIG.p_max)
