@@ -89,9 +89,7 @@ class Daemon:
             c.vehicle.altitude_m,
             c.control.rate_hz,
             c.geofence.fence(),
-        )
-        self.pipeline.navigator.planner = c.planner.model_copy(
-            update={"descent": self.pipeline.navigator.planner.descent}
+            c.planner,
         )
         self.mission = Mission(auto_arm=c.vehicle.auto_arm, altitude_m=c.vehicle.altitude_m)
         self.goal: tuple[float, float] | None = c.mission.goal

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from companion.ingest import Ingest, Rejection
-from companion.tracker import Tracker, TrackEstimate
+from companion.tracker import Tracker
 from companion.wire import ObstacleReport
 
 
@@ -36,7 +36,6 @@ class Perception:
         self.tracker = tracker
         self.evidence: list[Evidence] = []
         """Point evidence accepted since the last :meth:`drain_evidence`."""
-        self.estimates: list[TrackEstimate] = []
         self.superseded = 0
         """Accepted reports not fused because a newer one of their source came in the same batch."""
 
@@ -53,7 +52,7 @@ class Perception:
         for r in newest.values():
             if r.points_m:
                 self.evidence.append(Evidence(r.source, r.stamp_s, r.points_m))
-        self.estimates = self.tracker.step(newest.values(), now)
+        self.tracker.step(newest.values(), now)
         return verdicts
 
     def drain_evidence(self) -> list[Evidence]:

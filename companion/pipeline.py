@@ -17,7 +17,7 @@ import numpy.typing as npt
 from pydantic import Field
 from scipy import ndimage
 
-from companion.config import Section
+from companion.config import PlannerConfig, Section
 from companion.governor import FreeDistance, GovernorConfig, Setpoint, govern
 from companion.navigator import Decision, Navigator, NavigatorConfig
 from companion.perception import Evidence
@@ -72,10 +72,11 @@ class Pipeline:
         altitude_m: float,
         rate_hz: float,
         geofence: Geofence | None = None,
+        planner: PlannerConfig | None = None,
     ) -> Pipeline:
         return cls(
             RollingGrid(grid, radius_m, geofence),
-            Navigator(navigator),
+            Navigator(navigator, planner or PlannerConfig()),
             governor,
             staleness,
             altitude_m,

@@ -5,7 +5,7 @@ the payload and appends it to a bounded deque; one ``call_soon_threadsafe`` wake
 burst, so zenoh's receive thread never blocks. When the loop falls behind, the oldest items go
 first and are counted. Everything declared is undeclared before the session closes.
 
-Errors: :class:`LinkError` (here) wraps zenoh's ``ZError`` when a session cannot be opened.
+Errors: :class:`ZenohError` (here) wraps zenoh's ``ZError`` when a session cannot be opened.
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ import zenoh
 from companion.zenoh_session import ZenohConfig, open_session
 
 
-class LinkError(RuntimeError):
+class ZenohError(RuntimeError):
     """The Zenoh session could not be opened or used."""
 
 
@@ -126,7 +126,7 @@ class ZenohLink:
         try:
             session = await loop.run_in_executor(None, open_session, config)
         except zenoh.ZError as exc:
-            raise LinkError(f"cannot open the Zenoh session ({config.mode}): {exc}") from exc
+            raise ZenohError(f"cannot open the Zenoh session ({config.mode}): {exc}") from exc
         return cls(session, keys, loop)
 
     def subscribe(

@@ -23,6 +23,11 @@ SURFACE_SPACING_M = 0.25
 """Spacing of the simulated surface returns along a wall [m]."""
 
 
+def moved(center: Vector2, velocity: Vector2, t: float) -> Vector2:
+    """Where a shape moving at constant ``velocity`` from ``center`` is at time ``t``."""
+    return (center[0] + velocity[0] * t, center[1] + velocity[1] * t)
+
+
 @dataclass(frozen=True)
 class Box:
     """Axis-aligned rectangle: ``center`` and ``size`` along north and east."""
@@ -32,7 +37,7 @@ class Box:
     velocity: Vector2 = (0.0, 0.0)
 
     def center_at(self, t: float) -> Vector2:
-        return (self.center[0] + self.velocity[0] * t, self.center[1] + self.velocity[1] * t)
+        return moved(self.center, self.velocity, t)
 
     def distance(self, point: Vector2, t: float) -> float:
         cn, ce = self.center_at(t)
@@ -50,7 +55,7 @@ class Cylinder:
     velocity: Vector2 = (0.0, 0.0)
 
     def center_at(self, t: float) -> Vector2:
-        return (self.center[0] + self.velocity[0] * t, self.center[1] + self.velocity[1] * t)
+        return moved(self.center, self.velocity, t)
 
     def distance(self, point: Vector2, t: float) -> float:
         cn, ce = self.center_at(t)

@@ -8,7 +8,7 @@ import math
 import threading
 import time
 from collections.abc import AsyncIterator, Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 from companion.daemon import Daemon
@@ -31,7 +31,6 @@ class Flight:
     endpoint: str
     sim_thread: SimThread | None
     min_clearance: float = math.inf
-    samples: list[tuple[float, float, float]] = field(default_factory=list)
 
     def in_sim(self, fn: Callable[..., Any], *args: Any) -> None:
         """Fault injection on the simulator's own loop."""
@@ -158,5 +157,4 @@ async def _watch(flight: Flight) -> None:
             t = time.monotonic() - started
             clearance = flight.world.clearance((float(n), float(e)), t)
             flight.min_clearance = min(flight.min_clearance, clearance)
-            flight.samples.append((t, float(n), float(e)))
         await asyncio.sleep(0.05)

@@ -74,7 +74,7 @@ def test_reports_from_another_session_reach_the_tracker() -> None:
                 )
                 await condition(lambda: any(t.confirmed for t in perception.tracker.tracks), 10)
                 putter.task.cancel()
-                (track,) = perception.estimates
+                (track,) = perception.tracker.estimates(time.time())
                 assert track.position_m == pytest.approx((5.0, 1.0), abs=1e-6)
                 assert track.sources == ("lidar",)
                 assert perception.ingest.sources["lidar"].received >= 3
