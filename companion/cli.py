@@ -7,7 +7,7 @@ import sys
 from collections.abc import Sequence
 from typing import NoReturn
 
-from companion.commands import bench, plan, run
+from companion.commands import bench, plan, run, sim
 
 
 class UsageError(Exception):
@@ -25,6 +25,7 @@ def build_parser() -> argparse.ArgumentParser:
     plan.add_parser(commands)
     bench.add_parser(commands)
     run.add_parsers(commands)
+    sim.add_parsers(commands)
     return parser
 
 

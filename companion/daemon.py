@@ -22,18 +22,20 @@ import statistics
 import threading
 import time
 from collections import Counter, deque
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
+from companion.flight_log import TickRecord, tick_record
 from companion.governor import Setpoint
 from companion.ingest import Ingest
 from companion.mission import OFFBOARD_MODES, Action, Inputs, Mission, Mode, step
 from companion.perception import Perception
-from companion.pipeline import Pipeline, VehicleState
-from companion.settings import CompanionConfig
-from companion.tracker import Tracker
+from companion.pipeline import Tick, VehicleState
+from companion.settings import CompanionConfig, build_pipeline
+from companion.tracker import Tracker, TrackEstimate
 from companion.vehicle_link import LinkError, VehicleLink
 from companion.wire import ObstacleReport
 from companion.zenoh_link import Keys, ZenohLink
@@ -75,22 +77,21 @@ class LoopStats:
 class Daemon:
     """All the state of one running companion."""
 
-    def __init__(self, config: CompanionConfig) -> None:
+    def __init__(
+        self,
+        config: CompanionConfig,
+        recorder: Callable[[TickRecord], None] | None = None,
+        epoch: float = 0.0,
+    ) -> None:
+        """``recorder`` gets the flight-log record of every tick, stamped from ``epoch`` (a
+        loop time)."""
         self.config = config
+        self.recorder = recorder
+        self.epoch = epoch
         c = config
         self.keys = Keys(c.vehicle.prefix, c.vehicle.id)
         self.perception = Perception(Ingest(c.ingest), Tracker(c.tracker))
-        self.pipeline = Pipeline.build(
-            c.grid,
-            c.navigator,
-            c.governor,
-            c.staleness,
-            c.vehicle.radius_m,
-            c.vehicle.altitude_m,
-            c.control.rate_hz,
-            c.geofence.fence(),
-            c.planner,
-        )
+        self.pipeline = build_pipeline(c)
         self.mission = Mission(auto_arm=c.vehicle.auto_arm, altitude_m=c.vehicle.altitude_m)
         self.goal: tuple[float, float] | None = c.mission.goal
         self.commands: deque[str] = deque()
@@ -100,6 +101,12 @@ class Daemon:
         self.last_data_stamp = -math.inf
         self.last_tick = math.inf
         self.last_setpoint: Setpoint | None = None
+        self.last_result: tuple[Tick | None, Setpoint | None, list[TrackEstimate]] = (
+            None,
+            None,
+            [],
+        )
+        """This tick's pipeline result, the setpoint sent, the tracks it saw: for the log."""
         self.local_goal: tuple[float, float] | None = None
         self.reasons: tuple[str, ...] = ()
         self.goal_reached = False
@@ -191,6 +198,7 @@ class Daemon:
         self.pending = asyncio.get_running_loop().create_task(run(), name=name)
 
     async def tick(self, now: float) -> None:
+        self.last_result = (None, None, [])
         wall = time.time()
         self.mission, actions = step(self.mission, self._inputs(wall))
         self._act(actions, now)
@@ -199,9 +207,10 @@ class Daemon:
         if not streaming or not np.all(np.isfinite(tel.position)):
             return
         goal = self.goal if self.mission.mode == Mode.NAVIGATING else None
+        tracks = self.perception.tracker.estimates(wall)
         result = self.pipeline.tick(
             VehicleState(tel.position, tel.velocity, tel.yaw),
-            self.perception.tracker.estimates(wall),
+            tracks,
             self.perception.drain_evidence(),
             goal,
             wall - self.last_data_stamp,
@@ -214,9 +223,11 @@ class Daemon:
             if result.decision.virtual:
                 self.counters["escapes"] += 1
                 log.info("escape: %d virtual obstacles", len(result.decision.virtual))
+        self.last_result = (result, None, tracks)
         try:
             await self.link.send(result.setpoint)
             self.last_setpoint = result.setpoint
+            self.last_result = (result, result.setpoint, tracks)
         except LinkError as exc:
             self.counters["setpoint_failed"] += 1
             log.debug("setpoint: %s", exc)
@@ -237,6 +248,8 @@ class Daemon:
             await self.tick(began)
             elapsed = loop.time() - began
             self.stats.ticks.append(elapsed * 1e3)
+            if self.recorder is not None:
+                self.record(began, elapsed * 1e3)
             if elapsed > period:
                 self.stats.overruns += 1
             if began - last_ping >= 1.0:
@@ -246,6 +259,24 @@ class Daemon:
             if next_tick < loop.time():  # fell behind: do not burst to catch up
                 next_tick = loop.time()
             await asyncio.sleep(next_tick - loop.time())
+
+    def record(self, now: float, tick_ms: float) -> None:
+        assert self.recorder is not None
+        tel = self.link.telemetry
+        result, sent, tracks = self.last_result
+        self.recorder(
+            tick_record(
+                now - self.epoch,
+                self.mission.mode.value,
+                tel.position,
+                tel.velocity,
+                sent,
+                result,
+                self.pipeline.grid,
+                tracks,
+                tick_ms,
+            )
+        )
 
     def stall_guard(self) -> None:
         """On its own thread: a late tick means the stale setpoint is replaced by a brake."""

@@ -19,7 +19,7 @@ from companion.config import ConfigError, PlannerConfig, Section, read_toml, val
 from companion.governor import GovernorConfig
 from companion.ingest import IngestConfig
 from companion.navigator import NavigatorConfig
-from companion.pipeline import StalenessConfig
+from companion.pipeline import Pipeline, StalenessConfig
 from companion.rolling_grid import Geofence, GridConfig
 from companion.tracker import TrackerConfig
 from companion.zenoh_session import ZenohConfig
@@ -94,6 +94,21 @@ class CompanionConfig(Section):
     tracker: TrackerConfig = TrackerConfig()
     planner: PlannerConfig = PlannerConfig()
     mission: MissionSection = MissionSection()
+
+
+def build_pipeline(c: CompanionConfig) -> Pipeline:
+    """The control tick's stages as the configuration describes them."""
+    return Pipeline.build(
+        c.grid,
+        c.navigator,
+        c.governor,
+        c.staleness,
+        c.vehicle.radius_m,
+        c.vehicle.altitude_m,
+        c.control.rate_hz,
+        c.geofence.fence(),
+        c.planner,
+    )
 
 
 def _env_value(text: str) -> Any:

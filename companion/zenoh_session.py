@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import re
+import socket
 from pathlib import Path
 from typing import Literal
 
@@ -116,3 +117,10 @@ class ZenohConfig(Section):
 def open_session(config: ZenohConfig) -> zenoh.Session:
     """Open a session (blocks until connected when a client)."""
     return zenoh.open(zenoh.Config.from_json5(config.json5()))
+
+
+def free_local_port() -> int:
+    """A TCP port on 127.0.0.1 that nothing listens on now (for a listener started next)."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])

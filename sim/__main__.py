@@ -41,8 +41,7 @@ def main(argv: list[str] | None = None) -> int:
             zenoh = ZenohConfig(connect=[args.connect])
         else:
             zenoh = ZenohConfig(listen=[f"tcp/127.0.0.1:{ZENOH_BASE_PORT + args.instance}"])
-        options = SimOptions(resolve(args.scenario), args.instance, zenoh)
-        asyncio.run(run(options))
+        asyncio.run(run(resolve(args.scenario), SimOptions(args.instance, zenoh)))
     except (ConfigError, ValueError) as exc:
         print(f"python -m sim: error: {exc}", file=sys.stderr)
         return 2

@@ -6,12 +6,15 @@ import asyncio
 import contextlib
 import signal
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from companion.flight_log import TruthRecord
 from companion.wire import DEFAULT_PREFIX, obstacle_key
 from companion.zenoh_session import ZenohConfig, open_session
 from sim.autopilot import AutopilotConfig, AutopilotServer, ports
+from sim.recording import truth_record
 from sim.scenario import Scenario, load
 from sim.sensor import Sensor, publish
 from sim.world import World
@@ -19,7 +22,6 @@ from sim.world import World
 
 @dataclass(frozen=True)
 class SimOptions:
-    scenario: Path
     instance: int = 0
     zenoh: ZenohConfig = field(default_factory=ZenohConfig)
     prefix: str = DEFAULT_PREFIX
@@ -42,8 +44,16 @@ def autopilot_config(scenario: Scenario, instance: int) -> AutopilotConfig:
 class Simulation:
     """Autopilot and sensor for one scenario: ``async with Simulation(...) as sim:``."""
 
-    def __init__(self, options: SimOptions, scenario: Scenario, world: World) -> None:
+    def __init__(
+        self,
+        options: SimOptions,
+        scenario: Scenario,
+        world: World,
+        on_truth: Callable[[TruthRecord], None] | None = None,
+    ) -> None:
+        """``on_truth`` gets where the vehicle really is at every physics step while armed."""
         self.options = options
+        self.on_truth = on_truth
         self.scenario = scenario
         self.world = world
         self.server = AutopilotServer(autopilot_config(scenario, options.instance))
@@ -74,7 +84,18 @@ class Simulation:
             name="sensor",
         )
         self._stack.push_async_callback(_cancel, self.sensor_task)
+        if self.on_truth is not None:
+            truth = asyncio.create_task(self._record_truth(self.on_truth), name="truth")
+            self._stack.push_async_callback(_cancel, truth)
         return self
+
+    async def _record_truth(self, on_truth: Callable[[TruthRecord], None]) -> None:
+        loop = asyncio.get_running_loop()
+        autopilot = self.server.autopilot
+        while True:
+            if autopilot.armed:
+                on_truth(truth_record(loop.time() - self.started_at, autopilot.state, self.world))
+            await asyncio.sleep(autopilot.config.physics_dt_s)
 
     def stop_sensor(self) -> None:
         """Fault injection: the sensor falls silent (its liveliness token stays)."""
@@ -90,9 +111,9 @@ async def _cancel(task: asyncio.Task[None]) -> None:
         await task
 
 
-async def run(options: SimOptions) -> None:
-    """Run until SIGINT or SIGTERM, printing where everything listens."""
-    scenario, world = load(options.scenario)
+async def run(path: Path, options: SimOptions) -> None:
+    """Run scenario file ``path`` until SIGINT or SIGTERM, printing where everything listens."""
+    scenario, world = load(path)
     stop = asyncio.Event()
     loop = asyncio.get_running_loop()
     for sig in (signal.SIGINT, signal.SIGTERM):
@@ -100,7 +121,7 @@ async def run(options: SimOptions) -> None:
     async with Simulation(options, scenario, world) as sim:
         bind, peer = ports(options.instance)
         listen = sim.options.zenoh.listen if sim.options.zenoh.mode != "client" else []
-        print(f"scenario {scenario.name}: {options.scenario}", flush=True)
+        print(f"scenario {scenario.name}: {path}", flush=True)
         print(
             f"autopilot: MAVLink on udp 127.0.0.1:{bind}, sending to 127.0.0.1:{peer}, "
             f"sysid {1 + options.instance} (MAVSDK: udpin://0.0.0.0:{peer})",

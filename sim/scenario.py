@@ -138,6 +138,15 @@ def _key(loc: tuple[int | str, ...]) -> str:
     return out or "(top level)"
 
 
+def with_absolute_map(scenario: Scenario, base: Path) -> Scenario:
+    """``scenario`` with its map path made absolute (``base`` is the folder it was relative to),
+    so it can be rebuilt from anywhere (a flight log's header)."""
+    if scenario.world.map is None or scenario.world.map.is_absolute():
+        return scenario
+    world = scenario.world.model_copy(update={"map": (base / scenario.world.map).resolve()})
+    return scenario.model_copy(update={"world": world})
+
+
 def load(path: Path) -> tuple[Scenario, World]:
     """Read and check a scenario file; raise :class:`ScenarioError` with one line."""
     data = read_toml(path, ScenarioError)

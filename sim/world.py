@@ -1,7 +1,8 @@
 """The true world: obstacles in the horizontal plane, exact signed distances, collisions.
 
-Coordinates are ``[north, east]`` metres. Every shape answers ``distance(point, t)``: the signed
-Euclidean distance from ``point`` to its surface at time ``t`` (negative inside). The vehicle
+Coordinates are ``[north, east]`` metres. Every shape answers ``distance(points, t)``: the signed
+Euclidean distance from each point (an ``(..., 2)`` array) to its surface at time ``t``
+(negative inside), so one formula serves one position and a whole grid of them. The vehicle
 (a disc of radius ``r``) collides when the distance from its centre is below ``r``; its clearance
 is that distance.
 """
@@ -19,6 +20,9 @@ from scipy.spatial import cKDTree
 from companion.polygon import ConvexPolygon
 
 Vector2 = tuple[float, float]
+FloatArray = npt.NDArray[np.float64]
+NEAREST_CELLS = 9
+"""Surface cells whose edges are measured: the nearest edge is among the nearest few centres."""
 SURFACE_SPACING_M = 0.25
 """Spacing of the simulated surface returns along a wall [m]."""
 
@@ -39,11 +43,11 @@ class Box:
     def center_at(self, t: float) -> Vector2:
         return moved(self.center, self.velocity, t)
 
-    def distance(self, point: Vector2, t: float) -> float:
-        cn, ce = self.center_at(t)
-        qn = abs(point[0] - cn) - self.size[0] / 2
-        qe = abs(point[1] - ce) - self.size[1] / 2
-        return math.hypot(max(qn, 0.0), max(qe, 0.0)) + min(max(qn, qe), 0.0)
+    def distance(self, at: npt.ArrayLike, t: float) -> FloatArray:
+        p = np.asarray(at, dtype=np.float64)
+        q = np.abs(p - self.center_at(t)) - np.multiply(self.size, 0.5)
+        outside = np.hypot(np.maximum(q[..., 0], 0.0), np.maximum(q[..., 1], 0.0))
+        return np.asarray(outside + np.minimum(q.max(axis=-1), 0.0), dtype=np.float64)
 
 
 @dataclass(frozen=True)
@@ -57,9 +61,10 @@ class Cylinder:
     def center_at(self, t: float) -> Vector2:
         return moved(self.center, self.velocity, t)
 
-    def distance(self, point: Vector2, t: float) -> float:
-        cn, ce = self.center_at(t)
-        return math.hypot(point[0] - cn, point[1] - ce) - self.radius
+    def distance(self, at: npt.ArrayLike, t: float) -> FloatArray:
+        p = np.asarray(at, dtype=np.float64)
+        d = p - self.center_at(t)
+        return np.asarray(np.hypot(d[..., 0], d[..., 1]) - self.radius, dtype=np.float64)
 
 
 @dataclass(frozen=True)
@@ -76,17 +81,16 @@ class Polygon:
         n, e = self.shape.vertices.mean(axis=0)
         return (float(n), float(e))
 
-    def distance(self, point: Vector2, t: float) -> float:
-        p = np.array(point, dtype=np.float64)
-        g = self.shape.face_functions(p[0], p[1])
-        if np.all(g <= 0.0):
-            return float(g.max())
+    def distance(self, at: npt.ArrayLike, t: float) -> FloatArray:
+        p = np.asarray(at, dtype=np.float64)
+        inside = self.shape.face_functions(p[..., 0], p[..., 1]).max(axis=0)
         a = self.shape.vertices
-        b = np.roll(a, -1, axis=0)
-        ab = b - a
-        s = np.clip(np.einsum("ij,ij->i", p - a, ab) / np.einsum("ij,ij->i", ab, ab), 0.0, 1.0)
-        nearest = a + s[:, None] * ab
-        return float(np.min(np.hypot(*(p - nearest).T)))
+        ab = np.roll(a, -1, axis=0) - a
+        p = p[..., None, :]  # against every edge
+        s = np.clip(((p - a) * ab).sum(axis=-1) / (ab * ab).sum(axis=-1), 0.0, 1.0)
+        gap = p - (a + s[..., None] * ab)
+        outside = np.hypot(gap[..., 0], gap[..., 1]).min(axis=-1)
+        return np.asarray(np.where(inside <= 0.0, inside, outside), dtype=np.float64)
 
 
 @dataclass(frozen=True, eq=False)
@@ -131,24 +135,31 @@ class CellMap:
         range sensor's returns lie."""
         return self._faces
 
-    def occupied(self, point: Vector2) -> bool:
-        y, x = int(point[0] // self.resolution), int(point[1] // self.resolution)
+    def occupied(self, at: npt.ArrayLike) -> npt.NDArray[np.bool_]:
+        cells = np.floor(np.asarray(at, dtype=np.float64) / self.resolution).astype(np.int64)
         h, w = self.blocked.shape
-        return 0 <= y < h and 0 <= x < w and bool(self.blocked[y, x])
+        y, x = cells[..., 0], cells[..., 1]
+        inside = (y >= 0) & (y < h) & (x >= 0) & (x < w)
+        out = np.zeros(cells.shape[:-1], dtype=np.bool_)
+        out[inside] = self.blocked[y[inside], x[inside]]
+        return out
 
-    def distance(self, point: Vector2, t: float = 0.0) -> float:
-        """Exact distance to the nearest blocked cell (negative, to its edge, inside one)."""
+    def distance(self, at: npt.ArrayLike, t: float = 0.0) -> FloatArray:
+        """Distance to the nearest blocked cell's edge (negative inside one): the exact edge
+        distance to each of the nearest surface cells, which hold the nearest edge."""
+        p = np.asarray(at, dtype=np.float64)
         half = self.resolution / 2
-        if self.occupied(point):
-            qn = abs(point[0] % self.resolution - half) - half
-            qe = abs(point[1] % self.resolution - half) - half
-            return max(qn, qe)
         if not len(self._centres):
-            return math.inf
-        nearest, _ = self._tree.query(point)
-        candidates = self._tree.query_ball_point(point, nearest + half * math.sqrt(2.0))
-        q = np.abs(self._centres[candidates] - np.asarray(point)) - half
-        return float(np.min(np.hypot(np.maximum(q[:, 0], 0), np.maximum(q[:, 1], 0))))
+            return np.full(p.shape[:-1], math.inf)
+        k = min(NEAREST_CELLS, len(self._centres))
+        _, index = self._tree.query(p, k=k)
+        q = np.abs(self._centres[np.reshape(index, (*p.shape[:-1], k))] - p[..., None, :])
+        q -= half
+        outside = np.hypot(np.maximum(q[..., 0], 0), np.maximum(q[..., 1], 0)).min(axis=-1)
+        within = np.abs(np.mod(p, self.resolution) - half) - half
+        return np.asarray(
+            np.where(self.occupied(p), within.max(axis=-1), outside), dtype=np.float64
+        )
 
 
 Shape = Box | Cylinder | Polygon
@@ -161,12 +172,17 @@ class World:
     shapes: Sequence[Shape] = ()
     cells: CellMap | None = None
 
+    def clearances(self, at: npt.ArrayLike, t: float) -> FloatArray:
+        """Signed distance from each of ``p`` to the nearest obstacle surface at ``t``."""
+        p = np.asarray(at, dtype=np.float64)
+        nearest = np.full(p.shape[:-1], math.inf)
+        for shape in (*self.shapes, *((self.cells,) if self.cells is not None else ())):
+            nearest = np.minimum(nearest, shape.distance(p, t))
+        return nearest
+
     def clearance(self, point: Vector2, t: float) -> float:
         """Signed distance from ``point`` to the nearest obstacle surface at time ``t``."""
-        nearest = min((s.distance(point, t) for s in self.shapes), default=math.inf)
-        if self.cells is not None:
-            nearest = min(nearest, self.cells.distance(point, t))
-        return nearest
+        return float(self.clearances(point, t))
 
     def collides(self, point: Vector2, radius: float, t: float) -> bool:
         return self.clearance(point, t) < radius

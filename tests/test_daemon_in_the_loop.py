@@ -3,34 +3,16 @@
 from __future__ import annotations
 
 import asyncio
-import math
 import time
 
 import numpy as np
-import pytest
 
 from companion.mission import Mode
 from companion.zenoh_session import open_session
 from sim.autopilot import HOLD
 from tests.aio import condition, run
-from tests.flying import flying
+from tests.flying import flying, navigating
 from tests.zenoh_helpers import client_config
-
-
-@pytest.mark.parametrize(("name", "instance"), [("u-trap", 11), ("forest", 12)])
-def test_the_daemon_flies_the_scenario_to_the_goal_without_collision(
-    name: str, instance: int
-) -> None:
-    async def mission() -> None:
-        async with flying(name, instance) as f:
-            await condition(lambda: f.daemon.goal_reached, f.scenario.time_limit_s)
-            n, e, _ = f.truth.state.position
-            goal = f.scenario.goal.position
-            assert math.hypot(n - goal[0], e - goal[1]) < 1.0
-            assert f.min_clearance > f.scenario.vehicle.radius_m
-            assert f.daemon.stats.summary()["p50_ms"] < 50.0
-
-    run(mission(), timeout=240)
 
 
 def zero_velocity_since(truth: object, t0: float) -> float | None:
@@ -45,7 +27,7 @@ def zero_velocity_since(truth: object, t0: float) -> float | None:
 def test_sensor_silence_brakes_and_holds_within_the_configured_age() -> None:
     async def silence() -> None:
         async with flying("u-trap", 13) as f:
-            await f.navigating(speed=1.0)
+            await navigating(f, speed=1.0)
             stopped = time.monotonic()  # the simulator's loop clock is the monotonic clock
             f.in_sim(f.sim.stop_sensor)
             hold_after = f.daemon.config.staleness.hold_after_s
@@ -65,7 +47,7 @@ def test_sensor_silence_brakes_and_holds_within_the_configured_age() -> None:
 def test_a_stalled_tick_sends_a_brake_not_the_stale_setpoint() -> None:
     async def stall() -> None:
         async with flying("u-trap", 14) as f:
-            await f.navigating(speed=1.0)
+            await navigating(f, speed=1.0)
             d = f.daemon
             original = d.pipeline.tick
             stalled: dict[str, float] = {}
@@ -90,7 +72,7 @@ def test_a_stalled_tick_sends_a_brake_not_the_stale_setpoint() -> None:
 def test_a_lost_autopilot_link_is_waited_for_and_regained() -> None:
     async def cut() -> None:
         async with flying("u-trap", 15) as f:
-            await f.navigating(speed=1.0)
+            await navigating(f, speed=1.0)
             f.in_sim(f.sim.server.cut_link, True)
             await condition(lambda: f.daemon.mission.mode == Mode.WAITING_FOR_LINK, 6.0)
             f.in_sim(f.sim.server.cut_link, False)
@@ -103,7 +85,7 @@ def test_a_lost_autopilot_link_is_waited_for_and_regained() -> None:
 def test_the_pilots_hold_is_respected_until_a_resume_command() -> None:
     async def pilot() -> None:
         async with flying("u-trap", 16) as f:
-            await f.navigating(speed=1.0)
+            await navigating(f, speed=1.0)
             d, ap = f.daemon, f.truth
             f.in_sim(ap._set_mode, HOLD, ap.time, "pilot switch")  # the RC switch, on the autopilot
             await condition(lambda: d.mission.mode == Mode.HOLDING, 3.0)

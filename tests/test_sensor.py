@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import asyncio
 import itertools
-import socket
 import threading
 import time
 
@@ -19,6 +18,7 @@ from sim.scenario import SensorSpec, load, resolve
 from sim.sensor import Sensor
 from sim.world import Box, CellMap, Cylinder, World
 from tests.aio import run
+from tests.zenoh_helpers import free_port
 
 WORLD = World((Cylinder((10.0, 0.0), 1.0, velocity=(0.0, 1.0)), Box((40.0, 0.0), (2.0, 2.0))))
 
@@ -75,18 +75,10 @@ def test_field_of_view_is_centred_on_the_heading() -> None:
     assert [o.position_m for o in report.objects] == [(10.0, 0.0)]
 
 
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
 def test_reports_arrive_over_zenoh_well_formed_stamped_and_at_rate() -> None:
     port = free_port()
     scenario, world = load(resolve("forest"))
-    options = SimOptions(
-        resolve("forest"), instance=6, zenoh=ZenohConfig(listen=[f"tcp/127.0.0.1:{port}"])
-    )
+    options = SimOptions(instance=6, zenoh=ZenohConfig(listen=[f"tcp/127.0.0.1:{port}"]))
     received: list[tuple[float, bytes]] = []
     enough = threading.Event()
 

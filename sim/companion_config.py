@@ -1,0 +1,33 @@
+"""The companion's configuration for flying a scenario: the vehicle's size and limits, the goal."""
+
+from __future__ import annotations
+
+from typing import Any
+
+from companion.settings import CompanionConfig
+from sim.autopilot import ports
+from sim.scenario import Scenario
+
+
+def companion_config(
+    scenario: Scenario, instance: int = 0, endpoint: str | None = None, **sections: Any
+) -> CompanionConfig:
+    """What ``configs/sim.toml`` says, for ``scenario`` and simulator ``instance`` (its MAVLink
+    port), connecting to Zenoh at ``endpoint``; ``sections`` override tables key by key."""
+    v = scenario.vehicle
+    data: dict[str, Any] = {
+        "vehicle": {
+            "id": f"drone{instance}",
+            "radius_m": v.radius_m,
+            "altitude_m": v.altitude_m,
+            "auto_arm": True,
+        },
+        "mavlink": {"url": f"udpin://0.0.0.0:{ports(instance)[1]}"},
+        "zenoh": {"connect": [endpoint] if endpoint else []},
+        "governor": {"max_speed_mps": v.max_speed_mps, "max_accel_mps2": v.max_accel_mps2},
+        "navigator": {"cruise_speed_mps": min(2.0, v.max_speed_mps)},
+        "mission": {"goal": list(scenario.goal.position)},
+    }
+    for name, values in sections.items():
+        data[name] = data.get(name, {}) | values
+    return CompanionConfig.model_validate(data)

@@ -1,0 +1,92 @@
+"""One simulated flight of a scenario, in real time or in lockstep, logged, with live progress."""
+
+from __future__ import annotations
+
+import asyncio
+import math
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Literal, TextIO
+
+from companion.flight_log import FlightLog, FlightLogWriter, TickRecord
+from companion.rolling_grid import GridConfig
+from sim import lockstep, realtime
+from sim.recording import header_for
+from sim.scenario import Scenario, build_world
+
+Mode = Literal["realtime", "lockstep"]
+
+
+def fly(
+    scenario: Scenario,
+    base: Path,
+    mode: Mode,
+    log_path: Path | None = None,
+    instance: int = 0,
+    speed: float | None = None,
+    on_tick: Callable[[FlightLog, TickRecord], None] | None = None,
+) -> FlightLog:
+    """Fly ``scenario`` (its map path relative to ``base``); the log also goes to ``log_path``.
+
+    ``speed`` paces a lockstep run at that multiple of real time; ``instance`` picks the
+    real-time simulator's MAVLink ports. ``on_tick`` sees the log so far and each new tick.
+    """
+    world = build_world(scenario, base)
+    header = header_for(scenario, base, mode, GridConfig().resolution_m)
+    with FlightLogWriter(header, log_path) as log:
+        tick = (lambda r: on_tick(log.log, r)) if on_tick is not None else None
+        if mode == "lockstep":
+            return lockstep.fly(scenario, world, log, speed=speed, on_tick=tick)
+        return asyncio.run(realtime.fly(scenario, world, log, instance, tick))
+
+
+class FlightProgress:
+    """The live line: time, state, distance to the goal, speed, nearest obstacle, escapes.
+
+    Redrawn in place on a terminal (at most 10 times a second); elsewhere a line every
+    ``every_s`` of flight time and at every change of state."""
+
+    def __init__(
+        self, scenario: Scenario, stream: TextIO = sys.stderr, every_s: float = 5.0
+    ) -> None:
+        self.goal = scenario.goal.position
+        self.stream = stream
+        self.tty = stream.isatty()
+        self.every_s = every_s
+        self.escapes = 0
+        self.last_line = -math.inf
+        self.last_draw = 0.0
+        self.state = ""
+
+    def __call__(self, log: FlightLog, r: TickRecord) -> None:
+        self.escapes += len(r.virtual)
+        changed = r.state != self.state
+        self.state = r.state
+        now = time.monotonic()
+        if self.tty and (now - self.last_draw < 0.1 and not changed and not r.reached):
+            return
+        if not self.tty and not (changed or r.reached or r.t - self.last_line >= self.every_s):
+            return
+        self.last_draw, self.last_line = now, r.t
+        truth = log.truth[-1] if log.truth else None
+        where = truth.position if truth else r.position
+        to_goal = (
+            f"{math.hypot(where[0] - self.goal[0], where[1] - self.goal[1]):5.1f} m"
+            if where
+            else "    - "
+        )
+        nearest = f"{truth.clearance_m:5.1f} m" if truth else "    - "
+        speed = f"{truth.speed_mps:3.1f}" if truth else " - "
+        text = (
+            f"{r.t:6.1f} s  {r.state:<16} goal {to_goal}  speed {speed} m/s  "
+            f"nearest {nearest}  escapes {self.escapes}"
+        )
+        self.stream.write(f"\r{text}\033[K" if self.tty else text + "\n")
+        self.stream.flush()
+
+    def done(self) -> None:
+        if self.tty:
+            self.stream.write("\n")
+            self.stream.flush()

@@ -1,0 +1,164 @@
+"""The scenario suite: every scenario flown and judged, as a table, a CSV and a picture.
+
+Targets (in lockstep): every reachable goal reached, no collision, mean path length within
+``TARGET_RATIO`` of optimal. Lockstep flights run in ``jobs`` processes; real-time flights one
+after another (their timing is the point).
+"""
+
+from __future__ import annotations
+
+import csv
+import multiprocessing
+import statistics
+from collections.abc import Callable, Iterator
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")  # headless
+
+import matplotlib.pyplot as plt
+
+from sim.flight import Mode, fly
+from sim.generate import MOVINGAI, generated
+from sim.scenario import SHIPPED, Scenario, load
+from sim.summary import Summary, summarize
+
+TARGET_RATIO = 1.25
+COLUMNS = (
+    "scenario",
+    "reached",
+    "collisions",
+    "min_clearance_m",
+    "time_s",
+    "path_length_m",
+    "optimal_length_m",
+    "length_ratio",
+    "virtual_obstacles",
+    "failsafes",
+    "tick_p99_ms",
+)
+
+
+@dataclass(frozen=True)
+class Entry:
+    scenario: Scenario
+    base: Path
+    """The folder its map path is relative to."""
+
+
+def entries(folder: Path | None = None, seeds: int = 0, maps: Path = MOVINGAI) -> list[Entry]:
+    """The scenario files in ``folder`` (default: the shipped ones), then ``seeds`` generated."""
+    files = sorted((folder or SHIPPED).glob("*.toml"))
+    found = [Entry(load(p)[0], p.parent) for p in files]
+    return found + [Entry(generated(seed, maps), Path("/")) for seed in range(seeds)]
+
+
+def _fly(entry: Entry, mode: Mode, logs: Path, instance: int) -> Summary:
+    log = fly(entry.scenario, entry.base, mode, logs / f"{entry.scenario.name}.jsonl", instance)
+    return summarize(log)
+
+
+def run(
+    suite: list[Entry],
+    mode: Mode,
+    logs: Path,
+    jobs: int = 2,
+    progress: Callable[[int, int, str], None] | None = None,
+) -> list[Summary]:
+    """Fly every entry; each flight's log goes to ``logs/<name>.jsonl``."""
+    results: list[Summary] = []
+
+    def report(flown: Iterator[Summary]) -> list[Summary]:
+        for summary in flown:
+            results.append(summary)
+            if progress is not None:
+                progress(len(results), len(suite), summary.scenario)
+        return results
+
+    if mode == "realtime" or jobs <= 1:
+        return report(_fly(e, mode, logs, i) for i, e in enumerate(suite))
+    # spawn: a fresh interpreter per worker, nothing inherited from this one's threads
+    with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
+        n = len(suite)
+        return report(pool.map(_fly, suite, [mode] * n, [logs] * n, [0] * n))
+
+
+def verdict(results: list[Summary]) -> tuple[bool, str]:
+    """Whether the targets are met, and a line that says so."""
+    reachable = [s for s in results if s.reachable]
+    missed = [s.scenario for s in reachable if not s.reached]
+    collided = [s.scenario for s in results if s.collisions]
+    ratios = [s.length_ratio for s in results if s.length_ratio is not None]
+    mean = statistics.fmean(ratios) if ratios else float("nan")
+    ok = not missed and not collided and mean <= TARGET_RATIO
+    line = (
+        f"{sum(s.reached for s in reachable)}/{len(reachable)} reachable goals reached"
+        f"{' (missed: ' + ', '.join(missed) + ')' if missed else ''}; "
+        f"{sum(s.collisions for s in results)} collisions"
+        f"{' (' + ', '.join(collided) + ')' if collided else ''}; "
+        f"mean length / optimal {mean:.3f} (target <= {TARGET_RATIO}): "
+        f"{'targets met' if ok else 'TARGETS NOT MET'}"
+    )
+    return ok, line
+
+
+def _cell(value: object) -> str:
+    if isinstance(value, bool):
+        return "yes" if value else "no"
+    if isinstance(value, list):
+        return ", ".join(value) or "-"
+    if value is None:
+        return "-"
+    if isinstance(value, float):
+        return f"{value:.2f}"
+    return str(value)
+
+
+def table(results: list[Summary]) -> str:
+    """A Markdown table, one row per flight."""
+    head = ["scenario", "reached", "collisions", "min clearance m", "time s", "path m"]
+    head += ["optimal m", "length / optimal", "escapes", "failsafes", "tick p99 ms"]
+    rows = ["| " + " | ".join(head) + " |", "|" + " --- |" * len(head)]
+    for s in results:
+        values = s.model_dump()
+        rows.append("| " + " | ".join(_cell(values[c]) for c in COLUMNS) + " |")
+    return "\n".join(rows)
+
+
+def write_csv(results: list[Summary], path: Path) -> None:
+    with path.open("w", newline="", encoding="utf-8") as f:
+        writer = csv.writer(f)
+        writer.writerow(COLUMNS)
+        for s in results:
+            values = s.model_dump()
+            writer.writerow(";".join(values[c]) if c == "failsafes" else values[c] for c in COLUMNS)
+
+
+def plot_suite(results: list[Summary], path: Path, title: str) -> None:
+    """Length over optimal and minimum clearance per scenario, coloured by outcome."""
+    names = [s.scenario for s in results]
+    colour = [
+        "#2ca02c" if s.reached and not s.collisions else "#d62728" if s.reachable else "#999999"
+        for s in results
+    ]
+    x = range(len(results))
+    fig, (top, bottom) = plt.subplots(
+        2, 1, figsize=(max(8.0, 0.28 * len(results)), 7.5), sharex=True
+    )
+    top.bar(x, [s.length_ratio or 0.0 for s in results], color=colour)
+    top.axhline(1.0, color="black", linewidth=0.8)
+    top.axhline(TARGET_RATIO, color="#d62728", linestyle="--", label=f"target mean {TARGET_RATIO}")
+    top.set_ylabel("path length / optimal")
+    top.set_title(title)
+    top.legend(loc="upper right", fontsize=8)
+    bottom.bar(x, [s.min_clearance_m or 0.0 for s in results], color=colour)
+    radii = [s.radius_m for s in results]
+    bottom.scatter(x, radii, marker="_", s=150, c="black", label="vehicle radius (contact)")
+    bottom.set_ylabel("min clearance [m]")
+    bottom.legend(loc="upper right", fontsize=8)
+    bottom.set_xticks(list(x), names, rotation=90, fontsize=7)
+    fig.savefig(path, dpi=100, bbox_inches="tight")
+    plt.close(fig)

@@ -1,0 +1,119 @@
+"""What a simulated flight achieved, judged from its flight log against the true world.
+
+The flight is the stretch from the first ``navigating`` tick to the tick that reached the goal
+(or the last tick). Collisions and clearance come from the truth records (every physics step
+while airborne): a collision is an entry of the vehicle's disc into an obstacle, counted once
+until it leaves again.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from pydantic import BaseModel
+
+from companion.flight_log import FlightLog
+from sim.optimal import optimal_length
+from sim.scenario import Scenario, build_world
+
+FAILSAFE_REASONS = frozenset(
+    {"obstacles_stale", "obstacles_lost", "non_finite", "outside_window", "no_free_cell", "no_path"}
+)
+"""Reason codes of a degraded tick (pipeline.py, navigator.py, governor.py)."""
+FAILSAFE_STATES = frozenset({"failsafe_hold"})
+
+
+class Summary(BaseModel):
+    scenario: str
+    mode: str
+    radius_m: float
+    reached: bool
+    collisions: int
+    min_clearance_m: float | None
+    time_s: float
+    path_length_m: float
+    optimal_length_m: float | None
+    """None: the goal cannot be reached on the true world."""
+    length_ratio: float | None
+    virtual_obstacles: int
+    failsafes: list[str]
+    tick_p99_ms: float | None
+    setpoint_rate_hz: float
+
+    @property
+    def reachable(self) -> bool:
+        return self.optimal_length_m is not None
+
+    @property
+    def safe(self) -> bool:
+        return self.collisions == 0
+
+
+def scenario_of(log: FlightLog) -> Scenario:
+    return Scenario.model_validate(log.header.scenario)
+
+
+def summarize(log: FlightLog) -> Summary:
+    """Judge the flight in ``log``; the world is rebuilt from the scenario in its header."""
+    scenario = scenario_of(log)
+    world = build_world(scenario, Path("/"))  # the header's map path is absolute
+    v = scenario.vehicle
+    navigating = [r for r in log.ticks if r.state == "navigating"]
+    start = navigating[0].t if navigating else 0.0
+    done = next((r for r in log.ticks if r.reached), None)
+    end = done.t if done is not None else (log.ticks[-1].t if log.ticks else 0.0)
+    flown = np.array([r.position[:2] for r in log.truth if start <= r.t <= end]).reshape(-1, 2)
+    path = float(np.hypot(*np.diff(flown, axis=0).T).sum()) if len(flown) > 1 else 0.0
+    inside = np.array([r.clearance_m < v.radius_m for r in log.truth], dtype=bool)
+    collisions = int(np.count_nonzero(inside & ~np.concatenate(([False], inside[:-1]))))
+    optimal = optimal_length(
+        world, v.start, scenario.goal.position, v.radius_m, log.header.resolution_m
+    )
+    sent = [r for r in log.ticks if r.setpoint is not None and start <= r.t <= end]
+    codes = {c for r in log.ticks for c in r.reasons} & FAILSAFE_REASONS
+    codes |= {r.state for r in log.ticks} & FAILSAFE_STATES
+    ticks = sorted(r.tick_ms for r in log.ticks if start <= r.t <= end)
+    duration = end - start
+    return Summary(
+        scenario=scenario.name,
+        mode=log.header.mode,
+        radius_m=v.radius_m,
+        reached=done is not None,
+        collisions=collisions,
+        min_clearance_m=round(min(r.clearance_m for r in log.truth), 3) if log.truth else None,
+        time_s=round(duration, 2),
+        path_length_m=round(path, 2),
+        optimal_length_m=round(optimal, 2) if optimal is not None else None,
+        length_ratio=round(path / optimal, 3) if optimal and done is not None else None,
+        virtual_obstacles=sum(len(r.virtual) for r in log.ticks),
+        failsafes=sorted(codes),
+        tick_p99_ms=round(ticks[min(len(ticks) - 1, int(0.99 * len(ticks)))], 2) if ticks else None,
+        setpoint_rate_hz=round(len(sent) / duration, 1) if duration > 0 else 0.0,
+    )
+
+
+def describe(s: Summary) -> str:
+    """The summary for a person, a few lines."""
+    outcome = "reached the goal" if s.reached else "did NOT reach the goal"
+    clearance = f"{s.min_clearance_m:.2f} m" if s.min_clearance_m is not None else "-"
+    optimal = (
+        f"{s.optimal_length_m:.1f} m optimal, ratio {s.length_ratio:.2f}"
+        if s.optimal_length_m is not None and s.length_ratio is not None
+        else (
+            "no path exists"
+            if s.optimal_length_m is None
+            else f"{s.optimal_length_m:.1f} m optimal"
+        )
+    )
+    p99 = f"{s.tick_p99_ms:.1f} ms" if s.tick_p99_ms is not None else "-"
+    failsafes = ", ".join(s.failsafes) or "none"
+    return "\n".join(
+        (
+            f"{s.scenario} ({s.mode}): {outcome} in {s.time_s:.1f} s",
+            f"  path {s.path_length_m:.1f} m ({optimal})",
+            f"  collisions {s.collisions}, min clearance {clearance}",
+            f"  virtual obstacles {s.virtual_obstacles}, failsafes {failsafes}",
+            f"  tick p99 {p99}, setpoints {s.setpoint_rate_hz:.1f} Hz",
+        )
+    )
