@@ -45,7 +45,12 @@ class GridConfig(Section):
     prediction_horizon_s: float = Field(
         1.5, ge=0, le=10, description="moving tracks are painted this far ahead [s]"
     )
-    point_decay_s: float = Field(3.0, gt=0, description="point evidence is forgotten after [s]")
+    point_decay_s: float = Field(
+        30.0,
+        gt=0,
+        description="point evidence (static structure) is forgotten after [s]; shorter, and a "
+        "maze's dead ends are forgotten and explored again",
+    )
     virtual_decay_s: float = Field(
         20.0, gt=0, description="a virtual obstacle is forgotten after [s]"
     )

@@ -8,6 +8,7 @@ flies it at 2 m a cell.
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import numpy as np
@@ -16,8 +17,13 @@ from companion.movingai import parse_scenarios
 from sim.scenario import Scenario
 from sim.world import Cylinder, World
 
-MOVINGAI = Path(__file__).resolve().parents[1].parent / "shared" / "benchmarks" / "movingai"
-"""Where the Moving AI maps are read in place (``../shared/benchmarks/movingai``)."""
+MOVINGAI = Path(
+    os.environ.get(
+        "COMPANION_MOVINGAI_DIR", Path(__file__).resolve().parents[2] / "shared/benchmarks/movingai"
+    )
+)
+"""Where the Moving AI maps are read in place: ``../shared/benchmarks/movingai`` beside the
+repository, or ``$COMPANION_MOVINGAI_DIR``."""
 MAPS = ("maze-32-32-2", "room-32-32-4", "random-32-32-20", "room-64-64-8", "random-64-64-20")
 MAP_RESOLUTION_M = 2.0
 FOREST_TREES = (20, 45)

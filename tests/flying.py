@@ -11,6 +11,7 @@ from companion.mission import Mode
 from sim import realtime
 from sim.realtime import Flying
 from sim.scenario import load, resolve
+from sim.summary import Summary
 from tests.aio import condition
 
 
@@ -31,3 +32,12 @@ async def navigating(f: Flying, speed: float = 0.5, timeout: float = 40.0) -> No
         ),
         timeout,
     )
+
+
+def assert_flown_well(s: Summary) -> None:
+    """The suite's judgement of one flight: a reachable goal reached, no contact, clearance."""
+    assert s.reachable, f"{s.scenario}: no path exists on the true world"
+    assert s.reached, f"{s.scenario}: goal not reached in {s.time_s} s"
+    assert s.collisions == 0, f"{s.scenario}: {s.collisions} collisions"
+    assert s.min_clearance_m is not None
+    assert s.min_clearance_m > s.radius_m, f"{s.scenario}: clearance {s.min_clearance_m} m"

@@ -1,4 +1,4 @@
-"""The companion's pipeline flies every shipped scenario in lockstep with the simulator."""
+"""The companion's pipeline flies the shipped suite and 50 seeded random scenarios in lockstep."""
 
 from __future__ import annotations
 
@@ -6,17 +6,40 @@ from pathlib import Path
 
 import pytest
 
-from sim.lockstep import fly
+from sim import flight, suite
+from sim.generate import generated
 from sim.scenario import SHIPPED, load
+from sim.summary import summarize
+from tests.flying import assert_flown_well
 
 SCENARIOS = sorted(p.stem for p in SHIPPED.glob("*.toml"))
+SEEDS = 50
 
 
 @pytest.mark.parametrize("name", SCENARIOS)
 def test_shipped_scenario_reaches_the_goal_without_collision(name: str, movingai: Path) -> None:
-    scenario, world = load(SHIPPED / f"{name}.toml")
-    flight = fly(scenario, world)
-    assert flight.reached, f"{name}: stopped at {flight.trajectory[-1]} after {flight.time_s} s"
-    assert flight.collisions == 0
-    assert flight.min_clearance_m > scenario.vehicle.radius_m
-    assert flight.time_s < scenario.time_limit_s
+    path = SHIPPED / f"{name}.toml"
+    scenario, _ = load(path)
+    summary = summarize(flight.fly(scenario, path.parent, "lockstep"))
+    assert_flown_well(summary)
+    assert summary.time_s < scenario.time_limit_s
+    assert summary.failsafes == []
+
+
+def test_seeded_random_scenarios_are_flown_safely_and_near_optimally(
+    movingai: Path, tmp_path: Path
+) -> None:
+    cases = [suite.Entry(generated(seed, movingai), Path("/")) for seed in range(SEEDS)]
+    assert {c.scenario.name.split("-")[0] for c in cases} >= {"forest", "maze", "room", "random"}
+    results = suite.run(cases, "lockstep", tmp_path, jobs=2)
+    assert len(results) == SEEDS
+    for summary in results:
+        assert_flown_well(summary)
+    met, line = suite.verdict(results)
+    assert met, line
+
+
+def test_the_same_seed_generates_the_same_scenario(movingai: Path) -> None:
+    assert generated(7, movingai) == generated(7, movingai)
+    assert generated(7, movingai) != generated(9, movingai)
+    assert generated(4, movingai) != generated(6, movingai)

@@ -1,0 +1,177 @@
+"""``companion sim``, ``companion plot`` and ``companion suite`` as a user runs them."""
+
+from __future__ import annotations
+
+import json
+import selectors
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from companion.flight_log import FlightLogError, read
+from sim.scenario import SHIPPED
+
+REPO = Path(__file__).resolve().parents[1]
+COMPANION = str(Path(sys.executable).with_name("companion"))
+README_COMMAND = ".venv/bin/companion sim --json"
+PNG = b"\x89PNG\r\n\x1a\n"
+
+
+def companion(*args: str, cwd: Path, timeout: float = 300) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [COMPANION, *args], cwd=cwd, capture_output=True, text=True, timeout=timeout, check=False
+    )
+
+
+def summary_of(result: subprocess.CompletedProcess[str]) -> dict[str, Any]:
+    assert result.stdout.count("\n") == 1, result.stdout + result.stderr
+    parsed: dict[str, Any] = json.loads(result.stdout)
+    return parsed
+
+
+def test_companion_sim_json_as_the_readme_says_flies_the_default_scenario(tmp_path: Path) -> None:
+    readme = (REPO / "README.md").read_text()
+    assert README_COMMAND in readme
+    real = summary_of(companion(*README_COMMAND.split()[1:], cwd=tmp_path))
+    expected = {"scenario", "reached", "collisions", "min_clearance_m", "time_s", "path_length_m"}
+    expected |= {"optimal_length_m", "virtual_obstacles", "failsafes", "tick_p99_ms"}
+    assert expected | {"setpoint_rate_hz", "plot", "log"} <= set(real)
+    assert real["scenario"] == "u-trap"
+    assert real["mode"] == "realtime"
+    assert real["reached"]
+    assert real["collisions"] == 0
+    assert real["min_clearance_m"] > real["radius_m"]
+    assert real["path_length_m"] >= 0.9 * real["optimal_length_m"]
+    assert Path(real["plot"]).read_bytes().startswith(PNG)
+    assert Path(real["plot"]).parent == tmp_path / "sim-out"
+    assert read(Path(real["log"])).ticks
+    stepped = summary_of(companion("sim", "--lockstep", "--json", cwd=tmp_path))
+    assert (stepped["reached"], stepped["collisions"]) == (real["reached"], real["collisions"])
+
+
+def _wait_for_line(process: subprocess.Popen[str], needle: str, timeout: float) -> str:
+    """Read the process's stderr until a line holds ``needle``, within ``timeout`` seconds."""
+    assert process.stderr is not None
+    selector = selectors.DefaultSelector()
+    selector.register(process.stderr, selectors.EVENT_READ)
+    deadline = time.monotonic() + timeout
+    seen = ""
+    while time.monotonic() < deadline:
+        if selector.select(deadline - time.monotonic()):
+            line = process.stderr.readline()
+            seen += line
+            if needle in line:
+                return seen
+            if not line:
+                break
+    raise AssertionError(f"no {needle!r} from the process within {timeout} s:\n{seen}")
+
+
+def _udp_port_free(port: int) -> bool:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        try:
+            s.bind(("127.0.0.1", port))
+        except OSError:
+            return False
+    return True
+
+
+@pytest.mark.parametrize("stop", [signal.SIGINT, signal.SIGTERM], ids=["ctrl-c", "sigterm"])
+def test_an_interrupted_flight_shuts_everything_down_and_reports(
+    stop: signal.Signals, tmp_path: Path
+) -> None:
+    args = [COMPANION, "sim", "--scenario", "forest", "--json", "--instance", "30"]
+    process = subprocess.Popen(
+        args, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
+    try:
+        _wait_for_line(process, "navigating", 60)
+        process.send_signal(stop)
+        out, err = process.communicate(timeout=20)
+    finally:
+        process.kill()
+    assert process.returncode == 130, err
+    assert "interrupted" in err
+    summary = json.loads(out)
+    assert summary["scenario"] == "forest"
+    assert not summary["reached"]
+    assert Path(summary["plot"]).read_bytes().startswith(PNG)
+    assert _udp_port_free(14580 + 30)  # the simulator's MAVLink port is released
+    assert _udp_port_free(14540 + 30)  # and MAVSDK's
+
+
+def test_plot_redraws_a_saved_flight_log_with_the_same_summary(tmp_path: Path) -> None:
+    flown = summary_of(
+        companion("sim", "--lockstep", "--scenario", "symmetric", "--json", cwd=tmp_path)
+    )
+    out = tmp_path / "again.png"
+    replayed = summary_of(
+        companion("plot", flown["log"], "--out", str(out), "--json", cwd=tmp_path)
+    )
+    assert out.read_bytes().startswith(PNG)
+    assert {k: v for k, v in replayed.items() if k != "plot"} == {
+        k: v for k, v in flown.items() if k not in ("plot", "log")
+    }
+
+
+def test_suite_flies_a_folder_and_seeds_and_writes_table_csv_and_picture(tmp_path: Path) -> None:
+    folder = tmp_path / "scenarios"
+    folder.mkdir()
+    shutil.copy(SHIPPED / "paper-example.toml", folder)
+    result = companion(
+        "suite",
+        "--lockstep",
+        "--scenarios",
+        str(folder),
+        "--seeds",
+        "2",
+        "--out",
+        str(tmp_path / "o"),
+        cwd=tmp_path,
+    )
+    assert result.returncode == 0, result.stderr
+    assert "| paper-example | yes | 0 |" in result.stdout
+    assert "3/3 reachable goals reached" in result.stdout
+    rows = (tmp_path / "o" / "suite.csv").read_text().splitlines()
+    assert rows[0].startswith("scenario,reached,collisions")
+    assert len(rows) == 4
+    assert (tmp_path / "o" / "suite.png").read_bytes().startswith(PNG)
+    assert len(list((tmp_path / "o" / "logs").glob("*.jsonl"))) == 3
+
+
+@pytest.mark.parametrize(
+    ("args", "says"),
+    [
+        (["sim", "--scenario", "nowhere"], "no scenario 'nowhere'"),
+        (["sim", "--speed", "2"], "--speed paces a --lockstep flight"),
+        (["sim", "--lockstep", "--speed", "-1"], "give a positive number"),
+        (["plot", "missing.jsonl"], "cannot read"),
+        (["suite", "--scenarios", "missing"], "not a folder"),
+    ],
+)
+def test_bad_input_is_one_line_and_exit_2(args: list[str], says: str, tmp_path: Path) -> None:
+    result = companion(*args, cwd=tmp_path, timeout=60)
+    assert result.returncode == 2
+    assert says in result.stderr and result.stderr.count("\n") == 1, result.stderr
+
+
+def test_a_file_that_is_not_a_flight_log_names_the_line(tmp_path: Path) -> None:
+    flown = summary_of(
+        companion("sim", "--lockstep", "--scenario", "paper-example", "--json", cwd=tmp_path)
+    )
+    lines = Path(flown["log"]).read_text().splitlines()
+    broken = tmp_path / "broken.jsonl"
+    broken.write_text("\n".join([*lines[:3], '{"kind": "tick", "t": "soon"}', *lines[3:]]))
+    with pytest.raises(FlightLogError, match=r"broken.jsonl:4: "):
+        read(broken)
+    empty = tmp_path / "empty.jsonl"
+    empty.write_text("")
+    with pytest.raises(FlightLogError, match="empty"):
+        read(empty)
