@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV   ?= .venv
 BIN     = $(VENV)/bin
 
-.PHONY: setup demo test lint bench clean
+.PHONY: setup sim test lint bench clean
 
 setup: $(VENV)/.installed
 
@@ -13,8 +13,8 @@ $(VENV)/.installed: pyproject.toml
 	$(BIN)/python -m pip install --quiet -e '.[dev,reference]'
 	touch $@
 
-demo: setup
-	$(BIN)/companion plan --example paper --plot paper-example.png
+sim: setup
+	$(BIN)/companion sim
 
 lint: setup
 	$(BIN)/ruff check .
@@ -28,4 +28,4 @@ bench: setup
 	$(BIN)/python benchmarks/field_speed.py
 
 clean:
-	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache .hypothesis
+	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache .hypothesis sim-out suite-out

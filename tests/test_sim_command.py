@@ -159,7 +159,8 @@ def test_suite_flies_a_folder_and_seeds_and_writes_table_csv_and_picture(tmp_pat
 def test_bad_input_is_one_line_and_exit_2(args: list[str], says: str, tmp_path: Path) -> None:
     result = companion(*args, cwd=tmp_path, timeout=60)
     assert result.returncode == 2
-    assert says in result.stderr and result.stderr.count("\n") == 1, result.stderr
+    assert says in result.stderr
+    assert result.stderr.count("\n") == 1, result.stderr
 
 
 def test_a_file_that_is_not_a_flight_log_names_the_line(tmp_path: Path) -> None:

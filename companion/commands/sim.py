@@ -19,6 +19,7 @@ if TYPE_CHECKING:
 
 DEFAULT_SCENARIO = "u-trap"
 OUT = Path("sim-out")
+LABELS = {"plot": "picture", "log": "flight log"}
 
 
 def add_parsers(commands: Any) -> None:
@@ -95,7 +96,7 @@ def _report(summary: Any, as_json: bool, extra: dict[str, str]) -> None:
     else:
         print(describe(summary))
         for name, where in extra.items():
-            print(f"{name}: {where}")
+            print(f"{LABELS[name]}: {where}")
 
 
 def run_sim(args: argparse.Namespace) -> int:
