@@ -12,13 +12,12 @@ import pytest
 import zenoh
 
 from companion.wire import ObstacleReport
-from companion.zenoh_session import ZenohConfig, open_session
+from companion.zenoh_session import ZenohConfig, free_local_port, open_session
 from sim.app import SimOptions, Simulation
 from sim.scenario import SensorSpec, load, resolve
 from sim.sensor import Sensor
 from sim.world import Box, CellMap, Cylinder, World
 from tests.aio import run
-from tests.zenoh_helpers import free_port
 
 WORLD = World((Cylinder((10.0, 0.0), 1.0, velocity=(0.0, 1.0)), Box((40.0, 0.0), (2.0, 2.0))))
 
@@ -76,7 +75,7 @@ def test_field_of_view_is_centred_on_the_heading() -> None:
 
 
 def test_reports_arrive_over_zenoh_well_formed_stamped_and_at_rate() -> None:
-    port = free_port()
+    port = free_local_port()
     scenario, world = load(resolve("forest"))
     options = SimOptions(instance=6, zenoh=ZenohConfig(listen=[f"tcp/127.0.0.1:{port}"]))
     received: list[tuple[float, bytes]] = []

@@ -15,9 +15,9 @@ from companion.perception import Perception
 from companion.tracker import Tracker
 from companion.wire import DetectedObject, ObstacleReport
 from companion.zenoh_link import Keys, ZenohLink
-from companion.zenoh_session import open_session
+from companion.zenoh_session import free_local_port, open_session
 from tests.aio import condition, run
-from tests.zenoh_helpers import client_config, free_port, router_config, session
+from tests.zenoh_helpers import client_config, router_config, session
 
 KEYS = Keys("fleet", "drone0")
 
@@ -63,7 +63,7 @@ class Putter:
 
 
 def test_reports_from_another_session_reach_the_tracker() -> None:
-    port = free_port()
+    port = free_local_port()
 
     async def flow() -> None:
         with session(router_config(port)), session(client_config(port)) as sensor:
@@ -105,7 +105,7 @@ def bad_payloads(source: str) -> dict[str, bytes]:
 
 
 def test_every_kind_of_bad_input_is_rejected_while_good_reports_flow() -> None:
-    port = free_port()
+    port = free_local_port()
 
     async def hostile() -> None:
         with session(router_config(port)), session(client_config(port)) as sensors:
@@ -138,7 +138,7 @@ def test_every_kind_of_bad_input_is_rejected_while_good_reports_flow() -> None:
 
 
 def test_a_source_whose_liveliness_token_goes_is_dropped_at_once() -> None:
-    port = free_port()
+    port = free_local_port()
 
     async def vanish() -> None:
         with session(router_config(port)):
@@ -161,7 +161,7 @@ def test_a_source_whose_liveliness_token_goes_is_dropped_at_once() -> None:
 
 
 def test_a_router_restarted_mid_stream_is_survived() -> None:
-    port = free_port()
+    port = free_local_port()
 
     async def restart() -> None:
         router = open_session(router_config(port))
@@ -189,7 +189,7 @@ def test_a_router_restarted_mid_stream_is_survived() -> None:
 
 
 def test_status_is_answered_as_a_query() -> None:
-    port = free_port()
+    port = free_local_port()
 
     async def ask() -> None:
         with session(router_config(port)), session(client_config(port)) as other:
