@@ -11,8 +11,8 @@ from pathlib import Path
 from typing import Literal, TextIO
 
 from companion.flight_log import FlightLog, FlightLogWriter, TickRecord
-from companion.rolling_grid import GridConfig
 from sim import lockstep, realtime
+from sim.companion_config import companion_config
 from sim.recording import header_for
 from sim.scenario import Scenario, build_world
 
@@ -34,7 +34,8 @@ def fly(
     real-time simulator's MAVLink ports. ``on_tick`` sees the log so far and each new tick.
     """
     world = build_world(scenario, base)
-    header = header_for(scenario, base, mode, GridConfig().resolution_m)
+    resolution = companion_config(scenario).grid.resolution_m  # what lockstep and realtime fly
+    header = header_for(scenario, base, mode, resolution)
     with FlightLogWriter(header, log_path) as log:
         tick = (lambda r: on_tick(log.log, r)) if on_tick is not None else None
         if mode == "lockstep":

@@ -118,18 +118,20 @@ def run_sim(args: argparse.Namespace) -> int:
     mode: Mode = "lockstep" if args.lockstep else "realtime"
     print(f"flying {name} ({mode}); Ctrl-C stops it", file=sys.stderr, flush=True)
     progress = flight.FlightProgress(scenario)
-    interrupted = False
     signal.signal(signal.SIGTERM, _interrupt)  # a stop request ends the flight like Ctrl-C
     try:
         log = flight.fly(scenario, path.parent, mode, log_path, args.instance, args.speed, progress)
     except KeyboardInterrupt:
-        interrupted = True
-        progress.done()
-        print("interrupted: everything is shut down; judging what flew", file=sys.stderr)
+        log = None
+    progress.done()
+    interrupted = log is None
+    if log is None:
+        print("interrupted: everything is shut down", file=sys.stderr)
+        if not log_path.exists():
+            return 130
         from companion.flight_log import read
 
-        log = read(log_path)
-    progress.done()
+        log = read(log_path)  # judge what flew
     summary = summarize(log)
     plot.parent.mkdir(parents=True, exist_ok=True)
     plot_flight(log, summary, plot)
