@@ -31,8 +31,9 @@ STARTUP_S = 40.0
 """Allowed for connecting, arming and taking off before the scenario's time limit starts."""
 
 
-class SimulationError(RuntimeError):
-    """The simulation could not start (a port in use, ...); the message says what to do."""
+class SimulationError(ValueError):
+    """The simulation cannot start as asked (its ports in use, ...); the message says what to
+    change. A ValueError, so the command line prints it as one line."""
 
 
 class SimThread:

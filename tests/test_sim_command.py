@@ -176,3 +176,13 @@ def test_a_file_that_is_not_a_flight_log_names_the_line(tmp_path: Path) -> None:
     empty.write_text("")
     with pytest.raises(FlightLogError, match="empty"):
         read(empty)
+
+
+def test_a_simulator_port_in_use_is_one_line_naming_the_way_out(tmp_path: Path) -> None:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as taken:
+        taken.bind(("127.0.0.1", 14580 + 31))  # another simulation's autopilot
+        result = companion("sim", "--instance", "31", cwd=tmp_path, timeout=60)
+    assert result.returncode == 2
+    assert "udp 127.0.0.1:14611" in result.stderr
+    assert "pick another --instance" in result.stderr
+    assert result.stderr.count("\n") == 2  # the "flying ..." line, then the error
