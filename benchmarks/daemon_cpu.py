@@ -31,7 +31,7 @@ def main() -> None:
     )
     env = os.environ | {
         "COMPANION_VEHICLE__ID": f"drone{INSTANCE}",
-        "COMPANION_MAVLINK__URL": f"udpin://0.0.0.0:{14540 + INSTANCE}",
+        "COMPANION_MAVLINK__URL": f"udpin://127.0.0.1:{14540 + INSTANCE}",
         "COMPANION_ZENOH__CONNECT": f'["tcp/127.0.0.1:{7447 + INSTANCE}"]',
     }
     daemon = subprocess.Popen(

@@ -124,7 +124,7 @@ async def run(path: Path, options: SimOptions) -> None:
         print(f"scenario {scenario.name}: {path}", flush=True)
         print(
             f"autopilot: MAVLink on udp 127.0.0.1:{bind}, sending to 127.0.0.1:{peer}, "
-            f"sysid {1 + options.instance} (MAVSDK: udpin://0.0.0.0:{peer})",
+            f"sysid {1 + options.instance} (MAVSDK: udpin://127.0.0.1:{peer})",
             flush=True,
         )
         print(

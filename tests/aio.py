@@ -58,7 +58,7 @@ class Drone:
 async def drone(instance: int) -> AsyncIterator[Drone]:
     config = Configuration.create_with_component_type(ComponentType.COMPANION_COMPUTER)
     async with Mavsdk(config) as client:
-        await client.add_any_connection(f"udpin://0.0.0.0:{14540 + instance}")
+        await client.add_any_connection(f"udpin://127.0.0.1:{14540 + instance}")
         system = await client.first_autopilot(timeout_s=10.0)
         assert system is not None, f"no autopilot heard on 14540+{instance}"
         yield Drone(system)
