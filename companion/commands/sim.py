@@ -36,8 +36,12 @@ def add_parsers(commands: Any) -> None:
         help=f"a shipped scenario name or a .toml file (default {DEFAULT_SCENARIO})",
     )
     sim.add_argument("--json", action="store_true", help="print the summary as one JSON object")
-    sim.add_argument("--plot", type=Path, metavar="FILE.png", help="default sim-out/NAME.png")
-    sim.add_argument("--log", type=Path, metavar="FILE", help="default sim-out/NAME.jsonl")
+    sim.add_argument(
+        "--plot", type=Path, metavar="FILE.png", help="the picture (default sim-out/NAME.png)"
+    )
+    sim.add_argument(
+        "--log", type=Path, metavar="FILE", help="the flight log (default sim-out/NAME.jsonl)"
+    )
     sim.add_argument(
         "--lockstep",
         action="store_true",
