@@ -21,8 +21,8 @@ from companion.polygon import ConvexPolygon
 
 Vector2 = tuple[float, float]
 FloatArray = npt.NDArray[np.float64]
-NEAREST_CELLS = 9
-"""Surface cells whose edges are measured: the nearest edge is among the nearest few centres."""
+NEAREST_CELLS = 16
+"""Surface cells whose edges are measured first: the nearest edge is almost always theirs."""
 SURFACE_SPACING_M = 0.25
 """Spacing of the simulated surface returns along a wall [m]."""
 
@@ -145,21 +145,35 @@ class CellMap:
         return out
 
     def distance(self, at: npt.ArrayLike, t: float = 0.0) -> FloatArray:
-        """Distance to the nearest blocked cell's edge (negative inside one): the exact edge
-        distance to each of the nearest surface cells, which hold the nearest edge."""
+        """Exact distance to the nearest blocked cell's edge (negative inside one).
+
+        The edges of the nearest few surface cells first; a cell whose centre is farther than
+        the best edge found plus half a diagonal cannot hold a nearer edge, so only where the
+        last of those few is not that far are all the cells within that reach measured.
+        """
         p = np.asarray(at, dtype=np.float64)
+        flat = p.reshape(-1, 2)
         half = self.resolution / 2
+        reach = half * math.sqrt(2.0)
         if not len(self._centres):
             return np.full(p.shape[:-1], math.inf)
         k = min(NEAREST_CELLS, len(self._centres))
-        _, index = self._tree.query(p, k=k)
-        q = np.abs(self._centres[np.reshape(index, (*p.shape[:-1], k))] - p[..., None, :])
-        q -= half
-        outside = np.hypot(np.maximum(q[..., 0], 0), np.maximum(q[..., 1], 0)).min(axis=-1)
-        within = np.abs(np.mod(p, self.resolution) - half) - half
-        return np.asarray(
-            np.where(self.occupied(p), within.max(axis=-1), outside), dtype=np.float64
-        )
+        centre_d, index = self._tree.query(flat, k=k)
+        centre_d = np.reshape(centre_d, (len(flat), k))
+        outside = self._edge_distance(flat, self._centres[np.reshape(index, (len(flat), k))])
+        if k < len(self._centres):
+            for i in np.flatnonzero(centre_d[:, -1] <= outside + reach):
+                near = self._tree.query_ball_point(flat[i], outside[i] + reach)
+                outside[i] = self._edge_distance(flat[i : i + 1], self._centres[None, near])[0]
+        within = (np.abs(np.mod(flat, self.resolution) - half) - half).max(axis=-1)
+        signed = np.where(self.occupied(flat), within, outside)
+        return np.asarray(signed.reshape(p.shape[:-1]), dtype=np.float64)
+
+    def _edge_distance(self, points: FloatArray, centres: FloatArray) -> FloatArray:
+        """From each of ``points`` (n, 2) to the nearest edge of its cells ``centres`` (n, m, 2)."""
+        q = np.abs(centres - points[:, None, :]) - self.resolution / 2
+        gap = np.hypot(np.maximum(q[..., 0], 0.0), np.maximum(q[..., 1], 0.0))
+        return np.asarray(gap.min(axis=-1), dtype=np.float64)
 
 
 Shape = Box | Cylinder | Polygon
