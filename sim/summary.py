@@ -59,8 +59,7 @@ def summarize(log: FlightLog) -> Summary:
     scenario = scenario_of(log)
     world = build_world(scenario, Path("/"))  # the header's map path is absolute
     v = scenario.vehicle
-    navigating = [r for r in log.ticks if r.state == "navigating"]
-    start = navigating[0].t if navigating else 0.0
+    start = next((r.t for r in log.ticks if r.state == "navigating"), 0.0)
     done = next((r for r in log.ticks if r.reached), None)
     end = done.t if done is not None else (log.ticks[-1].t if log.ticks else 0.0)
     flown = np.array([r.position[:2] for r in log.truth if start <= r.t <= end]).reshape(-1, 2)
