@@ -11,11 +11,17 @@ Format (N. Sturtevant, "Benchmarks for Grid-Based Pathfinding", 2012)::
 ``.``, ``G`` and ``S`` are passable; ``@``, ``O``, ``T`` and ``W`` are blocked. A scenario row is
 ``bucket  map  width  height  start_x  start_y  goal_x  goal_y  optimal_length`` (tab separated),
 after a ``version 1`` line. CRLF line ends and a missing final newline are accepted.
+
+The benchmark files the product uses ship inside the package (``companion/data/movingai``, with
+their provenance); ``$COMPANION_MOVINGAI_DIR`` points elsewhere. A path written ``movingai:NAME``
+(in a scenario file, on the command line) names a file of that folder.
 """
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
+from importlib import resources
 from pathlib import Path
 
 import numpy as np
@@ -24,6 +30,28 @@ from companion.grid import Cell, Grid
 
 PASSABLE = frozenset(".GS")
 BLOCKED = frozenset("@OTW")
+SCHEME = "movingai:"
+ENVIRONMENT = "COMPANION_MOVINGAI_DIR"
+
+
+def benchmark_folder() -> Path:
+    """The folder of Moving AI maps: ``$COMPANION_MOVINGAI_DIR``, else the package's own copy."""
+    override = os.environ.get(ENVIRONMENT)
+    if override:
+        return Path(override)
+    shipped = resources.files("companion") / "data" / "movingai"
+    if not isinstance(shipped, Path):  # a zipped install; the package is always unpacked
+        raise RuntimeError(f"the Moving AI data is not on the file system: {shipped}")
+    return shipped
+
+
+def locate(reference: str | Path, base: Path) -> Path:
+    """The file ``reference`` names: ``movingai:NAME`` in :func:`benchmark_folder`, a relative
+    path under ``base``, an absolute path as it is."""
+    text = str(reference)
+    if text.startswith(SCHEME):
+        return benchmark_folder() / text.removeprefix(SCHEME)
+    return base / reference
 
 
 class MapFormatError(ValueError):

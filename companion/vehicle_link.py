@@ -2,7 +2,7 @@
 
 Telemetry streams keep :attr:`VehicleLink.telemetry` current; actions and setpoints translate
 MAVSDK's errors into :class:`LinkError`. MAVSDK reconnects by itself when heartbeats return;
-this adapter only reports whether the link is up. ``../shared/design/MAVSDK4.md`` has the facts:
+this adapter only reports whether the link is up. ``docs/mavsdk4.md`` has the facts:
 keep the offboard plugin alive for the whole flight, de-duplicate per-heartbeat streams, and
 remember that MAVSDK re-sends the last setpoint forever (freshness is the daemon's job).
 """

@@ -1,6 +1,6 @@
 """The Zenoh adapter: keys, subscriptions handed into asyncio, liveliness, queries, shutdown.
 
-zenoh-python calls back on its own threads (../shared/design/ZENOH.md). A callback only copies
+zenoh-python calls back on its own threads (docs/zenoh.md). A callback only copies
 the payload and appends it to a bounded deque; one ``call_soon_threadsafe`` wakes the loop per
 burst, so zenoh's receive thread never blocks. When the loop falls behind, the oldest items go
 first and are counted. Everything declared is undeclared before the session closes.

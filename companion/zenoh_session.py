@@ -1,4 +1,4 @@
-"""Opening a Zenoh session from typed config (../shared/design/ZENOH.md, zenoh-python 1.10).
+"""Opening a Zenoh session from typed config (docs/zenoh.md, zenoh-python 1.10).
 
 Peer on loopback by default, with explicit endpoints and multicast scouting and gossip off, so
 nothing is announced or listened for beyond what the config names. Client of a router, or a

@@ -1,4 +1,4 @@
-"""A PX4 stand-in that the real MAVSDK 4 flies over MAVLink (../shared/design/MAVSDK4.md).
+"""A PX4 stand-in that the real MAVSDK 4 flies over MAVLink (docs/mavsdk4.md).
 
 The logic is pure and time-driven: :meth:`Autopilot.receive` takes one datagram and
 :meth:`Autopilot.advance` steps the vehicle to ``now``, runs the flight modes and streams

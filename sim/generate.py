@@ -8,22 +8,14 @@ flies it at 2 m a cell.
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
 
-from companion.movingai import parse_scenarios
+from companion.movingai import SCHEME, benchmark_folder, parse_scenarios
 from sim.scenario import Scenario
 from sim.world import Cylinder, World
 
-MOVINGAI = Path(
-    os.environ.get(
-        "COMPANION_MOVINGAI_DIR", Path(__file__).resolve().parents[2] / "shared/benchmarks/movingai"
-    )
-)
-"""Where the Moving AI maps are read in place: ``../shared/benchmarks/movingai`` beside the
-repository, or ``$COMPANION_MOVINGAI_DIR``."""
 MAPS = ("maze-32-32-2", "room-32-32-4", "random-32-32-20", "room-64-64-8", "random-64-64-20")
 MAP_RESOLUTION_M = 2.0
 FOREST_TREES = (20, 45)
@@ -66,12 +58,14 @@ def forest(seed: int) -> Scenario:
     )
 
 
-def maze(seed: int, folder: Path = MOVINGAI) -> Scenario:
-    """A flight across a Moving AI map, start and goal from its ``.scen`` file."""
+def maze(seed: int, folder: Path | None = None) -> Scenario:
+    """A flight across a Moving AI map, start and goal from its ``.scen`` file; the maps are the
+    package's (:func:`benchmark_folder`) unless ``folder`` is given."""
     rng = np.random.default_rng(seed)
     name = MAPS[int(rng.integers(len(MAPS)))]
+    maps = folder or benchmark_folder()
     rows = [
-        s for s in parse_scenarios(folder / f"{name}-random-1.scen") if 8 <= s.optimal_length <= 20
+        s for s in parse_scenarios(maps / f"{name}-random-1.scen") if 8 <= s.optimal_length <= 20
     ]
     row = rows[int(rng.integers(len(rows)))]
 
@@ -86,11 +80,14 @@ def maze(seed: int, folder: Path = MOVINGAI) -> Scenario:
         row.optimal_length * MAP_RESOLUTION_M,
         vehicle,
         goal={"position": goal},
-        world={"map": str(folder / f"{name}.map"), "resolution_m": MAP_RESOLUTION_M},
+        world={
+            "map": str(folder / f"{name}.map") if folder else f"{SCHEME}{name}.map",
+            "resolution_m": MAP_RESOLUTION_M,
+        },
         sensor={"range_m": 10.0, "max_points": 300, "seed": seed},
     )
 
 
-def generated(seed: int, folder: Path = MOVINGAI) -> Scenario:
+def generated(seed: int, folder: Path | None = None) -> Scenario:
     """Scenario number ``seed`` of the random suite."""
     return forest(seed) if seed % 2 == 0 else maze(seed, folder)

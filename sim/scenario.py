@@ -3,7 +3,7 @@
 Unknown keys, missing required keys and impossible values (a negative radius, a start inside an
 obstacle, a missing map file) are refused with one line naming the file and the key.
 Positions are ``[north, east]`` metres in the local frame; the map file's path is relative to
-the scenario file.
+the scenario file, or ``movingai:NAME.map`` for a Moving AI map the package ships.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from typing import Annotated, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from companion.config import ConfigError, read_toml
-from companion.movingai import MapFormatError, parse_map
+from companion.movingai import SCHEME, MapFormatError, locate, parse_map
 from companion.polygon import ConvexPolygon
 from sim.vehicle import Limits
 from sim.world import Box, CellMap, Cylinder, Polygon, Shape, World
@@ -81,7 +81,8 @@ ObstacleSpec = Annotated[BoxSpec | CylinderSpec | PolygonSpec, Field(discriminat
 
 
 class WorldSpec(Spec):
-    map: Path | None = None
+    map: str | None = Field(None, min_length=1)
+    """A ``.map`` file: relative to the scenario file, absolute, or ``movingai:NAME.map``."""
     resolution_m: float = Field(1.0, gt=0, le=100)
 
 
@@ -123,7 +124,7 @@ def build_world(scenario: Scenario, base: Path) -> World:
     """The true world of ``scenario``; ``base`` is the folder its map path is relative to."""
     cells = None
     if scenario.world.map is not None:
-        path = scenario.world.map if scenario.world.map.is_absolute() else base / scenario.world.map
+        path = locate(scenario.world.map, base)
         cells = CellMap(parse_map(path).blocked, scenario.world.resolution_m)
     return World(tuple(shape_of(o) for o in scenario.obstacles), cells)
 
@@ -139,11 +140,13 @@ def _key(loc: tuple[int | str, ...]) -> str:
 
 
 def with_absolute_map(scenario: Scenario, base: Path) -> Scenario:
-    """``scenario`` with its map path made absolute (``base`` is the folder it was relative to),
-    so it can be rebuilt from anywhere (a flight log's header)."""
-    if scenario.world.map is None or scenario.world.map.is_absolute():
+    """``scenario`` with a relative map path made absolute (``base`` is the folder it was
+    relative to), so it can be rebuilt from anywhere (a flight log's header); a ``movingai:``
+    name stays a name."""
+    reference = scenario.world.map
+    if reference is None or reference.startswith(SCHEME) or Path(reference).is_absolute():
         return scenario
-    world = scenario.world.model_copy(update={"map": (base / scenario.world.map).resolve()})
+    world = scenario.world.model_copy(update={"map": str((base / reference).resolve())})
     return scenario.model_copy(update={"world": world})
 
 

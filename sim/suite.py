@@ -22,7 +22,7 @@ matplotlib.use("Agg")  # headless
 import matplotlib.pyplot as plt
 
 from sim.flight import Mode, fly
-from sim.generate import MOVINGAI, generated
+from sim.generate import generated
 from sim.scenario import SHIPPED, Scenario, load
 from sim.summary import Summary, summarize
 
@@ -49,11 +49,11 @@ class Entry:
     """The folder its map path is relative to."""
 
 
-def entries(folder: Path | None = None, seeds: int = 0, maps: Path = MOVINGAI) -> list[Entry]:
+def entries(folder: Path | None = None, seeds: int = 0) -> list[Entry]:
     """The scenario files in ``folder`` (default: the shipped ones), then ``seeds`` generated."""
     files = sorted((folder or SHIPPED).glob("*.toml"))
     found = [Entry(load(p)[0], p.parent) for p in files]
-    return found + [Entry(generated(seed, maps), Path("/")) for seed in range(seeds)]
+    return found + [Entry(generated(seed), Path("/")) for seed in range(seeds)]
 
 
 def _fly(entry: Entry, mode: Mode, logs: Path, instance: int) -> Summary:

@@ -1,17 +1,16 @@
-"""Shared fixtures: the Moving AI benchmark files beside the repo, hypothesis profiles."""
+"""Shared fixtures: the Moving AI benchmark files the package ships, hypothesis profiles."""
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import pytest
 from hypothesis import HealthCheck, settings
 
+from companion.movingai import benchmark_folder
+
 REPO = Path(__file__).resolve().parents[1]
-MOVINGAI = Path(
-    os.environ.get("COMPANION_MOVINGAI_DIR", REPO.parent / "shared/benchmarks/movingai")
-)
+MOVINGAI = benchmark_folder()
 
 # Derandomized so a CI failure reproduces; no deadline because these machines are noisy.
 settings.register_profile(
@@ -22,19 +21,13 @@ settings.load_profile("default")
 
 @pytest.fixture(scope="session")
 def movingai() -> Path:
-    """The folder of Moving AI maps and scenarios (``../shared/benchmarks/movingai``)."""
-    if not MOVINGAI.is_dir():
-        message = f"Moving AI benchmark files not found at {MOVINGAI}; set COMPANION_MOVINGAI_DIR"
-        if os.environ.get("CI"):
-            pytest.fail(message)
-        pytest.skip(message)
+    """The folder of Moving AI maps and scenarios the package ships."""
     return MOVINGAI
 
 
 def map_names() -> list[str]:
-    """Every ``.map`` in the benchmark folder, for parametrize.
-
-    If the folder is missing, one placeholder keeps the test, whose ``movingai`` fixture then
-    fails in CI and skips elsewhere with the reason, instead of vanishing as an empty set.
-    """
-    return sorted(p.name for p in MOVINGAI.glob("*.map")) or ["(no Moving AI maps found)"]
+    """Every ``.map`` in the benchmark folder, for parametrize (its absence fails collection)."""
+    names = sorted(p.name for p in MOVINGAI.glob("*.map"))
+    if not names:
+        raise RuntimeError(f"no Moving AI maps in {MOVINGAI}: the package data is missing")
+    return names

@@ -143,9 +143,9 @@ def test_scen_row_out_of_range_is_refused(movingai: Path) -> None:
     assert "--row 999 is not in 0..332" in done.stderr
 
 
-def test_bench_quick_writes_csv_json_and_plots(movingai: Path, tmp_path: Path) -> None:
+def test_bench_quick_writes_csv_json_and_plots_with_the_shipped_maps(tmp_path: Path) -> None:
     out = tmp_path / "bench"
-    done = companion("bench", "--quick", "--out", str(out), "--movingai", str(movingai))
+    done = companion("bench", "--quick", "--out", str(out))
     assert done.returncode == 0, done.stderr
     assert "growth exponent" in done.stdout
     assert "s left" in done.stderr  # the progress bar reported while it ran

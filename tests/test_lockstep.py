@@ -17,7 +17,7 @@ SEEDS = 50
 
 
 @pytest.mark.parametrize("name", SCENARIOS)
-def test_shipped_scenario_reaches_the_goal_without_collision(name: str, movingai: Path) -> None:
+def test_shipped_scenario_reaches_the_goal_without_collision(name: str) -> None:
     path = SHIPPED / f"{name}.toml"
     scenario, _ = load(path)
     summary = summarize(flight.fly(scenario, path.parent, "lockstep"))
@@ -26,10 +26,8 @@ def test_shipped_scenario_reaches_the_goal_without_collision(name: str, movingai
     assert summary.failsafes == []
 
 
-def test_seeded_random_scenarios_are_flown_safely_and_near_optimally(
-    movingai: Path, tmp_path: Path
-) -> None:
-    cases = [suite.Entry(generated(seed, movingai), Path("/")) for seed in range(SEEDS)]
+def test_seeded_random_scenarios_are_flown_safely_and_near_optimally(tmp_path: Path) -> None:
+    cases = [suite.Entry(generated(seed), Path("/")) for seed in range(SEEDS)]
     assert {c.scenario.name.split("-")[0] for c in cases} >= {"forest", "maze", "room", "random"}
     results = suite.run(cases, "lockstep", tmp_path, jobs=2)
     assert len(results) == SEEDS
@@ -39,7 +37,7 @@ def test_seeded_random_scenarios_are_flown_safely_and_near_optimally(
     assert met, line
 
 
-def test_the_same_seed_generates_the_same_scenario(movingai: Path) -> None:
-    assert generated(7, movingai) == generated(7, movingai)
-    assert generated(7, movingai) != generated(9, movingai)
-    assert generated(4, movingai) != generated(6, movingai)
+def test_the_same_seed_generates_the_same_scenario() -> None:
+    assert generated(7) == generated(7)
+    assert generated(7) != generated(9)
+    assert generated(4) != generated(6)

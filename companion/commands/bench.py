@@ -4,17 +4,16 @@ from __future__ import annotations
 
 import argparse
 import os
-import sys
 from pathlib import Path
 from typing import Any
 
 from companion.config import GeneticConfig, PlannerConfig, load_toml
+from companion.movingai import benchmark_folder
 from companion.planners import PLANNERS
 from companion.progress import ProgressBar
 from companion.references import available
 from companion.study import Sweep
 
-DEFAULT_MOVINGAI = Path("../shared/benchmarks/movingai")
 QUICK_MAX_CELLS = 4096
 
 
@@ -29,7 +28,9 @@ def add_parser(commands: Any) -> None:
     p.add_argument("--sizes", type=_ints, help="grid sides, e.g. 16,32,64 (default 16..512)")
     p.add_argument("--densities", type=_floats, help="obstacle densities, e.g. 0.1,0.25")
     p.add_argument("--seeds", type=int, help="random maps per size and density (default 3)")
-    p.add_argument("--movingai", type=Path, help=f"Moving AI folder (default {DEFAULT_MOVINGAI})")
+    p.add_argument(
+        "--movingai", type=Path, help="Moving AI folder (default: the maps the package ships)"
+    )
     p.add_argument("--planners", type=_names, help="planners to run, e.g. apf,astar")
     p.add_argument("--no-reference", action="store_true", help="leave out pyastar2d/networkx")
     p.add_argument("--config", type=Path, help="planner TOML; see configs/planner.toml")
@@ -68,12 +69,9 @@ def _names(text: str) -> list[str]:
 
 def sweep_for(args: argparse.Namespace) -> Sweep:
     config = load_toml(PlannerConfig, args.config) if args.config else PlannerConfig()
-    movingai = args.movingai or DEFAULT_MOVINGAI
+    movingai = args.movingai or benchmark_folder()
     if not movingai.is_dir():
-        if args.movingai:
-            raise ValueError(f"--movingai {movingai}: no such folder")
-        print(f"note: no Moving AI maps at {movingai}; random maps only", file=sys.stderr)
-        movingai = None
+        raise ValueError(f"Moving AI folder {movingai}: no such folder")
     base = Sweep(movingai=movingai, config=config)
     if args.quick:
         light_ga = GeneticConfig(population=20, generations=30)

@@ -13,7 +13,7 @@ from typing import Any
 from companion import paper_example
 from companion.config import PlannerConfig, load_toml
 from companion.grid import Cell, Grid
-from companion.movingai import parse_map, parse_scenarios
+from companion.movingai import locate, parse_map, parse_scenarios
 from companion.planners import PLANNERS
 from companion.planners.interface import PlanResult
 
@@ -24,7 +24,12 @@ def add_parser(commands: Any) -> None:
         help="plan a path on a grid map",
         description="Plan from start to goal on a Moving AI .map file or on the paper's example.",
     )
-    p.add_argument("map", nargs="?", type=Path, help="a Moving AI .map file")
+    p.add_argument(
+        "map",
+        nargs="?",
+        type=lambda text: locate(text, Path()),
+        help="a Moving AI .map file, or movingai:NAME.map for one the package ships",
+    )
     p.add_argument("--example", choices=["paper"], help="the seed paper's worked example")
     p.add_argument("--start", type=parse_cell, help="start cell X,Y (column, row)")
     p.add_argument("--goal", type=parse_cell, help="goal cell X,Y (column, row)")
