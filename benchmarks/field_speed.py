@@ -16,10 +16,10 @@ from collections.abc import Callable
 
 import numpy as np
 
-from companion.config import FieldConfig, PlannerConfig
-from companion.grid import Grid, connected
-from companion.planners import apf
-from companion.potential import PotentialField, add_square
+from companion.core.grid import Grid, connected
+from companion.core.potential import FieldConfig, PotentialField, add_square
+from companion.study.config import StudyConfig
+from companion.study.planners import apf
 
 CONFIG = FieldConfig()
 SIZES = (100, 200, 400)
@@ -93,7 +93,7 @@ def measure(n: int, k: int, rng: np.random.Generator, repeats: int) -> str:
     field_ms = median_ms(lambda: vectorised_field(n, obstacles, goal), repeats)
     rows = n if n <= 100 else 8
     loop_ms = median_ms(lambda: loop_field_rows(n, obstacles, goal, rows), 3) * n / rows
-    config = PlannerConfig()
+    config = StudyConfig()
     plan_ms = median_ms(lambda: apf.plan(grid, start, goal, config), repeats)
     escapes = len(apf.plan(grid, start, goal, config).virtual_obstacles)
     sampled = "" if rows == n else f" (from {rows} rows)"

@@ -18,12 +18,11 @@ import time
 
 import numpy as np
 
-from companion.governor import GovernorConfig
-from companion.navigator import NavigatorConfig
-from companion.perception import Evidence
-from companion.pipeline import Pipeline, StalenessConfig, VehicleState
-from companion.rolling_grid import GridConfig
-from companion.tracker import TrackEstimate
+from companion.core.governor import GovernorConfig
+from companion.core.navigator import NavigatorConfig
+from companion.core.pipeline import Pipeline, StalenessConfig
+from companion.core.rolling_grid import GridConfig
+from companion.core.types import Evidence, TrackEstimate, VehicleState
 
 RATE_HZ = 20.0
 TICKS = 400
@@ -88,7 +87,7 @@ def main() -> None:
         profile.runcall(run, 0)
         pstats.Stats(profile).sort_stats("cumtime").print_stats(25)
         return
-    gc.freeze()  # as the daemon does once it is up (companion/daemon.py)
+    gc.freeze()  # as the daemon does once it is up (companion/shell/daemon.py)
     runs = [run(seed) for seed in range(3)]
     p50 = statistics.median(statistics.median(r) for r in runs)
     p99 = statistics.median(float(np.percentile(r, 99)) for r in runs)

@@ -24,12 +24,12 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from companion.ingest import Ingest
-from companion.perception import Perception
-from companion.tracker import Tracker
-from companion.wire import DetectedObject, ObstacleReport
-from companion.zenoh_link import Keys, ZenohLink
-from companion.zenoh_session import ZenohConfig, open_session
+from companion.core.ingest import Ingest
+from companion.core.perception import Perception
+from companion.core.tracker import Tracker
+from companion.core.wire import DetectedObject, ObstacleReport
+from companion.shell.zenoh_link import Keys, ZenohLink
+from companion.shell.zenoh_session import ZenohConfig, open_session
 from sim.scenario import SensorSpec
 from sim.sensor import Sensor
 from sim.world import Cylinder, World
@@ -186,7 +186,7 @@ async def ingest_latency(
     latencies: list[float] = []
 
     def deliver(items: list[tuple[str, bytes, float]]) -> None:
-        perception.take([(Keys.last(k), p) for k, p, _ in items], time.time())
+        perception.take([(Keys.last(k), p, at) for k, p, at in items], time.time())
         done = time.time()  # the newest report of the batch is in the tracker now
         fused = max((t.last_update for t in perception.tracker.tracks), default=done)
         latencies.append((done - fused) * 1e3)

@@ -10,8 +10,8 @@ import argparse
 import asyncio
 import sys
 
-from companion.config import ConfigError
-from companion.zenoh_session import ZenohConfig
+from companion.errors import InputError
+from companion.shell.zenoh_session import ZenohConfig
 from sim.app import SimOptions, run
 from sim.scenario import resolve
 
@@ -42,7 +42,7 @@ def main(argv: list[str] | None = None) -> int:
         else:
             zenoh = ZenohConfig(listen=[f"tcp/127.0.0.1:{ZENOH_BASE_PORT + args.instance}"])
         asyncio.run(run(resolve(args.scenario), SimOptions(args.instance, zenoh)))
-    except (ConfigError, ValueError) as exc:
+    except InputError as exc:
         print(f"python -m sim: error: {exc}", file=sys.stderr)
         return 2
     return 0

@@ -10,9 +10,9 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from companion.flight_log import TruthRecord
-from companion.wire import DEFAULT_PREFIX, obstacle_key
-from companion.zenoh_session import ZenohConfig, open_session
+from companion.core.record import TruthRecord
+from companion.core.wire import DEFAULT_PREFIX, obstacle_key
+from companion.shell.zenoh_session import ZenohConfig, open_session
 from sim.autopilot import AutopilotConfig, AutopilotServer, ports
 from sim.recording import truth_record
 from sim.scenario import Scenario, load
@@ -61,6 +61,8 @@ class Simulation:
         self.key = obstacle_key(options.prefix, options.vehicle, self.sensor.source)
         self.started_at = 0.0
         """The loop time the world's clock started (moving obstacles move from here)."""
+        self.started_wall = 0.0
+        """The same moment on the wall clock, the clock the sensor stamps with."""
         self._stack = contextlib.AsyncExitStack()
 
     async def __aenter__(self) -> Simulation:
@@ -73,6 +75,7 @@ class Simulation:
         token = self.session.liveliness().declare_token(self.key)  # the source is alive
         self._stack.callback(token.undeclare)
         started = self.started_at = loop.time()
+        self.started_wall = time.time()
         autopilot = self.server.autopilot
 
         def pose() -> tuple[tuple[float, float], float]:

@@ -104,6 +104,8 @@ class Autopilot:
         self.intervals = dict(DEFAULT_INTERVALS_S)
         self.due = dict.fromkeys(self.intervals, now)
         self.counters: Counter[str] = Counter()
+        self.requested: deque[int] = deque()
+        """Messages a command asked for, sent after its ACK."""
         self.unexpected_types: Counter[str] = Counter()
         self.setpoint_log: deque[tuple[float, Setpoint]] = deque(maxlen=2000)
         """The last setpoints received, with their times: what the companion really sent."""
@@ -186,9 +188,13 @@ class Autopilot:
         if not all(math.isfinite(v) for v in used) or (position is None and velocity is None):
             self.counters["bad_setpoint"] += 1
             return
+        self.offboard_setpoint(Setpoint(position, velocity, yaw), now)
+
+    def offboard_setpoint(self, setpoint: Setpoint, now: float) -> None:
+        """An offboard setpoint (checked finite), as SET_POSITION_TARGET_LOCAL_NED brings it."""
         if now - self.setpoint_time > STREAM_GAP_S:
             self.stream_since = now
-        self.setpoint = Setpoint(position, velocity, yaw)
+        self.setpoint = setpoint
         self.setpoint_time = now
         self.counters["setpoints"] += 1
         self.setpoint_log.append((now, self.setpoint))
@@ -197,45 +203,50 @@ class Autopilot:
         self.mav.command_ack_send(m.command, result, 0, 0, m.get_srcSystem(), m.get_srcComponent())
 
     def _command(self, m: Any, now: float) -> None:
+        params = (m.param1, m.param2, m.param3, m.param4, m.param5, m.param6, m.param7)
+        self._ack(m, self.command(m.command, params, now))
+        self._send_requested(now)  # what a request asked for follows its ACK
+
+    def _send_requested(self, now: float) -> None:
+        while self.requested:
+            self._send(self.requested.popleft(), now)
+
+    def command(self, command: int, params: tuple[float, ...], now: float) -> int:
+        """Carry out a MAVLink command (COMMAND_LONG or COMMAND_INT); the MAV_RESULT."""
         self.counters["commands"] += 1
-        accepted, denied = mavlink.MAV_RESULT_ACCEPTED, mavlink.MAV_RESULT_DENIED
-        command = m.command
+        accepted, denied = int(mavlink.MAV_RESULT_ACCEPTED), int(mavlink.MAV_RESULT_DENIED)
+        p1, p2, p3, _, _, _, p7 = params
         if command == mavlink.MAV_CMD_REQUEST_MESSAGE:
-            wanted = int(m.param1)
+            wanted = int(p1)
             if wanted in self.intervals or wanted in (148, 242):
-                self._ack(m, accepted)
-                self._send(wanted, now)
-            else:
-                self._ack(m, mavlink.MAV_RESULT_UNSUPPORTED)
-        elif command == mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
-            self._ack(m, accepted)
-            self._send(mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION, now)
-        elif command == 410:  # MAV_CMD_GET_HOME_POSITION, older clients
-            self._ack(m, accepted)
-            self._send(mavlink.MAVLINK_MSG_ID_HOME_POSITION, now)
-        elif command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
-            self._ack(m, accepted if self._set_interval(int(m.param1), m.param2, now) else denied)
-        elif command == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
-            self._ack(m, accepted if self._arm(m.param1 == 1, m.param2 == 21196, now) else denied)
-        elif command == mavlink.MAV_CMD_NAV_TAKEOFF:
-            ok = self.armed and self.on_ground
-            if ok:
-                altitude = m.param7 if math.isfinite(m.param7) and m.param7 > 0 else None
-                if altitude is not None:
-                    self.params["MIS_TAKEOFF_ALT"] = altitude - self.config.origin_alt_m
-                self._set_mode(TAKEOFF, now, "takeoff command")
-            self._ack(m, accepted if ok else denied)
-        elif command == mavlink.MAV_CMD_NAV_LAND:
-            self._ack(m, accepted if self._set_mode(LAND, now, "land command") else denied)
-        elif command == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:
-            self._ack(m, accepted if self._set_mode(RTL, now, "rtl command") else denied)
-        elif command == mavlink.MAV_CMD_DO_SET_MODE:
-            custom = (int(m.param2) << 16) | (int(m.param3) << 24)
-            result = self._requested_mode(custom, now)
-            self._ack(m, result)
-        else:
-            self.counters["unsupported_command"] += 1
-            self._ack(m, mavlink.MAV_RESULT_UNSUPPORTED)
+                self.requested.append(wanted)
+                return accepted
+            return int(mavlink.MAV_RESULT_UNSUPPORTED)
+        if command == mavlink.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
+            self.requested.append(mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
+            return accepted
+        if command == 410:  # MAV_CMD_GET_HOME_POSITION, older clients
+            self.requested.append(mavlink.MAVLINK_MSG_ID_HOME_POSITION)
+            return accepted
+        if command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
+            return accepted if self._set_interval(int(p1), p2, now) else denied
+        if command == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
+            return accepted if self._arm(p1 == 1, p2 == 21196, now) else denied
+        if command == mavlink.MAV_CMD_NAV_TAKEOFF:
+            if not (self.armed and self.on_ground):
+                return denied
+            if math.isfinite(p7) and p7 > 0:
+                self.params["MIS_TAKEOFF_ALT"] = p7 - self.config.origin_alt_m
+            self._set_mode(TAKEOFF, now, "takeoff command")
+            return accepted
+        if command == mavlink.MAV_CMD_NAV_LAND:
+            return accepted if self._set_mode(LAND, now, "land command") else denied
+        if command == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+            return accepted if self._set_mode(RTL, now, "rtl command") else denied
+        if command == mavlink.MAV_CMD_DO_SET_MODE:
+            return self._requested_mode((int(p2) << 16) | (int(p3) << 24), now)
+        self.counters["unsupported_command"] += 1
+        return int(mavlink.MAV_RESULT_UNSUPPORTED)
 
     def _requested_mode(self, custom: int, now: float) -> int:
         if custom not in MODE_NAMES or custom == POSCTL:
@@ -376,6 +387,7 @@ class Autopilot:
 
     def advance(self, now: float) -> None:
         """Step the vehicle to ``now`` at the fixed physics step; stream what is due."""
+        self._send_requested(now)
         dt = self.config.physics_dt_s
         while self.time + dt <= now:
             self.time += dt
@@ -451,7 +463,7 @@ class Autopilot:
             health = SENSORS | mavlink.MAV_SYS_STATUS_PREARM_CHECK
             self.mav.sys_status_send(health, health, health, 0, 16000, -1, -1, 0, 0, 0, 0, 0, 0)
         elif message_id == mavlink.MAVLINK_MSG_ID_EXTENDED_SYS_STATE:
-            self.mav.extended_sys_state_send(mavlink.MAV_VTOL_STATE_UNDEFINED, self._landed_state())
+            self.mav.extended_sys_state_send(mavlink.MAV_VTOL_STATE_UNDEFINED, self.landed_state)
         elif message_id == mavlink.MAVLINK_MSG_ID_HOME_POSITION:
             hn, he = self.config.start
             lat, lon = self.geodetic(hn, he)
@@ -488,7 +500,8 @@ class Autopilot:
                 self.config.sysid,
             )
 
-    def _landed_state(self) -> int:
+    @property
+    def landed_state(self) -> int:
         if self.on_ground:
             return int(mavlink.MAV_LANDED_STATE_ON_GROUND)
         if self.mode == TAKEOFF:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from companion.settings import CompanionConfig
+from companion.shell.config import CompanionConfig
 from sim.autopilot import ports
 from sim.scenario import Scenario
 

@@ -10,7 +10,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Literal, TextIO
 
-from companion.flight_log import FlightLog, FlightLogWriter, TickRecord
+from companion.core.record import TickRecord
+from companion.shell.flight_log import FlightLog, FlightLogWriter
 from sim import lockstep, realtime
 from sim.companion_config import companion_config
 from sim.recording import header_for

@@ -18,7 +18,7 @@ from matplotlib.colors import ListedColormap
 from matplotlib.patches import Circle, Rectangle
 from matplotlib.patches import Polygon as PolygonPatch
 
-from companion.flight_log import FlightLog
+from companion.shell.flight_log import FlightLog
 from sim.scenario import build_world
 from sim.summary import Summary, scenario_of
 from sim.world import Box, Cylinder, World

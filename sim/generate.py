@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from companion.movingai import SCHEME, benchmark_folder, parse_scenarios
+from companion.study.movingai import SCHEME, benchmark_folder, parse_scenarios
 from sim.scenario import Scenario
 from sim.world import Cylinder, World
 

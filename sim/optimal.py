@@ -13,8 +13,8 @@ import math
 
 import numpy as np
 
-from companion.grid import Grid
-from companion.planners import astar
+from companion.core.grid import Grid
+from companion.study.planners import astar
 from sim.world import World
 
 MARGIN_M = 10.0

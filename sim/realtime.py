@@ -17,10 +17,12 @@ from collections.abc import AsyncIterator, Callable
 from dataclasses import dataclass
 from typing import Any
 
-from companion.daemon import Daemon
-from companion.flight_log import FlightLog, FlightLogWriter, TickRecord, TruthRecord
-from companion.mission import Mode
-from companion.zenoh_session import ZenohConfig, free_local_port
+from companion.core.mission import Mode
+from companion.core.record import TickRecord, TruthRecord
+from companion.errors import SimulationError
+from companion.shell.daemon import Daemon, serve
+from companion.shell.flight_log import FlightLog, FlightLogWriter
+from companion.shell.zenoh_session import ZenohConfig, free_local_port
 from sim.app import SimOptions, Simulation
 from sim.autopilot import ports
 from sim.companion_config import companion_config
@@ -29,11 +31,6 @@ from sim.world import World
 
 STARTUP_S = 40.0
 """Allowed for connecting, arming and taking off before the scenario's time limit starts."""
-
-
-class SimulationError(ValueError):
-    """The simulation cannot start as asked (its ports in use, ...); the message says what to
-    change. A ValueError, so the command line prints it as one line."""
 
 
 class SimThread:
@@ -141,9 +138,9 @@ async def flying(
                 on_tick(r)
 
         config = companion_config(scenario, instance, endpoint, **sections)
-        daemon = Daemon(config, record if log or on_tick else None, epoch=sim.started_at)
+        daemon = Daemon(config, record if log or on_tick else None, epoch=sim.started_wall)
         ready = asyncio.Event()
-        run = asyncio.create_task(daemon.run(ready), name="daemon")
+        run = asyncio.create_task(serve(daemon, ready), name="daemon")
         try:
             async with asyncio.timeout(30):
                 await ready.wait()

@@ -8,7 +8,7 @@ from typing import Literal
 
 import numpy as np
 
-from companion.flight_log import Header, TruthRecord
+from companion.core.record import Header, TruthRecord
 from sim.scenario import Scenario, with_absolute_map
 from sim.vehicle import State
 from sim.world import World

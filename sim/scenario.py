@@ -14,9 +14,10 @@ from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
-from companion.config import ConfigError, read_toml
-from companion.movingai import SCHEME, MapFormatError, locate, parse_map
-from companion.polygon import ConvexPolygon
+from companion.core.polygon import ConvexPolygon
+from companion.errors import ConfigError, MapFormatError
+from companion.study.movingai import SCHEME, locate, parse_map
+from companion.tomlfile import read_toml
 from sim.vehicle import Limits
 from sim.world import Box, CellMap, Cylinder, Polygon, Shape, World
 

@@ -16,7 +16,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from companion.wire import DetectedObject, ObstacleReport
+from companion.core.wire import DetectedObject, ObstacleReport
 from sim.scenario import SensorSpec
 from sim.world import Cylinder, Polygon, Shape, World
 

@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 from pydantic import BaseModel
 
-from companion.flight_log import FlightLog
+from companion.shell.flight_log import FlightLog
 from sim.optimal import optimal_length
 from sim.scenario import Scenario, build_world
 

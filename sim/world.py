@@ -17,7 +17,7 @@ import numpy as np
 import numpy.typing as npt
 from scipy.spatial import cKDTree
 
-from companion.polygon import ConvexPolygon
+from companion.core.polygon import ConvexPolygon
 
 Vector2 = tuple[float, float]
 FloatArray = npt.NDArray[np.float64]

@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 from hypothesis import HealthCheck, settings
 
-from companion.movingai import benchmark_folder
+from companion.study.movingai import benchmark_folder
 
 REPO = Path(__file__).resolve().parents[1]
 MOVINGAI = benchmark_folder()

@@ -7,7 +7,7 @@ import math
 from collections.abc import AsyncIterator
 from typing import Any
 
-from companion.mission import Mode
+from companion.core.mission import Mode
 from sim import realtime
 from sim.realtime import Flying
 from sim.scenario import load, resolve
@@ -27,7 +27,7 @@ async def navigating(f: Flying, speed: float = 0.5, timeout: float = 40.0) -> No
     """Until the daemon is navigating and the vehicle moves."""
     await condition(
         lambda: (
-            f.daemon.mission.mode == Mode.NAVIGATING
+            f.daemon.core.mission.mode == Mode.NAVIGATING
             and math.hypot(*f.truth.state.velocity[:2]) > speed
         ),
         timeout,

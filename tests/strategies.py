@@ -7,7 +7,7 @@ import itertools
 import numpy as np
 from hypothesis import strategies as st
 
-from companion.grid import Cell, Grid
+from companion.core.grid import Cell, Grid
 
 
 @st.composite

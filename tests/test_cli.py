@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from companion.cli import main
-from companion.movingai import parse_scenarios
+from companion.study.movingai import parse_scenarios
 from tests.conftest import REPO, map_names
 
 PNG = b"\x89PNG\r\n\x1a\n"
@@ -163,3 +163,17 @@ def test_bench_quick_writes_csv_json_and_plots_with_the_shipped_maps(tmp_path: P
     )
     for png in ("time_vs_cells.png", "quality.png"):
         assert (out / png).read_bytes().startswith(PNG)
+
+
+def test_only_input_errors_are_exit_2_a_bug_keeps_its_traceback(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    from companion import cli
+    from companion.study import planners
+
+    def broken(*args: object) -> None:
+        raise ValueError("a bug, not bad input")
+
+    monkeypatch.setitem(planners.PLANNERS, "apf", broken)
+    with pytest.raises(ValueError, match="a bug"):
+        cli.main(["plan", "--example", "paper"])

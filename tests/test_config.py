@@ -6,12 +6,14 @@ from pathlib import Path
 
 import pytest
 
-from companion.config import ConfigError, PlannerConfig, load_toml
+from companion.errors import ConfigError
+from companion.study.config import StudyConfig
+from companion.tomlfile import load_toml
 from tests.conftest import REPO
 
 
 def test_shipped_planner_config_is_the_defaults() -> None:
-    assert load_toml(PlannerConfig, REPO / "configs/planner.toml") == PlannerConfig()
+    assert load_toml(StudyConfig, REPO / "configs/planner.toml") == StudyConfig()
 
 
 @pytest.mark.parametrize(
@@ -29,7 +31,7 @@ def test_bad_config_names_file_and_key(tmp_path: Path, text: str, message: str) 
     path = tmp_path / "bad.toml"
     path.write_text(text)
     with pytest.raises(ConfigError) as error:
-        load_toml(PlannerConfig, path)
+        load_toml(StudyConfig, path)
     assert message in str(error.value)
     assert str(path) in str(error.value)
     assert "\n" not in str(error.value)

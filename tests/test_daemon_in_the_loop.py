@@ -7,8 +7,8 @@ import time
 
 import numpy as np
 
-from companion.mission import Mode
-from companion.zenoh_session import open_session
+from companion.core.mission import Mode
+from companion.shell.zenoh_session import open_session
 from sim.autopilot import HOLD
 from tests.aio import condition, run
 from tests.flying import flying, navigating
@@ -38,8 +38,8 @@ def test_sensor_silence_brakes_and_holds_within_the_configured_age() -> None:
             braked = zero_velocity_since(f.truth, stopped)
             assert braked is not None
             assert braked - stopped <= hold_after + tick + 0.05
-            assert "obstacles_lost" in f.daemon.reasons
-            await condition(lambda: f.daemon.mission.mode == Mode.FAILSAFE_HOLD, 1.0)
+            assert "obstacles_lost" in f.daemon.core.reasons
+            await condition(lambda: f.daemon.core.mission.mode == Mode.FAILSAFE_HOLD, 1.0)
 
     run(silence(), timeout=120)
 
@@ -49,16 +49,16 @@ def test_a_stalled_tick_sends_a_brake_not_the_stale_setpoint() -> None:
         async with flying("u-trap", 14) as f:
             await navigating(f, speed=1.0)
             d = f.daemon
-            original = d.pipeline.tick
+            original = d.core.pipeline.tick
             stalled: dict[str, float] = {}
 
             def hung(*args: object, **kwargs: object):  # type: ignore[no-untyped-def]
-                d.pipeline.tick = original
+                d.core.pipeline.tick = original
                 stalled["from"] = time.monotonic()
                 time.sleep(1.0)  # the fault: a tick that hangs for a second, blocking the loop
                 return original(*args, **kwargs)
 
-            d.pipeline.tick = hung
+            d.core.pipeline.tick = hung
             await condition(lambda: "from" in stalled and d.stats.stalls >= 1, 5.0)
             await condition(lambda: zero_velocity_since(f.truth, stalled["from"]) is not None, 1.0)
             braked = zero_velocity_since(f.truth, stalled["from"])
@@ -74,10 +74,10 @@ def test_a_lost_autopilot_link_is_waited_for_and_regained() -> None:
         async with flying("u-trap", 15) as f:
             await navigating(f, speed=1.0)
             f.in_sim(f.sim.server.cut_link, True)
-            await condition(lambda: f.daemon.mission.mode == Mode.WAITING_FOR_LINK, 6.0)
+            await condition(lambda: f.daemon.core.mission.mode == Mode.WAITING_FOR_LINK, 6.0)
             f.in_sim(f.sim.server.cut_link, False)
-            await condition(lambda: f.daemon.mission.mode == Mode.HOLDING, 6.0)
-            assert f.daemon.mission.reason == "link regained in flight"
+            await condition(lambda: f.daemon.core.mission.mode == Mode.HOLDING, 6.0)
+            assert f.daemon.core.mission.reason == "link regained in flight"
 
     run(cut(), timeout=120)
 
@@ -88,20 +88,20 @@ def test_the_pilots_hold_is_respected_until_a_resume_command() -> None:
             await navigating(f, speed=1.0)
             d, ap = f.daemon, f.truth
             f.in_sim(ap._set_mode, HOLD, ap.time, "pilot switch")  # the RC switch, on the autopilot
-            await condition(lambda: d.mission.mode == Mode.HOLDING, 3.0)
-            assert d.mission.reason == "pilot_override"
-            requests = d.counters["action_start_offboard"]
+            await condition(lambda: d.core.mission.mode == Mode.HOLDING, 3.0)
+            assert d.core.mission.reason == "pilot_override"
+            requests = d.core.counters["action_start_offboard"]
             loop = asyncio.get_running_loop()
             until = loop.time() + 2.0
             await condition(lambda: loop.time() >= until or ap.mode != HOLD, 3.0)
             assert ap.mode == HOLD  # the daemon did not fight it
-            assert d.counters["action_start_offboard"] == requests
+            assert d.core.counters["action_start_offboard"] == requests
             session = await loop.run_in_executor(
                 None, open_session, client_config(int(f.endpoint.rsplit(":", 1)[1]))
             )
             try:
                 await condition(
-                    lambda: _put_resume(session, d) or d.mission.mode == Mode.NAVIGATING,
+                    lambda: _put_resume(session, d) or d.core.mission.mode == Mode.NAVIGATING,
                     10.0,
                     every=0.2,
                 )

@@ -8,8 +8,8 @@ import numpy as np
 from hypothesis import given
 from hypothesis import strategies as st
 
-from companion.governor import GovernorConfig, Setpoint, govern
-from companion.rolling_grid import Geofence
+from companion.core.governor import GovernorConfig, govern
+from companion.core.types import Geofence, Setpoint
 
 CONFIG = GovernorConfig(max_speed_mps=3.0, max_vertical_mps=1.0, max_accel_mps2=2.0)
 FENCE = Geofence(-50.0, 50.0, -50.0, 50.0)

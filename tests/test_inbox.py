@@ -5,7 +5,7 @@ from __future__ import annotations
 import asyncio
 import threading
 
-from companion.zenoh_link import Inbox, Item
+from companion.shell.zenoh_link import Inbox, Item
 from tests.aio import condition, run
 
 

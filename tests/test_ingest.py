@@ -10,10 +10,11 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from companion.config import ConfigError, validate
-from companion.ingest import Ingest, Rejection, to_local
-from companion.wire import DetectedObject, ObstacleReport
-from companion.zenoh_session import ZenohConfig
+from companion.core.ingest import Ingest, Rejection, to_local
+from companion.core.section import validate
+from companion.core.wire import DetectedObject, ObstacleReport
+from companion.errors import ConfigError
+from companion.shell.zenoh_session import ZenohConfig
 
 NOW = 1_000.0
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 from pathlib import Path
 
 import pytest
@@ -41,3 +42,13 @@ def test_the_same_seed_generates_the_same_scenario() -> None:
     assert generated(7) == generated(7)
     assert generated(7) != generated(9)
     assert generated(4) != generated(6)
+
+
+def test_a_lockstep_flight_starts_on_the_ground_and_goes_through_the_mission() -> None:
+    path = SHIPPED / "paper-example.toml"
+    scenario, _ = load(path)
+    log = flight.fly(scenario, path.parent, "lockstep")
+    states = [s for s, _ in itertools.groupby(r.state for r in log.ticks)]
+    assert states[:4] == ["ready", "arming", "takeoff", "navigating"]
+    assert log.truth[0].position[2] == pytest.approx(0.0, abs=0.05)  # armed on the ground
+    assert log.ticks[-1].reached

@@ -6,7 +6,7 @@ from dataclasses import replace
 
 import pytest
 
-from companion.mission import FLYING, Action, Inputs, Mission, Mode, step
+from companion.core.mission import FLYING, Action, Inputs, Mission, Mode, step
 
 CALM = Inputs(
     connected=True,

@@ -7,7 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from companion.movingai import MapFormatError, parse_map, parse_scenarios
+from companion.errors import MapFormatError
+from companion.study.movingai import parse_map, parse_scenarios
 from tests.conftest import map_names
 
 SMALL = "type octile\nheight 2\nwidth 3\nmap\n.@T\nGSW\n"

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from companion.movingai import benchmark_folder, locate, parse_map, parse_scenarios
+from companion.study.movingai import benchmark_folder, locate, parse_map, parse_scenarios
 from tests.conftest import map_names
 
 FOLDER = benchmark_folder()

@@ -7,18 +7,18 @@ import math
 import numpy as np
 import pytest
 
-from companion import paper_example
-from companion.config import FieldConfig
-from companion.grid import SQRT2
-from companion.planners import apf
-from companion.polygon import ConvexPolygon
-from companion.potential import (
+from companion.core.grid import SQRT2
+from companion.core.polygon import ConvexPolygon
+from companion.core.potential import (
+    FieldConfig,
     PotentialField,
     attraction,
     boundary_term,
     g_square,
     repulsion,
 )
+from companion.study import paper_example
+from companion.study.planners import apf
 
 # The paper's "Resultant Force" table, P_g column, as printed (six decimals). (1.5, 1.5) appears
 # twice in the paper; both rows are kept.
@@ -60,7 +60,7 @@ def test_attraction_reproduces_the_papers_pg_column(
 
 
 def test_g_at_the_start_matches_errata_not_the_papers_table() -> None:
-    """ERRATA: the formula gives 10, 6, 10 at the corner index and 8, 4, 8 at the centre."""
+    """docs/method.md: the formula gives 10, 6, 10 at the corner index and 8, 4, 8 at the centre."""
     side = paper_example.OBSTACLE_SIDE
     at_corner = [float(g_square(0.0, 0.0, c, side)) for c in paper_example.OBSTACLE_CENTRES]
     at_centre = [float(g_square(0.5, 0.5, c, side)) for c in paper_example.OBSTACLE_CENTRES]

@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 
-from companion.config import FloydConfig, GeneticConfig, PlannerConfig
-from companion.grid import Cell, Grid, connected
-from companion.movingai import Scenario, parse_map, parse_scenarios
-from companion.planners import PLANNERS, dp, floyd, ga
-from companion.planners.interface import GridTooLargeError
+from companion.core.grid import Cell, Grid, connected
+from companion.errors import GridTooLargeError
+from companion.study.config import FloydConfig, GeneticConfig, StudyConfig
+from companion.study.movingai import Scenario, parse_map, parse_scenarios
+from companion.study.planners import PLANNERS, dp, floyd, ga
 from tests.conftest import map_names
 from tests.strategies import assert_legal_path, grids_with_endpoints
 
@@ -52,7 +52,7 @@ def test_optimal_lengths_match_moving_ai(movingai: Path, name: str, planner: str
     checked = 0
     for scen in scenario_files(movingai, name):
         for row in rows_for(grid, parse_scenarios(scen)):
-            result = PLANNERS[planner](grid, row.start, row.goal, PlannerConfig())
+            result = PLANNERS[planner](grid, row.start, row.goal, StudyConfig())
             assert result.reached, (scen.name, row)
             assert result.length == pytest.approx(row.optimal_length, abs=tolerance(row)), (
                 scen.name,
@@ -83,7 +83,7 @@ def test_floyd_matches_the_optimum_on_maps_it_takes(movingai: Path, name: str) -
 
 def test_floyd_refuses_grids_above_its_limit() -> None:
     grid = Grid(np.zeros((10, 10), dtype=np.bool_))
-    config = PlannerConfig(floyd=FloydConfig(max_cells=99))
+    config = StudyConfig(floyd=FloydConfig(max_cells=99))
     with pytest.raises(GridTooLargeError, match=r"100 cells is above the limit of 99.*max_cells"):
         floyd.plan(grid, (0, 0), (9, 9), config)
 
@@ -92,7 +92,7 @@ def test_floyd_refuses_grids_above_its_limit() -> None:
 @given(grids_with_endpoints(max_side=14))
 def test_exact_planners_agree_and_report_unreachable(case: tuple[Grid, Cell, Cell]) -> None:
     grid, start, goal = case
-    results = [PLANNERS[name](grid, start, goal, PlannerConfig()) for name in EXACT]
+    results = [PLANNERS[name](grid, start, goal, StudyConfig()) for name in EXACT]
     reachable = connected(grid.blocked, start, goal)
     for result in results:
         assert result.reached == reachable, result.planner
@@ -109,8 +109,8 @@ def test_exact_planners_agree_and_report_unreachable(case: tuple[Grid, Cell, Cel
 @given(grids_with_endpoints(max_side=14))
 def test_apf_is_never_shorter_than_the_optimum(case: tuple[Grid, Cell, Cell]) -> None:
     grid, start, goal = case
-    optimum = PLANNERS["astar"](grid, start, goal, PlannerConfig())
-    apf = PLANNERS["apf"](grid, start, goal, PlannerConfig())
+    optimum = PLANNERS["astar"](grid, start, goal, StudyConfig())
+    apf = PLANNERS["apf"](grid, start, goal, StudyConfig())
     assert apf.reached == optimum.reached
     if optimum.reached:
         assert apf.length >= optimum.length - 1e-9
@@ -127,7 +127,7 @@ def test_dp_value_is_a_field_without_local_minima() -> None:
                 assert min(lower) < value[y, x], (x, y)
 
 
-LIGHT = PlannerConfig(ga=GeneticConfig(population=20, generations=25))
+LIGHT = StudyConfig(ga=GeneticConfig(population=20, generations=25))
 
 
 def test_ga_repeats_with_the_same_seed() -> None:

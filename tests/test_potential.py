@@ -7,9 +7,9 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from companion.config import FieldConfig
-from companion.polygon import ConvexPolygon
-from companion.potential import (
+from companion.core.polygon import ConvexPolygon
+from companion.core.potential import (
+    FieldConfig,
     PotentialField,
     add_square,
     attraction,

@@ -9,9 +9,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from companion.perception import Evidence
-from companion.rolling_grid import Geofence, GridConfig, RollingGrid
-from companion.tracker import TrackEstimate
+from companion.core.rolling_grid import GridConfig, RollingGrid
+from companion.core.types import Evidence, Geofence, TrackEstimate
 
 CONFIG = GridConfig(size_m=10.0, resolution_m=0.5)
 

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 import zenoh
 
-from companion.wire import ObstacleReport
-from companion.zenoh_session import ZenohConfig, free_local_port, open_session
+from companion.core.wire import ObstacleReport
+from companion.shell.zenoh_session import ZenohConfig, free_local_port, open_session
 from sim.app import SimOptions, Simulation
 from sim.scenario import SensorSpec, load, resolve
 from sim.sensor import Sensor

@@ -11,8 +11,8 @@ from pathlib import Path
 
 import pytest
 
-from companion.config import ConfigError
-from companion.settings import CompanionConfig, load
+from companion.errors import ConfigError
+from companion.shell.config import SECTION_ORDER, CompanionConfig, documented_defaults, load
 from tests.conftest import REPO
 
 UNIT = REPO / "systemd/companion.service"
@@ -74,6 +74,11 @@ def test_the_unit_is_notify_with_a_watchdog_and_restarts() -> None:
 
 def test_the_shipped_default_file_is_the_defaults() -> None:
     assert load(REPO / "configs/companion.toml", environ={}) == CompanionConfig()
+
+
+def test_the_shipped_default_file_is_the_documented_defaults_word_for_word() -> None:
+    assert set(SECTION_ORDER) == set(CompanionConfig.model_fields)
+    assert (REPO / "configs/companion.toml").read_text() == documented_defaults()
 
 
 def test_the_simulator_config_is_valid() -> None:

@@ -15,7 +15,8 @@ from typing import Any
 
 import pytest
 
-from companion.flight_log import FlightLogError, read
+from companion.errors import FlightLogError
+from companion.shell.flight_log import read
 from sim.scenario import SHIPPED
 
 REPO = Path(__file__).resolve().parents[1]

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from companion.flight_log import read
+from companion.shell.flight_log import read
 from sim import flight
 from sim.scenario import SHIPPED, load
 from sim.summary import Summary, summarize

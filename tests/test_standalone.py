@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from companion.movingai import benchmark_folder
+from companion.study.movingai import benchmark_folder
 
 REPO = Path(__file__).resolve().parents[1]
 OUTSIDE = "/".join(("..", "shared"))  # the folder beside the repo that a clone does not have
@@ -108,7 +108,7 @@ def test_the_installed_wheel_carries_the_maps_and_finds_them(clone: Path, tmp_pa
     python(*pip[1:], "install", "--no-deps", "--target", str(site), str(wheel))
     probe = (
         "import sys; sys.path.insert(0, sys.argv[1]);"
-        "from companion.movingai import benchmark_folder;"
+        "from companion.study.movingai import benchmark_folder;"
         "f = benchmark_folder(); print(f); print(len(list(f.glob('*.map'))))"
     )
     folder, count = python("-I", "-c", probe, str(site), cwd=tmp_path).split()

@@ -6,8 +6,8 @@ import math
 
 import pytest
 
-from companion.config import FloydConfig, PlannerConfig
-from companion.study import Sample, Study, Sweep, random_problem, run
+from companion.study.config import FloydConfig, StudyConfig
+from companion.study.sweep import Sample, Study, Sweep, random_problem, run
 
 
 def fake_sample(planner: str, cells: int, time_ms: float) -> Sample:
@@ -31,7 +31,7 @@ def test_random_problems_repeat_and_connect_their_endpoints() -> None:
 
 
 def test_a_refusing_planner_is_skipped_with_its_reason() -> None:
-    config = PlannerConfig(floyd=FloydConfig(max_cells=300))
+    config = StudyConfig(floyd=FloydConfig(max_cells=300))
     study = run(
         Sweep(sizes=(16, 24), densities=(0.1,), seeds=1, planners=("floyd",), config=config)
     )

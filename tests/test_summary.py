@@ -8,7 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from companion.flight_log import FlightLog, FlightLogWriter, TickRecord, TruthRecord, read
+from companion.core.record import TickRecord, TruthRecord
+from companion.shell.flight_log import FlightLog, FlightLogWriter, read
 from sim.optimal import optimal_length
 from sim.recording import header_for
 from sim.scenario import Scenario

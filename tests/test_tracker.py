@@ -7,8 +7,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from companion.tracker import Tracker, TrackerConfig, motion, predict_all
-from companion.wire import DetectedObject, ObstacleReport
+from companion.core.tracker import Tracker, TrackerConfig, motion, predict_all
+from companion.core.wire import DetectedObject, ObstacleReport
 
 
 def detection(n: float, e: float, sigma: float = 0.1) -> DetectedObject:

@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from companion.polygon import ConvexPolygon
+from companion.core.polygon import ConvexPolygon
 from sim.world import Box, CellMap, Cylinder, Polygon, World
 
 BOX = Box(center=(10.0, 0.0), size=(2.0, 4.0))  # north 9..11, east -2..2

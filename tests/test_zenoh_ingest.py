@@ -10,12 +10,12 @@ from collections.abc import Callable
 import pytest
 import zenoh
 
-from companion.ingest import REASONS, Ingest
-from companion.perception import Perception
-from companion.tracker import Tracker
-from companion.wire import DetectedObject, ObstacleReport
-from companion.zenoh_link import Keys, ZenohLink
-from companion.zenoh_session import free_local_port, open_session
+from companion.core.ingest import REASONS, Ingest
+from companion.core.perception import Perception
+from companion.core.tracker import Tracker
+from companion.core.wire import DetectedObject, ObstacleReport
+from companion.shell.zenoh_link import Keys, ZenohLink
+from companion.shell.zenoh_session import free_local_port, open_session
 from tests.aio import condition, run
 from tests.zenoh_helpers import client_config, router_config, session
 
@@ -33,7 +33,7 @@ async def companion(port: int) -> tuple[ZenohLink, Perception]:
     perception = Perception(Ingest(), Tracker())
 
     def deliver(items: list[tuple[str, bytes, float]]) -> None:
-        perception.take([(Keys.last(k), p) for k, p, _ in items], time.time())
+        perception.take([(Keys.last(k), p, at) for k, p, at in items], time.time())
 
     link.subscribe(KEYS.obstacles, deliver)
 

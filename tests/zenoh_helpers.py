@@ -7,7 +7,7 @@ from contextlib import contextmanager
 
 import zenoh
 
-from companion.zenoh_session import ZenohConfig, open_session
+from companion.shell.zenoh_session import ZenohConfig, open_session
 
 
 def endpoint(port: int) -> str:

@@ -1,0 +1,190 @@
+"""``companion sim``, ``companion suite`` and ``companion plot``: simulated flights, and what a
+person sees of them.
+
+Exit status: 0 when the flight (every flight, for the suite: the targets) succeeded, 1 when it
+flew but failed (goal not reached, a collision), 2 for bad input, 130 when interrupted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import signal
+import sys
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from companion.errors import InputError
+
+if TYPE_CHECKING:
+    from sim.flight import Mode
+
+DEFAULT_SCENARIO = "u-trap"
+OUT = Path("sim-out")
+LABELS = {"plot": "picture", "log": "flight log"}
+
+
+def add_parsers(commands: Any) -> None:
+    sim = commands.add_parser(
+        "sim",
+        help="fly a simulated drone through a scenario with the whole stack",
+        description="Fly a scenario: by default in real time, the daemon flying the simulator "
+        "through the real MAVSDK and an embedded Zenoh network on loopback.",
+    )
+    sim.add_argument(
+        "--scenario",
+        default=DEFAULT_SCENARIO,
+        metavar="NAME|FILE",
+        help=f"a shipped scenario name or a .toml file (default {DEFAULT_SCENARIO})",
+    )
+    sim.add_argument("--json", action="store_true", help="print the summary as one JSON object")
+    sim.add_argument(
+        "--plot", type=Path, metavar="FILE.png", help="the picture (default sim-out/NAME.png)"
+    )
+    sim.add_argument(
+        "--log", type=Path, metavar="FILE", help="the flight log (default sim-out/NAME.jsonl)"
+    )
+    sim.add_argument(
+        "--lockstep",
+        action="store_true",
+        help="the same pipeline and simulator on a simulated clock, no sockets, fast",
+    )
+    sim.add_argument(
+        "--speed",
+        type=_positive,
+        metavar="X",
+        help="with --lockstep: pace the flight at X times real time (default: as fast as it goes)",
+    )
+    sim.add_argument(
+        "--instance",
+        type=int,
+        default=0,
+        choices=range(0, 40),
+        metavar="I",
+        help="real time: the simulator's MAVLink ports 14580+I -> 14540+I (default 0)",
+    )
+    sim.set_defaults(run=run_sim)
+
+    suite = commands.add_parser(
+        "suite",
+        help="fly every scenario and judge the lot",
+        description="Fly the shipped scenarios (or a folder of them) and N seeded random ones.",
+    )
+    suite.add_argument("--lockstep", action="store_true", help="simulated clock, in parallel")
+    suite.add_argument("--scenarios", type=Path, metavar="DIR", help="a folder of .toml files")
+    suite.add_argument("--seeds", type=int, default=0, metavar="N", help="random scenarios 0..N-1")
+    suite.add_argument("--out", type=Path, default=Path("suite-out"), metavar="DIR")
+    suite.add_argument("--jobs", type=int, default=2, metavar="J", help="lockstep processes")
+    suite.set_defaults(run=run_suite)
+
+    plot = commands.add_parser("plot", help="draw a flight log (from companion sim) as a PNG")
+    plot.add_argument("log", type=Path, help="a flight log, e.g. sim-out/u-trap.jsonl")
+    plot.add_argument("--out", type=Path, metavar="FILE.png", help="default: beside the log")
+    plot.add_argument("--json", action="store_true", help="print the log's summary as JSON")
+    plot.set_defaults(run=run_plot)
+
+
+def _positive(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"{text!r}: give a positive number, e.g. 1 or 4")
+    return value
+
+
+def _report(summary: Any, as_json: bool, extra: dict[str, str]) -> None:
+    from sim.summary import describe
+
+    if as_json:
+        print(json.dumps(summary.model_dump() | extra))
+    else:
+        print(describe(summary))
+        for name, where in extra.items():
+            print(f"{LABELS[name]}: {where}")
+
+
+def run_sim(args: argparse.Namespace) -> int:
+    if args.speed is not None and not args.lockstep:
+        raise InputError(
+            "--speed paces a --lockstep flight; the real-time flight runs the real MAVSDK and "
+            "Zenoh on the wall clock, whose timeouts are wall-clock seconds"
+        )
+    from sim import flight
+    from sim.flight_plot import plot_flight
+    from sim.scenario import load, resolve
+    from sim.summary import summarize
+
+    path = resolve(args.scenario)
+    scenario, _ = load(path)  # a bad file is one line, before anything starts
+    name = scenario.name
+    plot = (args.plot or OUT / f"{name}.png").resolve()
+    log_path = (args.log or OUT / f"{name}.jsonl").resolve()
+    mode: Mode = "lockstep" if args.lockstep else "realtime"
+    print(f"flying {name} ({mode}); Ctrl-C stops it", file=sys.stderr, flush=True)
+    progress = flight.FlightProgress(scenario)
+    signal.signal(signal.SIGTERM, _interrupt)  # a stop request ends the flight like Ctrl-C
+    try:
+        log = flight.fly(scenario, path.parent, mode, log_path, args.instance, args.speed, progress)
+    except KeyboardInterrupt:
+        log = None
+    progress.done()
+    interrupted = log is None
+    if log is None:
+        print("interrupted: everything is shut down", file=sys.stderr)
+        if not log_path.exists():
+            return 130
+        from companion.shell.flight_log import read
+
+        log = read(log_path)  # judge what flew
+    summary = summarize(log)
+    plot.parent.mkdir(parents=True, exist_ok=True)
+    plot_flight(log, summary, plot)
+    _report(summary, args.json, {"plot": str(plot), "log": str(log_path)})
+    if interrupted:
+        return 130
+    return 0 if summary.reached and summary.safe else 1
+
+
+def _interrupt(signum: int, frame: object) -> None:
+    raise KeyboardInterrupt
+
+
+def run_suite(args: argparse.Namespace) -> int:
+    if args.seeds < 0 or args.jobs < 1:
+        raise InputError("--seeds needs N >= 0 and --jobs J >= 1")
+    if args.scenarios is not None and not args.scenarios.is_dir():
+        raise InputError(f"--scenarios {args.scenarios}: not a folder of .toml scenario files")
+    from companion.cli.progress import ProgressBar
+    from sim import suite
+
+    cases = suite.entries(args.scenarios, args.seeds)
+    if not cases:
+        raise InputError(f"no scenario files (*.toml) in {args.scenarios}")
+    mode: Mode = "lockstep" if args.lockstep else "realtime"
+    out: Path = args.out
+    out.mkdir(parents=True, exist_ok=True)
+    print(f"{len(cases)} scenarios, {mode}; logs in {out / 'logs'}", file=sys.stderr)
+    results = suite.run(cases, mode, out / "logs", args.jobs, ProgressBar())
+    ok, line = suite.verdict(results)
+    suite.write_csv(results, out / "suite.csv")
+    suite.plot_suite(results, out / "suite.png", f"suite ({mode}): {line}")
+    print(suite.table(results))
+    print(line)
+    print(f"table: {(out / 'suite.csv').resolve()}\npicture: {(out / 'suite.png').resolve()}")
+    return 0 if ok else 1
+
+
+def run_plot(args: argparse.Namespace) -> int:
+    from companion.shell.flight_log import read
+    from sim.flight_plot import plot_flight
+    from sim.summary import summarize
+
+    log = read(args.log)
+    summary = summarize(log)
+    out = args.out or args.log.with_suffix(".png")
+    plot_flight(log, summary, out)
+    _report(summary, args.json, {"plot": str(out.resolve())})
+    return 0

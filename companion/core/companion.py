@@ -1,0 +1,358 @@
+"""The companion core: the whole companion as one pure object that every clock drives.
+
+Built from the configuration by its constructor, the one construction path for the daemon and
+lockstep alike. One :meth:`Companion.step` per control tick takes everything that arrived since
+the last one (obstacle reports and commands with their arrival times, telemetry, sources that
+went away, the results of vehicle actions) and ``now``, and returns everything to do: the
+setpoint, vehicle actions (arm, take off, offboard, hold, land), what to publish, and the
+flight-log record. Inside: the mission state machine, command handling, the offboard warm-up,
+perception (ingest and tracker, with the vehicle's pose history for body-frame reports), the
+rolling grid, the navigator and the governor. No clock reads, no I/O, no asyncio: every time is
+``now`` or an arrival time on the caller's one clock, so the same inputs give the same outputs.
+"""
+
+from __future__ import annotations
+
+import bisect
+import json
+import math
+from collections import Counter, deque
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from companion.core.config import CoreConfig
+from companion.core.ingest import Ingest, Pose
+from companion.core.mission import OFFBOARD_MODES, Action, Inputs, Mission, Mode, step
+from companion.core.perception import Perception
+from companion.core.pipeline import Pipeline, Tick
+from companion.core.record import TickRecord, tick_record
+from companion.core.tracker import Tracker
+from companion.core.types import Setpoint, Telemetry, TrackEstimate
+from companion.core.wire import ObstacleReport
+
+POSE_HISTORY = 400
+"""Telemetry poses kept for body-frame reports (20 s at 20 Hz)."""
+POSE_SLACK_S = 0.05
+"""A report stamped this far past the newest pose still takes that pose."""
+ACKS_KEPT = 10
+COMMANDS = ("goal", "hold", "land", "resume")
+
+
+@dataclass(frozen=True)
+class Arrival:
+    """A message as it arrived: the last part of its key, its bytes, when (the core's clock)."""
+
+    name: str
+    payload: bytes
+    at_s: float
+
+
+@dataclass(frozen=True)
+class VehicleAction:
+    """Something the shell must ask of the autopilot; its result comes back as
+    :class:`ActionResult`."""
+
+    action: Action
+    altitude_m: float | None = None
+    """For a take-off: the altitude above home [m]."""
+
+
+@dataclass(frozen=True)
+class ActionResult:
+    action: Action
+    ok: bool
+    detail: str = ""
+
+
+@dataclass(frozen=True)
+class TickInputs:
+    """Everything that arrived since the last tick."""
+
+    telemetry: Telemetry
+    reports: Sequence[Arrival] = ()
+    commands: Sequence[Arrival] = ()
+    sources_lost: Sequence[str] = ()
+    results: Sequence[ActionResult] = ()
+
+
+@dataclass(frozen=True)
+class Publication:
+    """A message for the network: the last part of its key and its JSON body."""
+
+    topic: str
+    body: Any
+
+    def payload(self) -> bytes:
+        return json.dumps(self.body).encode()
+
+
+@dataclass(frozen=True)
+class TickOutputs:
+    setpoint: Setpoint | None
+    """What to stream this tick; None when the companion is not flying the vehicle."""
+    actions: tuple[VehicleAction, ...] = ()
+    publish: tuple[Publication, ...] = ()
+    record: TickRecord | None = None
+    """The flight-log record (``tick_ms`` 0: the shell times the tick), when recording."""
+    changes: tuple[str, ...] = ()
+    """A line for each change of mission state, for a person."""
+
+
+@dataclass
+class PoseHistory:
+    """Recent telemetry poses, to place a body-frame report where the vehicle was at its stamp."""
+
+    stamps: deque[float] = field(default_factory=lambda: deque(maxlen=POSE_HISTORY))
+    poses: deque[Pose] = field(default_factory=lambda: deque(maxlen=POSE_HISTORY))
+
+    def add(self, t: Telemetry) -> None:
+        if not t.has_position or (self.stamps and t.stamp_s <= self.stamps[-1]):
+            return
+        self.stamps.append(t.stamp_s)
+        self.poses.append((float(t.position[0]), float(t.position[1]), t.yaw))
+
+    def at(self, stamp: float) -> Pose | None:
+        """Interpolated linearly between the two poses around ``stamp``; None outside."""
+        if not self.stamps or not self.stamps[0] <= stamp <= self.stamps[-1] + POSE_SLACK_S:
+            return None
+        i = bisect.bisect_left(self.stamps, stamp)
+        if i >= len(self.stamps):
+            return self.poses[-1]
+        if self.stamps[i] == stamp or i == 0:
+            return self.poses[i]
+        t0, t1 = self.stamps[i - 1], self.stamps[i]
+        (n0, e0, y0), (n1, e1, y1) = self.poses[i - 1], self.poses[i]
+        w = (stamp - t0) / (t1 - t0)
+        turn = math.remainder(y1 - y0, math.tau)
+        return (n0 + w * (n1 - n0), e0 + w * (e1 - e0), y0 + w * turn)
+
+
+class Companion:
+    """One vehicle's companion, stepped once per control tick."""
+
+    def __init__(self, config: CoreConfig, record_epoch_s: float | None = None) -> None:
+        """``record_epoch_s``: make a flight-log record every tick, its times from this moment
+        (the world's clock start, on the core's clock); None makes none."""
+        c = self.config = config
+        self.record_epoch_s = record_epoch_s
+        self.poses = PoseHistory()
+        self.perception = Perception(Ingest(c.ingest, self.poses.at), Tracker(c.tracker))
+        self.pipeline = Pipeline.build(
+            c.grid,
+            c.navigator,
+            c.governor,
+            c.staleness,
+            c.vehicle.radius_m,
+            c.vehicle.altitude_m,
+            c.control.rate_hz,
+            c.geofence.fence(),
+            c.planner,
+        )
+        self.mission = Mission(auto_arm=c.vehicle.auto_arm, altitude_m=c.vehicle.altitude_m)
+        self.telemetry = Telemetry.unknown()
+        self.goal: tuple[float, float] | None = c.mission.goal
+        self.goal_reached = False
+        self.commands: deque[str] = deque()
+        self.acks: deque[dict[str, Any]] = deque(maxlen=ACKS_KEPT)
+        self.counters: Counter[str] = Counter()
+        self.last_data_stamp = -math.inf
+        self.offboard_since: float | None = None
+        self.in_flight: set[Action] = set()
+        """Actions asked of the autopilot whose result has not come back."""
+        self.local_goal: tuple[float, float] | None = None
+        self.reasons: tuple[str, ...] = ()
+        self.last_status = -math.inf
+
+    # -- one tick ---------------------------------------------------------------------------
+
+    def step(self, inputs: TickInputs, now: float) -> TickOutputs:
+        """Take what arrived, advance the mission, and decide this tick's setpoint."""
+        self.telemetry = inputs.telemetry
+        self.poses.add(inputs.telemetry)
+        for result in inputs.results:
+            self._result(result)
+        for source in inputs.sources_lost:
+            self.perception.drop_source(source)
+            self.counters["sources_dropped"] += 1
+        self._take_reports(inputs.reports, now)
+        for command in inputs.commands:
+            self._command(command)
+        before = self.mission
+        self.mission, transitions = step(self.mission, self._mission_inputs(now))
+        actions = self._actions(transitions, now)
+        tick = self._navigate(now)
+        setpoint = tick.setpoint if tick is not None else None
+        if setpoint is not None:
+            actions += self._offboard_request(now)
+        changes: tuple[str, ...] = ()
+        if self.mission.mode != before.mode:
+            changes = (f"{before.mode} -> {self.mission.mode}: {self.mission.reason}",)
+        return TickOutputs(
+            setpoint,
+            tuple(actions),
+            self._publications(now),
+            self._record(now, tick, setpoint),
+            changes,
+        )
+
+    def _take_reports(self, reports: Sequence[Arrival], now: float) -> None:
+        if not reports:
+            return
+        verdicts = self.perception.take([(r.name, r.payload, r.at_s) for r in reports], now)
+        for v in verdicts:
+            if isinstance(v, ObstacleReport):
+                self.last_data_stamp = max(self.last_data_stamp, v.stamp_s)
+
+    def _command(self, arrival: Arrival) -> None:
+        name = arrival.name
+        ack: dict[str, Any] = {"command": name, "at": arrival.at_s}
+        if name not in COMMANDS:
+            self._refuse(ack, "unknown command (goal, hold, land, resume)")
+            return
+        if name == "goal":
+            try:
+                body = json.loads(arrival.payload)
+                north, east = (float(v) for v in body["position"])
+                if not (math.isfinite(north) and math.isfinite(east)):
+                    raise ValueError("not finite")
+            except (ValueError, KeyError, TypeError) as exc:
+                self._refuse(ack, f"goal needs position [north, east]: {exc}")
+                return
+            self.goal = (north, east)
+            self.goal_reached = False
+        self.commands.append(name)
+        self.acks.append(ack | {"accepted": True})
+
+    def _refuse(self, ack: dict[str, Any], why: str) -> None:
+        self.counters["commands_rejected"] += 1
+        self.acks.append(ack | {"accepted": False, "why": why})
+
+    def _result(self, result: ActionResult) -> None:
+        self.in_flight.discard(result.action)
+        if result.ok:
+            self.counters[f"action_{result.action.value}"] += 1
+        else:
+            self.counters["action_failed"] += 1
+
+    def _mission_inputs(self, now: float) -> Inputs:
+        tel = self.telemetry
+        return Inputs(
+            connected=tel.connected,
+            healthy=tel.healthy,
+            armed=tel.armed,
+            in_air=tel.in_air,
+            offboard=tel.flight_mode == "OFFBOARD",
+            altitude_m=tel.altitude_m,
+            goal_set=self.goal is not None,
+            goal_reached=self.goal_reached,
+            data_lost=now - self.last_data_stamp > self.config.staleness.hold_after_s,
+            command=self.commands.popleft() if self.commands else None,
+        )
+
+    def _actions(self, transitions: list[Action], now: float) -> list[VehicleAction]:
+        out = []
+        for action in transitions:
+            if action == Action.START_OFFBOARD:
+                self.offboard_since = now  # stream first; the request follows the warm-up
+                continue
+            altitude = self.config.vehicle.altitude_m if action == Action.TAKEOFF else None
+            out.append(VehicleAction(action, altitude))
+            self.in_flight.add(action)
+        return out
+
+    def _offboard_request(self, now: float) -> list[VehicleAction]:
+        """OFFBOARD is asked for once setpoints have streamed for the warm-up, one at a time."""
+        if self.offboard_since is None:
+            return []
+        if self.telemetry.flight_mode == "OFFBOARD":
+            self.offboard_since = None
+            return []
+        warm = now - self.offboard_since >= self.config.control.offboard_warmup_s
+        if not warm or self.in_flight:
+            return []
+        self.in_flight.add(Action.START_OFFBOARD)
+        return [VehicleAction(Action.START_OFFBOARD)]
+
+    def _navigate(self, now: float) -> Tick | None:
+        """The pipeline's tick while the companion flies the vehicle; None otherwise (and a
+        pending OFFBOARD request is dropped: the mission has left the offboard states)."""
+        if self.mission.mode not in OFFBOARD_MODES:
+            self.offboard_since = None
+            return None
+        if not self.telemetry.has_position:
+            return None
+        goal = self.goal if self.mission.mode == Mode.NAVIGATING else None
+        result = self.pipeline.tick(
+            self.telemetry.state,
+            self.perception.tracker.estimates(now),
+            self.perception.drain_evidence(),
+            goal,
+            now - self.last_data_stamp,
+            now,
+        )
+        self.reasons = result.reasons
+        if result.decision is not None:
+            self.local_goal = result.decision.local_goal
+            self.goal_reached = result.decision.reached
+            if result.decision.virtual:
+                self.counters["escapes"] += 1
+        return result
+
+    # -- what goes out ----------------------------------------------------------------------
+
+    def tracks(self, now: float) -> list[TrackEstimate]:
+        return self.perception.tracker.estimates(now)
+
+    def status(self, now: float) -> dict[str, Any]:
+        """The companion's state for a person or a ground station (JSON-ready)."""
+        tel = self.telemetry
+        return {
+            "vehicle": self.config.vehicle.id,
+            "state": self.mission.mode.value,
+            "reason": self.mission.reason,
+            "reasons": list(self.reasons),
+            "goal": self.goal,
+            "local_goal": self.local_goal,
+            "position": [round(float(v), 3) for v in tel.position] if tel.has_position else None,
+            "flight_mode": tel.flight_mode,
+            "obstacle_data_age_s": round(now - self.last_data_stamp, 3)
+            if math.isfinite(self.last_data_stamp)
+            else None,
+            "counters": dict(self.counters),
+            "perception": self.perception.status(now),
+            "commands": list(self.acks)[-5:],
+        }
+
+    def _publications(self, now: float) -> tuple[Publication, ...]:
+        if now - self.last_status < self.config.control.status_period_s:
+            return ()
+        self.last_status = now
+        tracks = [
+            {
+                "id": t.id,
+                "position_m": t.position_m,
+                "velocity_mps": t.velocity_mps,
+                "size_m": t.size_m,
+                "confirmed": t.confirmed,
+            }
+            for t in self.tracks(now)
+        ]
+        return (Publication("status", self.status(now)), Publication("tracks", tracks))
+
+    def _record(self, now: float, tick: Tick | None, sent: Setpoint | None) -> TickRecord | None:
+        if self.record_epoch_s is None:
+            return None
+        tel = self.telemetry
+        tracks = self.tracks(now) if tick is not None else []
+        return tick_record(
+            now - self.record_epoch_s,
+            self.mission.mode.value,
+            tel.position,
+            tel.velocity,
+            sent,
+            tick,
+            self.pipeline.grid,
+            tracks,
+            0.0,
+        )

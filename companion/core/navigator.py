@@ -1,0 +1,298 @@
+"""Choosing where to go next on the rolling grid, and the setpoint that goes there.
+
+Each tick, on the current occupancy:
+1. The target is the mission goal's cell, or, when the goal lies outside the window, the last
+   window cell on the straight line towards it; if that is occupied or cut off, the reachable
+   free cell nearest the goal.
+2. If the straight line to the target is free, the local goal is on it, at most ``lookahead_m``
+   away (``direct``). Otherwise the
+   local goal is the point ``lookahead_m`` along an A* route to the target (``route``; searched
+   on cells twice the size first, a quarter of the work, then on the fine cells), so the
+   potential field never faces a trap larger than its escape budget. The route is kept and
+   reused while its cells stay free and it still leads near the target, refreshed every
+   ``replan_s``.
+3. The paper's potential field is descended from the vehicle to the local goal, placing virtual
+   obstacles where it is trapped (``escape``); they are remembered on the grid. If the descent
+   fails its budget the route itself is followed.
+4. The setpoint heads for the carrot, the farthest point within ``carrot_m`` down that path still
+   in a free straight line from the vehicle, at the cruise speed, slowed to
+   stop where the plan ends (the goal, or the end of the reachable space); yaw faces the travel.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+from pydantic import Field
+from scipy import ndimage
+
+from companion.core import descent
+from companion.core.descent import PlannerConfig
+from companion.core.grid import Cell, Grid, components
+from companion.core.rolling_grid import BoolGrid, RollingGrid
+from companion.core.search import astar
+from companion.core.section import Section
+from companion.core.types import Setpoint
+
+
+class NavigatorConfig(Section):
+    """How the local goal and the setpoint are chosen."""
+
+    cruise_speed_mps: float = Field(2.0, gt=0, le=30, description="speed along the path [m/s]")
+    approach_accel_mps2: float = Field(
+        1.0, gt=0, le=20, description="deceleration planned towards the goal [m/s^2]"
+    )
+    carrot_m: float = Field(1.5, gt=0, le=50, description="the setpoint heads this far down [m]")
+    lookahead_m: float = Field(6.0, gt=0, le=200, description="local goal along the route [m]")
+    replan_s: float = Field(5.0, gt=0, le=60, description="the route is refreshed every [s]")
+    goal_tolerance_m: float = Field(0.5, gt=0, le=10, description="goal reached within [m]")
+
+
+ROUTE_TARGET_SLACK_CELLS = 8
+"""A route is reused while its target cell is within this many cells of the new one."""
+
+
+@dataclass(frozen=True)
+class Decision:
+    """What the navigator wants this tick, before the governor."""
+
+    setpoint: Setpoint
+    local_goal: tuple[float, float] | None
+    path: tuple[tuple[float, float], ...]
+    """The planned cells' centres, [north, east]."""
+    reasons: tuple[str, ...]
+    virtual: tuple[Cell, ...] = ()
+    reached: bool = False
+
+
+@dataclass
+class Navigator:
+    config: NavigatorConfig
+    planner: PlannerConfig = field(default_factory=PlannerConfig)
+    """The field and the descent's budgets (``[planner.field]``, ``[planner.descent]``)."""
+    route: list[tuple[int, int]] = field(default_factory=list)
+    """World cells of the A* route, when one is in use."""
+    route_time: float = -math.inf
+    route_target: tuple[int, int] | None = None
+
+    def decide(
+        self,
+        grid: RollingGrid,
+        occupancy: BoolGrid,
+        position: npt.NDArray[np.float64],
+        yaw: float,
+        goal: tuple[float, float],
+        altitude_m: float,
+        now: float,
+        dt: float,
+    ) -> Decision:
+        c = self.config
+        north, east = float(position[0]), float(position[1])
+        down = -altitude_m
+        to_goal = math.hypot(goal[0] - north, goal[1] - east)
+        if to_goal <= c.goal_tolerance_m:
+            hold = Setpoint(np.array([goal[0], goal[1], down]), np.zeros(3), yaw)
+            return Decision(hold, goal, (), ("goal_reached",), reached=True)
+        reasons: list[str] = []
+        start = grid.to_cell(north, east)
+        if not grid.inside(start):
+            return Decision(Setpoint.brake(position, yaw), None, (), ("outside_window",))
+        if occupancy[start[1], start[0]]:
+            start = nearest_free(occupancy, start)
+            reasons.append("inside_inflation")
+        target = self._target(grid, occupancy, start, goal)
+        if target is None:
+            return Decision(Setpoint.brake(position, yaw), None, (), ("no_free_cell",))
+        if line_free(occupancy, start, target):
+            local = toward(start, target, c.lookahead_m / grid.resolution)
+            route_cells = [start, local]
+            reasons.append("direct")
+            self.route = []
+        else:
+            route_cells = self._route(grid, occupancy, start, target, now)
+            if not route_cells:
+                return Decision(Setpoint.brake(position, yaw), None, (), ("no_path",))
+            local = along(route_cells, c.lookahead_m / grid.resolution)
+            reasons.append("route")
+        blocked = occupancy | grid_virtual(grid, now)
+        blocked[start[1], start[0]] = False
+        blocked[local[1], local[0]] = False
+        result = descent.plan(Grid(blocked), start, local, self.planner)
+        path = list(result.path) if result.reached else route_cells
+        if result.virtual_obstacles:
+            reasons.append("escape")
+        if not result.reached:
+            reasons.append("descent_failed")
+        carrot = grid.to_world(visible_carrot(occupancy, path, c.carrot_m / grid.resolution))
+        heading = (carrot[0] - north, carrot[1] - east)
+        length = math.hypot(*heading)
+        end = grid.to_world(path[-1])
+        remaining = path_length_cells(path) * grid.resolution + math.hypot(
+            end[0] - north, end[1] - east
+        ) * (len(path) == 1)
+        if path[-1] == target and target == grid.to_cell(*goal):
+            remaining = min(remaining, to_goal)
+        # Stop where the plan ends: at the goal, or where the reachable space runs out.
+        speed = min(c.cruise_speed_mps, math.sqrt(2.0 * c.approach_accel_mps2 * remaining))
+        if length < 1e-6:
+            velocity = np.zeros(3)
+        else:
+            velocity = np.array([heading[0] / length * speed, heading[1] / length * speed, 0.0])
+        travel_yaw = math.atan2(velocity[1], velocity[0]) if speed > 0.2 else yaw
+        target_position = np.array([north + velocity[0] * dt, east + velocity[1] * dt, down])
+        return Decision(
+            Setpoint(target_position, velocity, travel_yaw),
+            grid.to_world(local),
+            tuple(grid.to_world(cell) for cell in path),
+            tuple(reasons),
+            tuple(result.virtual_obstacles),
+        )
+
+    def _target(
+        self, grid: RollingGrid, occupancy: BoolGrid, start: Cell, goal: tuple[float, float]
+    ) -> Cell | None:
+        cell = grid.to_cell(*goal)
+        if not grid.inside(cell):
+            cell = clip_to_window(start, cell, grid.cells)
+        labels = components(occupancy)
+        mine = labels[start[1], start[0]]
+        if labels[cell[1], cell[0]] == mine and mine != 0:
+            return cell
+        ys, xs = np.nonzero(labels == mine)
+        if mine == 0 or not len(xs):
+            return None
+        gx, gy = grid.to_cell(*goal)
+        best = int(np.argmin((xs - gx) ** 2 + (ys - gy) ** 2))
+        return (int(xs[best]), int(ys[best]))
+
+    def _route(
+        self, grid: RollingGrid, occupancy: BoolGrid, start: Cell, target: Cell, now: float
+    ) -> list[Cell]:
+        """The A* route to ``target`` (window cells), reused while valid and fresh."""
+        ox, oy = grid.origin
+        world_target = (target[0] + ox, target[1] + oy)
+        cells = [(i - ox, j - oy) for i, j in self.route]
+        near = (
+            self.route_target is not None
+            and max(
+                abs(world_target[0] - self.route_target[0]),
+                abs(world_target[1] - self.route_target[1]),
+            )
+            <= ROUTE_TARGET_SLACK_CELLS
+        )  # a far goal's target cell slides with the window
+        fresh = now - self.route_time < self.config.replan_s and near
+        if fresh and cells and all(grid.inside(c) and not occupancy[c[1], c[0]] for c in cells):
+            nearest = min(
+                range(len(cells)),
+                key=lambda k: (cells[k][0] - start[0]) ** 2 + (cells[k][1] - start[1]) ** 2,
+            )
+            return [start, *cells[nearest + 1 :]]
+        path = coarse_route(occupancy, start, target) or fine_route(occupancy, start, target)
+        self.route = [(x + ox, y + oy) for x, y in path]
+        self.route_time, self.route_target = now, world_target
+        return path
+
+
+def fine_route(occupancy: BoolGrid, start: Cell, target: Cell) -> list[Cell]:
+    result = astar(Grid(occupancy), start, target)
+    return list(result.path) if result.reached else []
+
+
+def coarse_route(occupancy: BoolGrid, start: Cell, target: Cell) -> list[Cell]:
+    """A* on cells twice the size (a coarse cell is blocked if any of its four is: conservative),
+    a quarter of the nodes; the route is then drawn back on the fine cells, each coarse step
+    joined by a straight line that must be free. Empty when there is no such route (a gap
+    narrower than a coarse cell): the caller searches the fine grid then."""
+    h, w = occupancy.shape
+    pooled = np.zeros(((h + 1) // 2, (w + 1) // 2), dtype=np.bool_)
+    for dy in (0, 1):
+        for dx in (0, 1):
+            part = occupancy[dy::2, dx::2]
+            pooled[: part.shape[0], : part.shape[1]] |= part
+    cs, ct = (start[0] // 2, start[1] // 2), (target[0] // 2, target[1] // 2)
+    if pooled[cs[1], cs[0]] or pooled[ct[1], ct[0]]:
+        return []
+    result = astar(Grid(pooled), cs, ct)
+    if not result.reached:
+        return []
+    corners = (
+        [start]
+        + [(min(2 * x + 1, w - 1), min(2 * y + 1, h - 1)) for x, y in result.path[1:-1]]
+        + [target]
+    )
+    if not all(line_free(occupancy, a, b) for a, b in itertools.pairwise(corners)):
+        return []
+    return corners
+
+
+def grid_virtual(grid: RollingGrid, now: float) -> BoolGrid:
+    """The remembered virtual obstacles still in force."""
+    return np.asarray(now - grid.virtual_stamps <= grid.config.virtual_decay_s, dtype=np.bool_)
+
+
+def nearest_free(occupancy: BoolGrid, cell: Cell) -> Cell:
+    """The free cell nearest ``cell`` (Euclidean distance transform's feature transform)."""
+    if occupancy.all():
+        return cell
+    _, (iy, ix) = ndimage.distance_transform_edt(occupancy, return_indices=True)
+    return (int(ix[cell[1], cell[0]]), int(iy[cell[1], cell[0]]))
+
+
+def clip_to_window(start: Cell, cell: Cell, size: int) -> Cell:
+    """The last window cell on the straight line from ``start`` towards ``cell``."""
+    dx, dy = cell[0] - start[0], cell[1] - start[1]
+    t = 1.0
+    for d, s in ((dx, start[0]), (dy, start[1])):
+        if d > 0:
+            t = min(t, (size - 1 - s) / d)
+        elif d < 0:
+            t = min(t, -s / d)
+    return (round(start[0] + t * dx), round(start[1] + t * dy))
+
+
+def line_free(occupancy: BoolGrid, a: Cell, b: Cell) -> bool:
+    """True if every cell the segment from ``a`` to ``b`` passes (sampled at 1/3 cell) is free."""
+    steps = max(abs(b[0] - a[0]), abs(b[1] - a[1])) * 3 + 1
+    t = np.linspace(0.0, 1.0, steps)
+    xs = np.rint(a[0] + t * (b[0] - a[0])).astype(np.int64)
+    ys = np.rint(a[1] + t * (b[1] - a[1])).astype(np.int64)
+    return not bool(occupancy[ys, xs].any())
+
+
+def visible_carrot(occupancy: BoolGrid, path: list[Cell], cells: float) -> Cell:
+    """The farthest cell of ``path`` within ``cells`` of travel still in a free straight line
+    from its start, so the vehicle heading for it does not cut a corner into the inflation."""
+    carrot, travelled = path[0], 0.0
+    for a, b in itertools.pairwise(path):
+        travelled += math.hypot(b[0] - a[0], b[1] - a[1])
+        if travelled > cells or not line_free(occupancy, path[0], b):
+            break
+        carrot = b
+    return carrot if carrot != path[0] or len(path) == 1 else path[1]
+
+
+def toward(start: Cell, target: Cell, cells: float) -> Cell:
+    """The cell on the straight line from ``start`` to ``target``, at most ``cells`` away."""
+    dx, dy = target[0] - start[0], target[1] - start[1]
+    length = math.hypot(dx, dy)
+    if length <= cells:
+        return target
+    return (start[0] + round(dx * cells / length), start[1] + round(dy * cells / length))
+
+
+def path_length_cells(path: list[Cell]) -> float:
+    return sum(math.hypot(b[0] - a[0], b[1] - a[1]) for a, b in itertools.pairwise(path))
+
+
+def along(path: list[Cell], cells: float) -> Cell:
+    """The first cell of ``path`` at least ``cells`` from its start (path length), or its end."""
+    travelled = 0.0
+    for a, b in itertools.pairwise(path):
+        travelled += math.hypot(b[0] - a[0], b[1] - a[1])
+        if travelled >= cells:
+            return b
+    return path[-1]

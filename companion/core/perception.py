@@ -1,0 +1,65 @@
+"""From payloads to tracks: ingest checks each report, the tracker fuses the objects.
+
+The stage the daemon runs for every batch off the wire: every payload is judged; of the accepted
+reports, the newest of each source goes to the tracker (in stamp order). A batch holds several
+reports of one source only when the loop has fallen behind, and then the older scans are
+superseded by the newer one (counted): the obstacle picture stays current instead of queueing.
+Surface points are kept, with their stamps, as static evidence for the grid (not tracked); a
+source whose liveliness token disappears is dropped from all of it at once.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from typing import Any
+
+from companion.core.ingest import Ingest, Rejection
+from companion.core.tracker import Tracker
+from companion.core.types import Evidence
+from companion.core.wire import ObstacleReport
+
+
+class Perception:
+    """Ingest, tracker and point evidence; ``now`` always comes in from the caller."""
+
+    def __init__(self, ingest: Ingest, tracker: Tracker) -> None:
+        self.ingest = ingest
+        self.tracker = tracker
+        self.evidence: list[Evidence] = []
+        """Point evidence accepted since the last :meth:`drain_evidence`."""
+        self.superseded = 0
+        """Accepted reports not fused because a newer one of their source came in the same batch."""
+
+    def take(
+        self, items: Iterable[tuple[str, bytes, float]], now: float
+    ) -> list[ObstacleReport | Rejection]:
+        """Judge ``(source, payload, arrival)`` triples, each at its own arrival time, and step
+        the tracker to ``now`` with the accepted ones; return every verdict."""
+        verdicts = [self.ingest.accept(source, payload, at) for source, payload, at in items]
+        newest: dict[str, ObstacleReport] = {}
+        for v in verdicts:
+            if isinstance(v, ObstacleReport):
+                self.superseded += v.source in newest
+                newest[v.source] = v  # accepted in sequence order: later is newer
+        for r in newest.values():
+            if r.points_m:
+                self.evidence.append(Evidence(r.source, r.stamp_s, r.points_m))
+        self.tracker.step(newest.values(), now)
+        return verdicts
+
+    def drain_evidence(self) -> list[Evidence]:
+        """The point evidence that arrived since the last call (the grid remembers it)."""
+        out, self.evidence = self.evidence, []
+        return out
+
+    def drop_source(self, source: str) -> None:
+        self.ingest.drop_source(source)
+        self.tracker.drop_source(source)
+        self.evidence = [e for e in self.evidence if e.source != source]
+
+    def status(self, now: float) -> dict[str, Any]:
+        return self.ingest.status(now) | {
+            "superseded": self.superseded,
+            "tracks": len(self.tracker.tracks),
+            "confirmed_tracks": sum(t.confirmed for t in self.tracker.tracks),
+        }

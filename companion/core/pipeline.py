@@ -1,0 +1,164 @@
+"""One control tick, pure: tracks and evidence in, a governed setpoint and its reasons out.
+
+The daemon calls :meth:`Pipeline.tick` at its fixed rate with the latest vehicle state and
+perception; a lockstep run calls the same thing on a simulated clock. Stale obstacle data is a
+value here, not an exception: older than ``slow_after_s`` the speed is halved
+(``obstacles_stale``), older than ``hold_after_s`` the vehicle brakes and holds
+(``obstacles_lost``), so it never flies on old information.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+from pydantic import Field
+from scipy import ndimage
+
+from companion.core.descent import PlannerConfig
+from companion.core.governor import FreeDistance, GovernorConfig, govern
+from companion.core.navigator import Decision, Navigator, NavigatorConfig
+from companion.core.rolling_grid import GridConfig, RollingGrid
+from companion.core.section import Section
+from companion.core.types import Evidence, Geofence, Setpoint, TrackEstimate, VehicleState
+
+Vector3 = npt.NDArray[np.float64]
+
+
+class StalenessConfig(Section):
+    """What the vehicle does when obstacle data stops arriving."""
+
+    slow_after_s: float = Field(0.5, gt=0, description="older data halves the speed [s]")
+    hold_after_s: float = Field(1.0, gt=0, description="older data brakes and holds [s]")
+    slow_factor: float = Field(0.5, gt=0, le=1, description="speed kept while stale [-]")
+
+
+@dataclass(frozen=True)
+class Tick:
+    setpoint: Setpoint
+    reasons: tuple[str, ...]
+    decision: Decision | None
+    occupancy: npt.NDArray[np.bool_]
+
+
+@dataclass
+class Pipeline:
+    grid: RollingGrid
+    navigator: Navigator
+    governor: GovernorConfig
+    staleness: StalenessConfig
+    altitude_m: float
+    dt: float
+    geofence: Geofence | None = None
+    last_velocity: Vector3 = field(default_factory=lambda: np.zeros(3))
+
+    @classmethod
+    def build(
+        cls,
+        grid: GridConfig,
+        navigator: NavigatorConfig,
+        governor: GovernorConfig,
+        staleness: StalenessConfig,
+        radius_m: float,
+        altitude_m: float,
+        rate_hz: float,
+        geofence: Geofence | None = None,
+        planner: PlannerConfig | None = None,
+    ) -> Pipeline:
+        return cls(
+            RollingGrid(grid, radius_m, geofence),
+            Navigator(navigator, planner or PlannerConfig()),
+            governor,
+            staleness,
+            altitude_m,
+            1.0 / rate_hz,
+            geofence,
+        )
+
+    def tick(
+        self,
+        state: VehicleState,
+        tracks: Sequence[TrackEstimate],
+        evidence: Sequence[Evidence],
+        goal: tuple[float, float] | None,
+        data_age_s: float,
+        now: float,
+    ) -> Tick:
+        """The setpoint for this tick; ``goal`` None holds where the vehicle is."""
+        position = state.position
+        self.grid.recentre(float(position[0]), float(position[1]))
+        self.grid.remember_points(evidence)
+        occupancy = self.grid.occupancy(tracks, now)
+        reasons: list[str] = []
+        decision = None
+        hold = Setpoint(
+            np.array([position[0], position[1], -self.altitude_m]), np.zeros(3), state.yaw
+        )
+        if data_age_s > self.staleness.hold_after_s:
+            candidate, reasons = hold, ["obstacles_lost"]
+        elif goal is None:
+            candidate = hold
+        else:
+            decision = self.navigator.decide(
+                self.grid, occupancy, position, state.yaw, goal, self.altitude_m, now, self.dt
+            )
+            self.grid.remember_virtual(decision.virtual, now)
+            candidate = decision.setpoint
+            reasons = list(decision.reasons)
+            if data_age_s > self.staleness.slow_after_s:
+                candidate = Setpoint(
+                    candidate.position,
+                    candidate.velocity * self.staleness.slow_factor,
+                    candidate.yaw,
+                )
+                reasons.append("obstacles_stale")
+        top = self.governor.max_speed_mps
+        reach = top * top / (2.0 * self.governor.max_accel_mps2) + self.governor.braking_margin_m
+        free = free_distance_of(self.grid, occupancy, reach + self.grid.resolution)
+        governed = govern(
+            candidate, position, self.last_velocity, free, self.governor, self.dt, self.geofence
+        )
+        self.last_velocity = governed.setpoint.velocity
+        return Tick(governed.setpoint, (*reasons, *governed.reasons), decision, occupancy)
+
+
+def free_distance_of(
+    grid: RollingGrid, occupancy: npt.NDArray[np.bool_], reach_m: float
+) -> FreeDistance:
+    """``free(n, e, dn, de)``: metres free ahead, sampling the occupancy every half cell out to
+    ``reach_m`` (beyond it nothing can matter this tick).
+
+    From inside the inflated margin (not a collision: closer than radius + margin), a step
+    that goes no deeper into it is allowed, a cell at a time.
+    """
+    step = grid.resolution / 2
+    distances = np.arange(step, reach_m + step, step)
+    lazy: dict[str, npt.NDArray[np.float64]] = {}
+
+    def occupied(
+        north: npt.NDArray[np.float64], east: npt.NDArray[np.float64]
+    ) -> npt.NDArray[np.bool_]:
+        x = np.floor(east / grid.resolution).astype(np.int64) - grid.origin[0]
+        y = np.floor(north / grid.resolution).astype(np.int64) - grid.origin[1]
+        inside = (x >= 0) & (x < grid.cells) & (y >= 0) & (y < grid.cells)
+        hit = np.zeros(len(x), dtype=np.bool_)
+        hit[inside] = occupancy[y[inside], x[inside]]
+        return hit
+
+    def free(north: float, east: float, dn: float, de: float) -> float:
+        x, y = grid.to_cell(north, east)
+        if grid.inside((x, y)) and occupancy[y, x]:
+            # Inside the margin: a cell's step is allowed where the depth into it does not grow.
+            if "depth" not in lazy:  # only here, and once per tick: it is a full transform
+                lazy["depth"] = ndimage.distance_transform_edt(occupancy)
+            depth = lazy["depth"]
+            ax, ay = grid.to_cell(north + dn * grid.resolution, east + de * grid.resolution)
+            outward = not grid.inside((ax, ay)) or depth[ay, ax] <= depth[y, x]
+            return 2.0 * grid.resolution if outward else 0.0
+        hits = occupied(north + dn * distances, east + de * distances)
+        first = int(np.argmax(hits)) if hits.any() else len(distances)
+        return float(distances[first - 1]) if first > 0 else 0.0
+
+    return free

@@ -1,0 +1,112 @@
+"""The flight log's records: what the companion knew and did each tick, and, in simulation, the
+truth.
+
+A log is a :class:`Header`, then a :class:`TickRecord` for every control tick and, in simulation,
+a :class:`TruthRecord` for every physics step (where the vehicle really was). Times are seconds
+since the world's clock started. ``docs/flight-log.md`` is the contract; the file itself is
+``companion/shell/flight_log.py``'s.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Annotated, Any, Literal
+
+import numpy as np
+import numpy.typing as npt
+from pydantic import BaseModel, ConfigDict, Field, TypeAdapter
+
+from companion.core.pipeline import Tick
+from companion.core.rolling_grid import RollingGrid
+from companion.core.types import Setpoint, TrackEstimate
+
+FORMAT: Literal["companion.flightlog/1"] = "companion.flightlog/1"
+Vector2 = tuple[float, float]
+Vector3 = tuple[float, float, float]
+
+
+class Record(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+
+class Header(Record):
+    kind: Literal["header"] = "header"
+    format: Literal["companion.flightlog/1"] = FORMAT
+    mode: Literal["realtime", "lockstep"]
+    created: str = Field(description="ISO 8601, UTC")
+    resolution_m: float = Field(gt=0, description="the planning grid's cell size")
+    scenario: dict[str, Any] = Field(description="the scenario flown, its map path absolute")
+
+
+class SetpointRecord(Record):
+    position: Vector3
+    velocity: Vector3
+    yaw: float
+
+
+class TickRecord(Record):
+    kind: Literal["tick"] = "tick"
+    t: float
+    state: str = Field(description="the mission state (companion/mission.py Mode)")
+    position: Vector3 | None = Field(description="the vehicle as the companion knew it, NED [m]")
+    velocity: Vector3 | None = Field(description="null until the autopilot has said")
+    setpoint: SetpointRecord | None = Field(description="what was sent; null when none was")
+    local_goal: Vector2 | None
+    reasons: tuple[str, ...]
+    virtual: tuple[Vector2, ...] = Field(description="virtual obstacles placed this tick")
+    tracks: tuple[Vector3, ...] = Field(
+        description="confirmed tracks: north, east, larger extent [m]"
+    )
+    tick_ms: float = Field(ge=0, description="compute time of the tick")
+    reached: bool
+
+
+class TruthRecord(Record):
+    kind: Literal["truth"] = "truth"
+    t: float
+    position: Vector3
+    speed_mps: float = Field(ge=0, description="horizontal")
+    clearance_m: float = Field(description="to the nearest true obstacle surface")
+
+
+BODY: TypeAdapter[TickRecord | TruthRecord] = TypeAdapter(
+    Annotated[TickRecord | TruthRecord, Field(discriminator="kind")]
+)
+
+
+def _v(values: npt.ArrayLike) -> Any:
+    """Rounded to the millimetre; None unless every value is finite (telemetry not yet in)."""
+    array = np.asarray(values, dtype=np.float64)
+    return tuple(round(float(v), 3) for v in array) if np.all(np.isfinite(array)) else None
+
+
+def tick_record(
+    t: float,
+    state: str,
+    position: npt.ArrayLike,
+    velocity: npt.ArrayLike,
+    sent: Setpoint | None,
+    tick: Tick | None,
+    grid: RollingGrid,
+    tracks: Sequence[TrackEstimate],
+    tick_ms: float,
+) -> TickRecord:
+    """The record of one control tick (positions to the millimetre)."""
+    decision = tick.decision if tick is not None else None
+    return TickRecord(
+        t=round(t, 4),
+        state=state,
+        position=_v(position),
+        velocity=_v(velocity),
+        setpoint=SetpointRecord(
+            position=_v(sent.position), velocity=_v(sent.velocity), yaw=round(sent.yaw, 4)
+        )
+        if sent is not None
+        else None,
+        local_goal=_v(decision.local_goal) if decision and decision.local_goal else None,
+        reasons=tick.reasons if tick is not None else (),
+        virtual=tuple(_v(grid.to_world(c)) for c in decision.virtual) if decision else (),
+        tracks=tuple(_v((*k.position_m, max(k.size_m))) for k in tracks if k.confirmed),
+        tick_ms=round(tick_ms, 3),
+        reached=bool(decision and decision.reached),
+    )

@@ -1,0 +1,216 @@
+"""The rolling local grid: a vehicle-centred window anchored to world cells.
+
+World cell ``(i, j)`` covers east ``[i, i+1) r`` and north ``[j, j+1) r`` (``r`` the resolution);
+in the window, array index ``[y, x]`` is world cell ``(origin_x + x, origin_y + y)``, so the
+planner's ``x`` is east and ``y`` is north. When the vehicle crosses a cell the origin snaps by
+whole cells and the remembered layers (point evidence, virtual obstacles, both stamped) are
+shifted with numpy slices, keeping the overlap and clearing what entered (Nav2's
+``Costmap2D::updateOrigin``). Layers are painted in a configured order and combined by max:
+tracked objects inflated by the vehicle radius, a safety margin and ``k`` sigma of their position
+uncertainty (moving ones over their whole sweep to the predicted position), point evidence
+younger than its decay time inflated the same way, virtual obstacles, and the geofence.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
+from typing import Literal
+
+import numpy as np
+import numpy.typing as npt
+from pydantic import Field
+from scipy import ndimage
+
+from companion.core.section import Section
+from companion.core.types import Evidence, Geofence, TrackEstimate
+
+Layer = Literal["tracks", "points", "virtual", "geofence"]
+ALL_LAYERS: tuple[Layer, ...] = ("tracks", "points", "virtual", "geofence")
+BoolGrid = npt.NDArray[np.bool_]
+StampGrid = npt.NDArray[np.float64]
+
+
+class GridConfig(Section):
+    """The window and how obstacles are painted on it."""
+
+    size_m: float = Field(40.0, gt=0, le=500, description="side of the square window [m]")
+    resolution_m: float = Field(0.25, gt=0, le=5, description="cell side [m]")
+    safety_margin_m: float = Field(0.3, ge=0, le=10, description="clearance beyond the radius [m]")
+    uncertainty_sigmas: float = Field(
+        2.0, ge=0, le=10, description="track inflation per sigma of its position [-]"
+    )
+    prediction_horizon_s: float = Field(
+        1.5, ge=0, le=10, description="moving tracks are painted this far ahead [s]"
+    )
+    point_decay_s: float = Field(
+        30.0,
+        gt=0,
+        description="point evidence (static structure) is forgotten after [s]; shorter, and a "
+        "maze's dead ends are forgotten and explored again",
+    )
+    virtual_decay_s: float = Field(
+        20.0, gt=0, description="a virtual obstacle is forgotten after [s]"
+    )
+    layers: list[Layer] = Field(
+        default_factory=lambda: list(ALL_LAYERS),
+        description="painted in this order, combined by max",
+    )
+
+
+class RollingGrid:
+    """The window's origin and remembered layers; ``occupancy`` paints a fresh picture."""
+
+    def __init__(
+        self, config: GridConfig, vehicle_radius_m: float, geofence: Geofence | None = None
+    ) -> None:
+        self.config = config
+        self.radius = vehicle_radius_m
+        self.geofence = geofence
+        self.cells = max(3, round(config.size_m / config.resolution_m))
+        self.origin = (0, 0)
+        """World cell ``(i, j)`` of window cell ``[0, 0]``."""
+        shape = (self.cells, self.cells)
+        self.point_stamps: StampGrid = np.full(shape, -math.inf)
+        self.virtual_stamps: StampGrid = np.full(shape, -math.inf)
+        inflate = (vehicle_radius_m + config.safety_margin_m) / config.resolution_m
+        r = math.ceil(inflate)
+        yy, xx = np.mgrid[-r : r + 1, -r : r + 1]
+        self._disc = (xx**2 + yy**2) <= inflate**2
+
+    # -- frames -------------------------------------------------------------------------------
+
+    @property
+    def resolution(self) -> float:
+        return self.config.resolution_m
+
+    def world_cell(self, north: float, east: float) -> tuple[int, int]:
+        return (math.floor(east / self.resolution), math.floor(north / self.resolution))
+
+    def to_cell(self, north: float, east: float) -> tuple[int, int]:
+        """The window cell ``(x, y)`` of a point (may be outside the window)."""
+        i, j = self.world_cell(north, east)
+        return (i - self.origin[0], j - self.origin[1])
+
+    def to_world(self, cell: tuple[int, int]) -> tuple[float, float]:
+        """``(north, east)`` of a window cell's centre."""
+        x, y = cell
+        return (
+            (self.origin[1] + y + 0.5) * self.resolution,
+            (self.origin[0] + x + 0.5) * self.resolution,
+        )
+
+    def centres(self) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+        """North of each row and east of each column of cell centres."""
+        n = (self.origin[1] + np.arange(self.cells, dtype=np.float64) + 0.5) * self.resolution
+        e = (self.origin[0] + np.arange(self.cells, dtype=np.float64) + 0.5) * self.resolution
+        return np.asarray(n, dtype=np.float64), np.asarray(e, dtype=np.float64)
+
+    def inside(self, cell: tuple[int, int]) -> bool:
+        return 0 <= cell[0] < self.cells and 0 <= cell[1] < self.cells
+
+    # -- rolling ------------------------------------------------------------------------------
+
+    def recentre(self, north: float, east: float) -> tuple[int, int]:
+        """Snap the window around a position; returns the shift in cells ``(dx, dy)``."""
+        i, j = self.world_cell(north, east)
+        new = (i - self.cells // 2, j - self.cells // 2)
+        shift = (new[0] - self.origin[0], new[1] - self.origin[1])
+        if shift != (0, 0):
+            self.point_stamps = _shifted(self.point_stamps, shift)
+            self.virtual_stamps = _shifted(self.virtual_stamps, shift)
+            self.origin = new
+        return shift
+
+    # -- memory ---------------------------------------------------------------------------------
+
+    def remember_points(self, evidence: Iterable[Evidence]) -> None:
+        for e in evidence:
+            if not e.points_m:
+                continue
+            pts = np.asarray(e.points_m, dtype=np.float64)
+            x = np.floor(pts[:, 1] / self.resolution).astype(np.int64) - self.origin[0]
+            y = np.floor(pts[:, 0] / self.resolution).astype(np.int64) - self.origin[1]
+            keep = (x >= 0) & (x < self.cells) & (y >= 0) & (y < self.cells)
+            np.maximum.at(self.point_stamps, (y[keep], x[keep]), e.stamp_s)
+
+    def remember_virtual(self, cells: Iterable[tuple[int, int]], now: float) -> None:
+        for x, y in cells:
+            if 0 <= x < self.cells and 0 <= y < self.cells:
+                self.virtual_stamps[y, x] = now
+
+    # -- painting -------------------------------------------------------------------------------
+
+    def occupancy(self, tracks: Sequence[TrackEstimate], now: float) -> BoolGrid:
+        """Every layer painted in order and combined by max (logical or)."""
+        grid = np.zeros((self.cells, self.cells), dtype=np.bool_)
+        c = self.config
+        for layer in c.layers:
+            if layer == "tracks":
+                for track in tracks:
+                    self._paint_track(grid, track)
+            elif layer == "points":
+                fresh = now - self.point_stamps <= c.point_decay_s
+                grid |= ndimage.binary_dilation(fresh, structure=self._disc)
+            elif layer == "virtual":
+                grid |= now - self.virtual_stamps <= c.virtual_decay_s
+            elif layer == "geofence" and self.geofence is not None:
+                n, e = self.centres()
+                fence = self.geofence
+                margin = self.radius + c.safety_margin_m
+                outside_n = (n < fence.north_min + margin) | (n > fence.north_max - margin)
+                outside_e = (e < fence.east_min + margin) | (e > fence.east_max - margin)
+                grid |= outside_n[:, None] | outside_e[None, :]
+        return grid
+
+    def _paint_track(self, grid: BoolGrid, track: TrackEstimate) -> None:
+        c = self.config
+        (a, b), (_, d) = track.covariance[:2, :2]
+        sigma = math.sqrt(max((a + d) / 2 + math.hypot((a - d) / 2, b), 0.0))  # largest eigen
+        grow = self.radius + c.safety_margin_m + c.uncertainty_sigmas * sigma
+        half_n, half_e = track.size_m[0] / 2 + grow, track.size_m[1] / 2 + grow
+        pn, pe = track.position_m
+        vn, ve = track.velocity_mps
+        sweep = c.prediction_horizon_s if math.hypot(vn, ve) > 0.1 else 0.0
+        # The footprint swept from now to the horizon: the shape moved along a segment.
+        end_n, end_e = pn + vn * sweep, pe + ve * sweep
+        r = self.resolution
+        y0 = max(math.floor((min(pn, end_n) - half_n) / r) - self.origin[1], 0)
+        y1 = min(math.floor((max(pn, end_n) + half_n) / r) - self.origin[1] + 1, self.cells)
+        x0 = max(math.floor((min(pe, end_e) - half_e) / r) - self.origin[0], 0)
+        x1 = min(math.floor((max(pe, end_e) + half_e) / r) - self.origin[0] + 1, self.cells)
+        if y0 >= y1 or x0 >= x1:
+            return
+        n = (self.origin[1] + np.arange(y0, y1) + 0.5) * r - pn
+        e = (self.origin[0] + np.arange(x0, x1) + 0.5) * r - pe
+        dn, de = end_n - pn, end_e - pe
+        length2 = dn * dn + de * de
+        if length2 > 0:  # offset of each cell from the nearest point of the segment
+            t = np.clip((n[:, None] * dn + e[None, :] * de) / length2, 0.0, 1.0)
+            on = np.asarray(n[:, None] - t * dn, dtype=np.float64)
+            oe = np.asarray(e[None, :] - t * de, dtype=np.float64)
+        else:
+            on = np.asarray(n[:, None], dtype=np.float64)
+            oe = np.asarray(e[None, :], dtype=np.float64)
+        if track.shape == "circle":
+            inside = on**2 + oe**2 <= half_n**2
+        else:  # a box grown by ``grow`` with rounded corners
+            qn = np.maximum(np.abs(on) - (half_n - grow), 0.0)
+            qe = np.maximum(np.abs(oe) - (half_e - grow), 0.0)
+            inside = qn**2 + qe**2 <= grow**2 + 1e-12
+        grid[y0:y1, x0:x1] |= inside
+
+
+def _shifted(layer: StampGrid, shift: tuple[int, int]) -> StampGrid:
+    """``layer`` seen from an origin moved by ``shift`` cells: the overlap kept, the rest empty."""
+    dx, dy = shift
+    size = layer.shape[0]
+    out = np.full_like(layer, -math.inf)
+    if abs(dx) >= size or abs(dy) >= size:
+        return out
+    src_y = slice(max(dy, 0), size + min(dy, 0))
+    dst_y = slice(max(-dy, 0), size + min(-dy, 0))
+    src_x = slice(max(dx, 0), size + min(dx, 0))
+    dst_x = slice(max(-dx, 0), size + min(-dx, 0))
+    out[dst_y, dst_x] = layer[src_y, src_x]
+    return out

@@ -1,0 +1,306 @@
+"""Multi-target tracking: one filterpy Kalman filter per track, gated global-nearest-neighbour.
+
+Each track is a constant-velocity filter in the horizontal plane, state ``[n, e, vn, ve]``,
+``F = [[I, dt I], [0, I]]`` with ``dt`` from the report stamps, and white-acceleration process
+noise of spectral density ``q``: ``Q = q [[dt^3/3 I, dt^2/2 I], [dt^2/2 I, dt I]]``
+(Bar-Shalom, Li & Kirubarajan 2001, sec. 6.2). A detection measures the position with the
+report's covariance, else the configured sigma; a velocity the sensor reports is a second 2-D
+measurement, applied as a sequential update (equal to one joint update for independent noise).
+
+Association per report: a detection may update a track only inside its gate (squared Mahalanobis
+distance ``y^T S^-1 y`` below the chi-square bound, for the position and, when reported, for the
+velocity, which tells crossing targets apart); the assignment minimising the total distance
+is solved globally (scipy's ``linear_sum_assignment``). Track life: tentative until ``M`` hits
+in the last ``N`` scans of the sources that see it, then confirmed; deleted after
+``delete_after_s`` without an update. A detection left unassigned starts a tentative track
+unless it lies within an existing track's footprint. Points are not tracked. Time only comes
+in as arguments.
+"""
+
+from __future__ import annotations
+
+import functools
+import itertools
+from collections import deque
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+from filterpy.kalman import KalmanFilter
+from pydantic import Field
+from scipy.optimize import linear_sum_assignment
+
+from companion.core.section import Section
+from companion.core.types import TrackEstimate
+from companion.core.wire import DetectedObject, ObstacleReport
+
+FloatArray = npt.NDArray[np.float64]
+H_POSITION = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]])
+H_VELOCITY = np.array([[0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]])
+NOT_ALLOWED = 1e12
+
+
+class TrackerConfig(Section):
+    """Noise, gating and track life."""
+
+    process_noise: float = Field(
+        0.5, gt=0, description="white-acceleration spectral density q [m^2/s^3]"
+    )
+    measurement_sigma_m: float = Field(
+        0.2, gt=0, description="position noise when a report gives no covariance [m]"
+    )
+    velocity_sigma_mps: float = Field(
+        0.3, gt=0, description="noise of a velocity the sensor reports [m/s]"
+    )
+    initial_speed_sigma_mps: float = Field(
+        2.0, gt=0, description="velocity uncertainty of a new track [m/s]"
+    )
+    gate_chi2: float = Field(
+        18.4,
+        gt=0,
+        description="gate on the squared Mahalanobis distance (99.99 % for 2 dof: a tighter "
+        "gate loses real detections over a long run and starts duplicate tracks)",
+    )
+    confirm_hits: int = Field(3, ge=1, description="M: hits that confirm a track")
+    confirm_window: int = Field(5, ge=1, description="N: within this many scans")
+    delete_after_s: float = Field(1.5, gt=0, description="a track without update dies after [s]")
+    size_smoothing: float = Field(0.3, gt=0, le=1, description="weight of a new size measurement")
+
+
+@functools.lru_cache(maxsize=64)
+def _motion(dt: float, q: float) -> tuple[FloatArray, FloatArray]:
+    f = np.eye(4)
+    f[0, 2] = f[1, 3] = dt
+    a, b, c = dt**3 / 3.0, dt**2 / 2.0, dt
+    noise = q * np.array([[a, 0, b, 0], [0, a, 0, b], [b, 0, c, 0], [0, b, 0, c]])
+    f.setflags(write=False)
+    noise.setflags(write=False)
+    return f, noise
+
+
+def motion(dt: float, q: float) -> tuple[FloatArray, FloatArray]:
+    """``(F, Q)`` of the constant-velocity model over ``dt``; tracks share one pair per dt."""
+    return _motion(float(dt), float(q))
+
+
+def predict_all(tracks: Sequence[Track], now: float, q: float) -> tuple[FloatArray, FloatArray]:
+    """States ``(T, 4)`` and covariances ``(T, 4, 4)`` of ``tracks`` predicted to ``now``."""
+    x = np.stack([t.filter.x for t in tracks]).reshape(-1, 4)
+    p = np.stack([t.filter.P for t in tracks])
+    dt = np.maximum(0.0, now - np.array([t.time for t in tracks]))[:, None, None]
+    out_x = x.copy()
+    out_x[:, :2] += x[:, 2:] * dt[:, :, 0]
+    p11, p12, p21, p22 = p[:, :2, :2], p[:, :2, 2:], p[:, 2:, :2], p[:, 2:, 2:]
+    eye = np.eye(2)
+    out_p = np.empty_like(p)
+    out_p[:, :2, :2] = p11 + dt * (p12 + p21) + dt**2 * p22 + q * dt**3 / 3.0 * eye
+    out_p[:, :2, 2:] = p12 + dt * p22 + q * dt**2 / 2.0 * eye
+    out_p[:, 2:, :2] = p21 + dt * p22 + q * dt**2 / 2.0 * eye
+    out_p[:, 2:, 2:] = p22 + q * dt * eye
+    return out_x, out_p
+
+
+@dataclass(frozen=True)
+class Measurement:
+    position: FloatArray
+    position_noise: FloatArray
+    velocity: FloatArray | None
+    velocity_noise: FloatArray
+
+
+def _mahalanobis(mean: FloatArray, cov: FloatArray, z: FloatArray, r: FloatArray) -> FloatArray:
+    """``y^T (C + R)^-1 y`` for every track (mean, cov) and measurement (z, R), all 2-D."""
+    s = cov[:, None] + r[None, :]  # (T, D, 2, 2)
+    y0, y1 = (z[None, :, :] - mean[:, None, :]).transpose(2, 0, 1)
+    a, b, d = s[..., 0, 0], s[..., 0, 1], s[..., 1, 1]
+    return np.asarray((d * y0 * y0 - 2.0 * b * y0 * y1 + a * y1 * y1) / (a * d - b * b))
+
+
+@dataclass
+class Track:
+    id: int
+    filter: KalmanFilter
+    time: float
+    """Stamp the filter's state refers to [s]."""
+    size_m: tuple[float, float]
+    shape: str
+    born: float
+    last_update: float
+    hits: int = 1
+    confirmed: bool = False
+    sources: set[str] = field(default_factory=set)
+    window: deque[bool] = field(default_factory=deque)
+
+
+class Tracker:
+    """Holds the tracks; ``step`` feeds reports in stamp order and returns them predicted to now."""
+
+    def __init__(self, config: TrackerConfig | None = None) -> None:
+        self.config = config or TrackerConfig()
+        self.tracks: list[Track] = []
+        self._position_noise = np.eye(2) * self.config.measurement_sigma_m**2
+        self._velocity_noise = np.eye(2) * self.config.velocity_sigma_mps**2
+        self._ids = itertools.count(1)
+
+    def step(self, reports: Iterable[ObstacleReport], now: float) -> list[TrackEstimate]:
+        for report in sorted(reports, key=lambda r: r.stamp_s):
+            self._scan(report)
+        limit = self.config.delete_after_s
+        self.tracks = [t for t in self.tracks if now - t.last_update <= limit]
+        return self.estimates(now)
+
+    def estimates(self, now: float) -> list[TrackEstimate]:
+        """Every track predicted to ``now``; the filters themselves are not moved.
+
+        Vectorised over the tracks: ``x' = F x`` and ``P' = F P F^T + Q`` in closed form for the
+        constant-velocity ``F`` (the planner asks for this every tick).
+        """
+        if not self.tracks:
+            return []
+        x, p = predict_all(self.tracks, now, self.config.process_noise)
+        return [
+            TrackEstimate(
+                t.id,
+                (float(x[i, 0]), float(x[i, 1])),
+                (float(x[i, 2]), float(x[i, 3])),
+                p[i],
+                t.size_m,
+                t.shape,
+                t.confirmed,
+                now - t.born,
+                t.hits,
+                tuple(sorted(t.sources)),
+                now,
+            )
+            for i, t in enumerate(self.tracks)
+        ]
+
+    def drop_source(self, source: str) -> None:
+        """Forget ``source``: tracks only it saw are deleted at once."""
+        for t in self.tracks:
+            t.sources.discard(source)
+        self.tracks = [t for t in self.tracks if t.sources]
+
+    # -- one scan ----------------------------------------------------------------------------
+
+    def _predict(self, track: Track, stamp: float) -> None:
+        dt = stamp - track.time
+        if dt > 0:  # an older report (from another source) is fused as if current
+            f, q = motion(dt, self.config.process_noise)
+            track.filter.predict(F=f, Q=q)
+            track.time = stamp
+
+    def _measurement(self, o: DetectedObject) -> Measurement:
+        """Position (and velocity, when reported) with their noise."""
+        r = (
+            np.array(o.covariance_m2, dtype=np.float64)
+            if o.covariance_m2 is not None
+            else self._position_noise
+        )
+        velocity = None if o.velocity_mps is None else np.array(o.velocity_mps)
+        return Measurement(np.array(o.position_m), r, velocity, self._velocity_noise)
+
+    def _scan(self, report: ObstacleReport) -> None:
+        stamp = report.stamp_s
+        for t in self.tracks:
+            self._predict(t, stamp)
+        measurements = [self._measurement(o) for o in report.objects]
+        cost = self._gated_costs(measurements)
+        matched: dict[int, int] = {}
+        if cost.size:
+            rows, cols = linear_sum_assignment(cost)
+            matched = {
+                int(r): int(c) for r, c in zip(rows, cols, strict=True) if cost[r, c] < NOT_ALLOWED
+            }
+        for i, track in enumerate(self.tracks):
+            hit = i in matched
+            if hit:
+                m = measurements[matched[i]]
+                track.filter.update(m.position, R=m.position_noise, H=H_POSITION)
+                if m.velocity is not None:
+                    track.filter.update(m.velocity, R=m.velocity_noise, H=H_VELOCITY)
+                self._refresh(track, report.objects[matched[i]], report.source, stamp)
+            if report.source in track.sources or hit:
+                track.window.append(hit)
+                while len(track.window) > self.config.confirm_window:
+                    track.window.popleft()
+        self._judge_tentative()
+        seen = set(matched.values())
+        for j, o in enumerate(report.objects):
+            if j not in seen and not self._inside_a_track(measurements[j].position):
+                self.tracks.append(self._new_track(measurements[j], o, report.source, stamp))
+
+    def _gated_costs(self, measurements: Sequence[Measurement]) -> FloatArray:
+        """Squared Mahalanobis distances, tracks x detections; NOT_ALLOWED outside the gate."""
+        cost = np.full((len(self.tracks), len(measurements)), NOT_ALLOWED)
+        if not self.tracks or not measurements:
+            return cost
+        x = np.stack([t.filter.x for t in self.tracks]).reshape(-1, 4)  # (T, 4)
+        p = np.stack([t.filter.P for t in self.tracks])  # (T, 4, 4)
+        gate = self.config.gate_chi2
+        d2 = _mahalanobis(
+            x[:, :2],
+            p[:, :2, :2],
+            np.stack([m.position for m in measurements]),
+            np.stack([m.position_noise for m in measurements]),
+        )
+        allowed = d2 < gate
+        moving = [j for j, m in enumerate(measurements) if m.velocity is not None]
+        if moving:
+            v2 = _mahalanobis(
+                x[:, 2:],
+                p[:, 2:, 2:],
+                np.stack([measurements[j].velocity for j in moving]),  # type: ignore[misc]
+                np.stack([measurements[j].velocity_noise for j in moving]),
+            )
+            d2[:, moving] += v2
+            allowed[:, moving] &= v2 < gate
+        return np.where(allowed, d2, NOT_ALLOWED)
+
+    def _inside_a_track(self, position: FloatArray) -> bool:
+        """A detection within an existing track's footprint is that object, never a new one."""
+        return any(
+            abs(position[0] - t.filter.x[0]) <= t.size_m[0] / 2
+            and abs(position[1] - t.filter.x[1]) <= t.size_m[1] / 2
+            for t in self.tracks
+        )
+
+    def _refresh(self, track: Track, o: DetectedObject, source: str, stamp: float) -> None:
+        w = self.config.size_smoothing
+        track.size_m = (
+            (1 - w) * track.size_m[0] + w * o.size_m[0],
+            (1 - w) * track.size_m[1] + w * o.size_m[1],
+        )
+        track.shape = o.shape
+        track.hits += 1
+        track.last_update = stamp
+        track.sources.add(source)
+
+    def _judge_tentative(self) -> None:
+        """Confirm on M of N hits; drop a tentative track that can no longer reach M."""
+        m, n = self.config.confirm_hits, self.config.confirm_window
+        kept = []
+        for t in self.tracks:
+            hits = sum(t.window)
+            if not t.confirmed and hits >= m:
+                t.confirmed = True
+            if not t.confirmed and hits + (n - len(t.window)) < m:
+                continue
+            kept.append(t)
+        self.tracks = kept
+
+    def _new_track(self, m: Measurement, o: DetectedObject, source: str, stamp: float) -> Track:
+        kf = KalmanFilter(dim_x=4, dim_z=2)
+        moving = m.velocity is not None
+        kf.x = np.concatenate((m.position, m.velocity if m.velocity is not None else np.zeros(2)))
+        kf.P = np.zeros((4, 4))
+        kf.P[:2, :2] = m.position_noise
+        kf.P[2:, 2:] = (
+            m.velocity_noise if moving else np.eye(2) * self.config.initial_speed_sigma_mps**2
+        )
+        kf.H = H_POSITION
+        track = Track(next(self._ids), kf, stamp, o.size_m, o.shape, stamp, stamp)
+        track.sources.add(source)
+        track.window.append(True)
+        return track

@@ -1,0 +1,124 @@
+"""The small typed values that cross the core's stages, units in their names (SI, NED).
+
+Kept apart from the stages that transform them, so a stage's module is only its verb.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+Vector3 = npt.NDArray[np.float64]
+FloatArray = npt.NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Setpoint:
+    """Position + velocity feed-forward in local NED, yaw [rad]."""
+
+    position: Vector3
+    velocity: Vector3
+    yaw: float
+
+    @classmethod
+    def brake(cls, position: Vector3, yaw: float) -> Setpoint:
+        return cls(np.asarray(position, dtype=np.float64).copy(), np.zeros(3), yaw)
+
+    def finite(self) -> bool:
+        return bool(
+            np.all(np.isfinite(self.position))
+            and np.all(np.isfinite(self.velocity))
+            and math.isfinite(self.yaw)
+        )
+
+
+@dataclass(frozen=True)
+class VehicleState:
+    position: Vector3
+    velocity: Vector3
+    yaw: float
+
+
+@dataclass(frozen=True)
+class Telemetry:
+    """What the autopilot last said, stamped on the core's clock when it arrived."""
+
+    position: Vector3
+    """NED [m]; NaN until the autopilot has said."""
+    velocity: Vector3
+    yaw: float
+    armed: bool
+    flight_mode: str
+    in_air: bool
+    healthy: bool
+    connected: bool
+    stamp_s: float = -math.inf
+
+    @classmethod
+    def unknown(cls) -> Telemetry:
+        """Before anything arrived: no position, disconnected."""
+        return cls(np.full(3, np.nan), np.zeros(3), 0.0, False, "UNKNOWN", False, False, False)
+
+    @property
+    def altitude_m(self) -> float:
+        return float(-self.position[2]) if math.isfinite(self.position[2]) else 0.0
+
+    @property
+    def has_position(self) -> bool:
+        return bool(np.all(np.isfinite(self.position)))
+
+    @property
+    def state(self) -> VehicleState:
+        return VehicleState(self.position, self.velocity, self.yaw)
+
+
+@dataclass(frozen=True)
+class Geofence:
+    """An axis-aligned box the vehicle must stay inside, [north, east] metres."""
+
+    north_min: float
+    north_max: float
+    east_min: float
+    east_max: float
+
+    def contains(self, north: float, east: float, margin: float = 0.0) -> bool:
+        return (
+            self.north_min + margin <= north <= self.north_max - margin
+            and self.east_min + margin <= east <= self.east_max - margin
+        )
+
+    def clamp(self, north: float, east: float, margin: float = 0.0) -> tuple[float, float]:
+        return (
+            min(max(north, self.north_min + margin), self.north_max - margin),
+            min(max(east, self.east_min + margin), self.east_max - margin),
+        )
+
+
+@dataclass(frozen=True)
+class Evidence:
+    """Surface points of one report."""
+
+    source: str
+    stamp_s: float
+    points_m: tuple[tuple[float, float], ...]
+
+
+@dataclass(frozen=True)
+class TrackEstimate:
+    """A track predicted to a moment: what the planner paints."""
+
+    id: int
+    position_m: tuple[float, float]
+    velocity_mps: tuple[float, float]
+    covariance: FloatArray
+    """4 x 4, state ``[n, e, vn, ve]``."""
+    size_m: tuple[float, float]
+    shape: str
+    confirmed: bool
+    age_s: float
+    hits: int
+    sources: tuple[str, ...]
+    stamp_s: float

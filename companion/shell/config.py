@@ -1,0 +1,132 @@
+"""The daemon's configuration: one TOML file, one table per component, environment overrides.
+
+``COMPANION_<SECTION>__<KEY>=value`` overrides ``[section] key`` (the value read as a TOML value,
+else as a string), e.g. ``COMPANION_MAVLINK__URL=udpin://0.0.0.0:14541``; nested tables take
+one ``__`` per level (``COMPANION_PLANNER__FIELD__P_MAX=4``). A bad value stops start-up with
+one line naming the key, the value and what is allowed.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import os
+import tomllib
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from pydantic import Field
+
+from companion.core.config import CoreConfig
+from companion.core.section import Section, validate
+from companion.errors import ConfigError
+from companion.shell.zenoh_session import ZenohConfig
+from companion.tomlfile import read_toml
+
+ENV_PREFIX = "COMPANION_"
+
+
+class MavlinkSection(Section):
+    """The autopilot link (MAVSDK 4)."""
+
+    url: str = Field("udpin://0.0.0.0:14540", description="MAVSDK connection URL")
+    connect_timeout_s: float = Field(10.0, gt=0, description="wait for the autopilot [s]")
+
+
+class CompanionConfig(CoreConfig):
+    """The daemon's file: the core's sections and the links to the autopilot and the network."""
+
+    mavlink: MavlinkSection = MavlinkSection()
+    zenoh: ZenohConfig = ZenohConfig()
+
+
+def _env_value(text: str) -> Any:
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text
+
+
+def with_environment(data: dict[str, Any], environ: Mapping[str, str]) -> dict[str, Any]:
+    """``data`` with every ``COMPANION_<SECTION>__<KEY>`` variable applied (``__`` per level)."""
+    out = copy.deepcopy(data)
+    for name, value in environ.items():
+        if not name.startswith(ENV_PREFIX) or "__" not in name:
+            continue
+        *tables, key = name[len(ENV_PREFIX) :].lower().split("__")
+        table = out
+        for depth, part in enumerate(tables):
+            table = table.setdefault(part, {})
+            if not isinstance(table, dict):
+                raise ConfigError(f"{name}: [{'.'.join(tables[: depth + 1])}] is not a table")
+        table[key] = _env_value(value)
+    return out
+
+
+def load(path: Path, environ: Mapping[str, str] | None = None) -> CompanionConfig:
+    """Read, override from the environment, check."""
+    merged = with_environment(read_toml(path), os.environ if environ is None else environ)
+    return validate(CompanionConfig, merged, str(path))
+
+
+HEADER = """\
+# The companion daemon's configuration: every key with its default, unit and meaning.
+# `companion check-config FILE` validates a file; COMPANION_<SECTION>__<KEY>=value overrides
+# a key from the environment (e.g. COMPANION_MAVLINK__URL=udpin://0.0.0.0:14541).
+# This file is the defaults, for a real PX4 (SITL or hardware) on udpin://0.0.0.0:14540;
+# configs/sim.toml is what the simulator needs on top. Delete a line to keep its default.
+# Written by `companion check-config --defaults`.
+"""
+
+
+def _toml_value(value: Any) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return json.dumps(value)
+    if isinstance(value, list | tuple):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    return repr(value)
+
+
+def _tables(model: Section, name: str) -> list[str]:
+    """``[name]`` with a comment per key from its description, then its sub-tables."""
+    doc = (type(model).__doc__ or "").strip().splitlines()[0]
+    lines = ["", f"# {doc}", f"[{name}]"]
+    nested: list[str] = []
+    for key, info in type(model).model_fields.items():
+        value = getattr(model, key)
+        if isinstance(value, Section):
+            nested += _tables(value, f"{name}.{key}")
+            continue
+        lines.append(f"# {info.description}")
+        shown = _toml_value(value) if value is not None else None
+        lines.append(f"{key} = {shown}" if shown is not None else f"# {key} = (not set)")
+    return lines + nested
+
+
+def documented_defaults() -> str:
+    """The daemon's whole configuration at its defaults, as a TOML file a person can read."""
+    defaults = CompanionConfig()
+    lines: list[str] = []
+    for name in SECTION_ORDER:
+        lines += _tables(getattr(defaults, name), name)
+    return HEADER + "\n".join(lines) + "\n"
+
+
+SECTION_ORDER = (
+    "vehicle",
+    "mavlink",
+    "zenoh",
+    "control",
+    "grid",
+    "navigator",
+    "governor",
+    "staleness",
+    "geofence",
+    "ingest",
+    "tracker",
+    "planner",
+    "mission",
+)

@@ -1,0 +1,274 @@
+"""The companion daemon: the real-time shell around the core (``companion/core/companion.py``).
+
+It owns the clock, asyncio and the two ports: it gathers what arrives from the network
+(obstacle reports, commands, liveliness) and the vehicle (telemetry, action results), steps the
+core at the control rate with all of it and ``now``, and carries out what the core returns:
+the setpoint, vehicle actions (each a task in the daemon's one ``TaskGroup``, so an unexpected
+error ends the daemon instead of vanishing), publications, the flight-log record. Every time it
+hands the core comes from one clock (``clock``, wall time by default, the clock the sensors
+stamp with). systemd hears READY once both ports are up and WATCHDOG from the control loop; a
+guard thread replaces the setpoint by a brake when a tick is late by ``stall_s`` (MAVSDK would
+re-send the stale one forever). Losing the autopilot link never ends the process.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import gc
+import json
+import logging
+import math
+import os
+import socket
+import statistics
+import threading
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+from companion.core.companion import (
+    ActionResult,
+    Arrival,
+    Companion,
+    TickInputs,
+    TickOutputs,
+    VehicleAction,
+)
+from companion.core.mission import OFFBOARD_MODES
+from companion.core.record import TickRecord
+from companion.core.types import Setpoint
+from companion.errors import LinkError
+from companion.shell.config import CompanionConfig
+from companion.shell.ports import BusPort, Item, VehiclePort
+from companion.shell.zenoh_link import Keys
+
+log = logging.getLogger(__name__)
+
+
+def notify(message: str) -> None:
+    """sd_notify: tell systemd ``message`` if it is listening (``Type=notify``)."""
+    address = os.environ.get("NOTIFY_SOCKET")
+    if not address:
+        return
+    if address.startswith("@"):
+        address = "\0" + address[1:]
+    with socket.socket(socket.AF_UNIX, socket.SOCK_DGRAM) as s:
+        s.sendto(message.encode(), address)
+
+
+@dataclass
+class LoopStats:
+    ticks: deque[float] = field(default_factory=lambda: deque(maxlen=2000))
+    overruns: int = 0
+    stalls: int = 0
+
+    def summary(self) -> dict[str, float]:
+        if not self.ticks:
+            return {}
+        ordered = sorted(self.ticks)
+        return {
+            "p50_ms": round(statistics.median(ordered), 3),
+            "p99_ms": round(ordered[min(len(ordered) - 1, int(0.99 * len(ordered)))], 3),
+            "max_ms": round(ordered[-1], 3),
+        }
+
+
+@dataclass
+class GuardView:
+    """What the stall guard needs, written by the loop and read by the guard under a lock."""
+
+    last_tick: float = math.inf
+    """Monotonic time the last tick began."""
+    streaming: bool = False
+    setpoint: Setpoint | None = None
+    """The last setpoint sent; None once braked for this stall."""
+
+
+class Daemon:
+    """One running companion: the core, and what arrived for it since its last tick."""
+
+    def __init__(
+        self,
+        config: CompanionConfig,
+        recorder: Callable[[TickRecord], None] | None = None,
+        epoch: float = 0.0,
+        clock: Callable[[], float] = time.time,
+    ) -> None:
+        """``recorder`` gets the flight-log record of every tick, its times from ``epoch`` (on
+        ``clock``)."""
+        self.config = config
+        self.recorder = recorder
+        self.clock = clock
+        self.keys = Keys(config.vehicle.prefix, config.vehicle.id)
+        self.core = Companion(config, epoch if recorder is not None else None)
+        self.stats = LoopStats()
+        self.reports: list[Arrival] = []
+        self.commands: list[Arrival] = []
+        self.sources_lost: list[str] = []
+        self.results: list[ActionResult] = []
+        self.counters: dict[str, int] = {"setpoint_failed": 0, "stall_brakes": 0}
+        self.vehicle: VehiclePort | None = None
+        self.bus: BusPort | None = None
+        self._guard = GuardView()
+        self._guard_lock = threading.Lock()
+        self._stop_guard = threading.Event()
+        self._group: asyncio.TaskGroup | None = None
+
+    # -- inputs, on the loop --------------------------------------------------------------
+
+    def on_obstacles(self, items: list[Item]) -> None:
+        self.reports.extend(Arrival(Keys.last(k), p, at) for k, p, at in items)
+
+    def on_command(self, items: list[Item]) -> None:
+        self.commands.extend(Arrival(Keys.last(k), p, at) for k, p, at in items)
+
+    def on_source(self, key: str, alive: bool) -> None:
+        if not alive:
+            self.sources_lost.append(Keys.last(key))
+
+    # -- the control tick -----------------------------------------------------------------
+
+    async def tick(self, vehicle: VehiclePort) -> TickOutputs:
+        """Step the core with everything that arrived, and carry out what it returns."""
+        inputs = TickInputs(
+            vehicle.telemetry, self.reports, self.commands, self.sources_lost, self.results
+        )
+        self.reports, self.commands, self.sources_lost, self.results = [], [], [], []
+        out = self.core.step(inputs, self.clock())
+        for change in out.changes:
+            log.info("state %s", change)
+        for request in out.actions:
+            assert self._group is not None
+            self._group.create_task(self._perform(vehicle, request), name=request.action.value)
+        sent = None
+        if out.setpoint is not None:
+            try:
+                await vehicle.send(out.setpoint)
+                sent = out.setpoint
+            except LinkError as exc:
+                self.counters["setpoint_failed"] += 1
+                log.debug("setpoint: %s", exc)
+        with self._guard_lock:
+            self._guard.streaming = self.core.mission.mode in OFFBOARD_MODES
+            if sent is not None:
+                self._guard.setpoint = sent
+        if self.bus is not None:
+            for publication in out.publish:
+                body = publication.body
+                if publication.topic == "status":
+                    body = body | self._shell_status()
+                self.bus.publish(self.keys.topic(publication.topic), json.dumps(body).encode())
+        return out
+
+    async def _perform(self, vehicle: VehiclePort, request: VehicleAction) -> None:
+        try:
+            await vehicle.perform(request)
+            self.results.append(ActionResult(request.action, True))
+        except LinkError as exc:
+            log.warning("%s failed: %s", request.action.value, exc)
+            self.results.append(ActionResult(request.action, False, str(exc)))
+
+    async def control_loop(self, vehicle: VehiclePort) -> None:
+        loop = asyncio.get_running_loop()
+        period = 1.0 / self.config.control.rate_hz
+        next_tick = loop.time()
+        last_ping = -math.inf
+        while True:
+            began = loop.time()
+            with self._guard_lock:
+                self._guard.last_tick = time.monotonic()
+            out = await self.tick(vehicle)
+            elapsed = loop.time() - began
+            self.stats.ticks.append(elapsed * 1e3)
+            if self.recorder is not None and out.record is not None:
+                self.recorder(out.record.model_copy(update={"tick_ms": round(elapsed * 1e3, 3)}))
+            if elapsed > period:
+                self.stats.overruns += 1
+            if began - last_ping >= 1.0:
+                notify("WATCHDOG=1")
+                last_ping = began
+            next_tick += period
+            if next_tick < loop.time():  # fell behind: do not burst to catch up
+                next_tick = loop.time()
+            await asyncio.sleep(next_tick - loop.time())
+
+    def stall_guard(self, vehicle: VehiclePort) -> None:
+        """On its own thread: a late tick means the stale setpoint is replaced by a brake."""
+        stall = self.config.control.stall_s
+        while not self._stop_guard.wait(stall / 4):
+            with self._guard_lock:
+                view = self._guard
+                late = time.monotonic() - view.last_tick
+                if late <= stall or view.setpoint is None or not view.streaming:
+                    continue
+                view.setpoint = None  # once per stall
+            tel = vehicle.telemetry
+            try:
+                vehicle.send_now(Setpoint.brake(tel.position, tel.yaw))
+                self.counters["stall_brakes"] += 1
+                self.stats.stalls += 1
+            except LinkError as exc:
+                log.warning("stall: the brake setpoint did not go out: %s", exc)
+
+    # -- status ---------------------------------------------------------------------------
+
+    def _shell_status(self) -> dict[str, Any]:
+        dropped = self.bus.dropped if self.bus is not None else 0
+        return {
+            "loop": self.stats.summary()
+            | {"overruns": self.stats.overruns, "stalls": self.stats.stalls},
+            "shell": self.counters | {"dropped_samples": dropped},
+        }
+
+    def status(self) -> dict[str, Any]:
+        return self.core.status(self.clock()) | self._shell_status()
+
+    # -- the whole ------------------------------------------------------------------------
+
+    async def run(
+        self, vehicle: VehiclePort, bus: BusPort, ready: asyncio.Event | None = None
+    ) -> None:
+        """Fly until cancelled, on the ports given (opened by the caller)."""
+        c = self.config
+        self.vehicle, self.bus = vehicle, bus
+        bus.subscribe(self.keys.obstacles, self.on_obstacles)
+        bus.watch_liveliness(self.keys.obstacles, self.on_source)
+        bus.subscribe(self.keys.commands, self.on_command)
+        bus.answer(self.keys.status, lambda: json.dumps(self.status()).encode())
+        while not await vehicle.wait_for_autopilot(c.mavlink.connect_timeout_s):
+            log.warning("no autopilot on %s yet; still waiting", c.mavlink.url)
+        bus.announce(self.keys.alive)
+        # Everything built so far lives as long as the process: keep the collector from
+        # rescanning it, which otherwise costs the control tick ~10 ms pauses.
+        gc.freeze()
+        notify("READY=1")
+        if ready is not None:
+            ready.set()
+        guard = threading.Thread(
+            target=self.stall_guard, args=(vehicle,), name="stall-guard", daemon=True
+        )
+        guard.start()
+        try:
+            async with asyncio.TaskGroup() as self._group:
+                self._group.create_task(vehicle.stream_telemetry(), name="telemetry")
+                self._group.create_task(self.control_loop(vehicle), name="control")
+        finally:
+            self._stop_guard.set()
+            guard.join(timeout=1.0)
+            notify("STOPPING=1")
+
+
+async def serve(daemon: Daemon, ready: asyncio.Event | None = None) -> None:
+    """``daemon`` on the real adapters, Zenoh and MAVSDK, opened here and closed on the way out."""
+    from companion.shell.vehicle_link import VehicleLink  # MAVSDK loads only for a real flight
+    from companion.shell.zenoh_link import ZenohLink
+
+    c = daemon.config
+    bus = await ZenohLink.open(c.zenoh, daemon.keys, daemon.clock)
+    try:
+        async with VehicleLink(c.mavlink.url, daemon.clock) as vehicle:
+            await daemon.run(vehicle, bus, ready)
+    finally:
+        await bus.close()

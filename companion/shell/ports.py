@@ -1,0 +1,61 @@
+"""The daemon's two narrow ports: the vehicle and the network, as small Protocols.
+
+The real adapters are :class:`~companion.shell.vehicle_link.VehicleLink` (MAVSDK 4) and
+:class:`~companion.shell.zenoh_link.ZenohLink`; tests pass in-memory fakes of the same shape, so
+the daemon's own behaviour is tested in milliseconds and the adapters on loopback.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Protocol
+
+from companion.core.companion import VehicleAction
+from companion.core.types import Setpoint, Telemetry
+
+Item = tuple[str, bytes, float]
+"""``(key, payload, arrival)``: arrival on the daemon's clock, taken where the sample came in."""
+
+
+class VehiclePort(Protocol):
+    """The autopilot. Every method but :meth:`send_now` runs on the daemon's loop."""
+
+    @property
+    def telemetry(self) -> Telemetry:
+        """The latest of everything the autopilot streams, stamped when it arrived."""
+        ...
+
+    async def wait_for_autopilot(self, timeout_s: float) -> bool: ...
+
+    async def stream_telemetry(self) -> None:
+        """Keep :attr:`telemetry` current; runs until cancelled."""
+        ...
+
+    async def perform(self, request: VehicleAction) -> None:
+        """Ask the autopilot; raise :class:`~companion.errors.LinkError` if it refuses."""
+        ...
+
+    async def send(self, setpoint: Setpoint) -> None: ...
+
+    def send_now(self, setpoint: Setpoint) -> None:
+        """The same, blocking, from any thread (the stall guard's, when the loop is stuck)."""
+        ...
+
+
+class BusPort(Protocol):
+    """The network. Deliveries and answers run on the daemon's loop."""
+
+    def subscribe(self, key: str, deliver: Callable[[list[Item]], None]) -> None: ...
+
+    def watch_liveliness(self, key: str, changed: Callable[[str, bool], None]) -> None: ...
+
+    def announce(self, key: str) -> None: ...
+
+    def publish(self, key: str, payload: bytes) -> None: ...
+
+    def answer(self, key: str, reply: Callable[[], bytes]) -> None: ...
+
+    @property
+    def dropped(self) -> int:
+        """Samples dropped because the loop fell behind."""
+        ...

@@ -1,0 +1,164 @@
+"""The autopilot adapter: MAVSDK 4 (the native binding) behind a few methods.
+
+Telemetry streams keep :attr:`VehicleLink.telemetry` current; actions and setpoints translate
+MAVSDK's errors into :class:`LinkError`. MAVSDK reconnects by itself when heartbeats return;
+this adapter only reports whether the link is up. ``docs/mavsdk4.md`` has the facts:
+keep the offboard plugin alive for the whole flight, de-duplicate per-heartbeat streams, and
+remember that MAVSDK re-sends the last setpoint forever (freshness is the daemon's job).
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import math
+import time
+from collections.abc import AsyncIterator, Awaitable, Callable
+from dataclasses import replace
+from typing import Any
+
+import mavsdk
+import numpy as np
+from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
+from mavsdk.asyncio.plugins.action import ActionAsync
+from mavsdk.asyncio.plugins.offboard import OffboardAsync, PositionNedYaw, VelocityNedYaw
+from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
+
+from companion.core.companion import VehicleAction
+from companion.core.mission import Action
+from companion.core.types import Setpoint, Telemetry
+from companion.errors import LinkError
+
+
+class VehicleLink:
+    """One autopilot through MAVSDK."""
+
+    def __init__(self, url: str, clock: Callable[[], float] = time.time) -> None:
+        """``clock`` stamps the telemetry: the daemon's one clock."""
+        self.url = url
+        self.clock = clock
+        self._latest = Telemetry.unknown()
+        self._client: Mavsdk | None = None
+        self._stack = contextlib.AsyncExitStack()
+        self.system: Any = None
+
+    async def __aenter__(self) -> VehicleLink:
+        mavsdk.log_subscribe(lambda *args: True)  # MAVSDK's own log is noise on a service
+        config = Configuration.create_with_component_type(ComponentType.COMPANION_COMPUTER)
+        client = await self._stack.enter_async_context(Mavsdk(config))
+        await client.add_any_connection(self.url)
+        self._client = client
+        return self
+
+    async def __aexit__(self, *exc: object) -> None:
+        await self._stack.aclose()
+
+    async def wait_for_autopilot(self, timeout_s: float) -> bool:
+        assert self._client is not None
+        system = await self._client.first_autopilot(timeout_s=timeout_s)
+        if system is None:
+            return False
+        self.system = system
+        self.telemetry_plugin = TelemetryAsync(system)
+        self.action = ActionAsync(system)
+        self.offboard = OffboardAsync(system)  # kept for the whole flight (docs/mavsdk4.md)
+        self._update(connected=True)
+        return True
+
+    @property
+    def telemetry(self) -> Telemetry:
+        return self._latest
+
+    def _update(self, **values: Any) -> None:
+        self._latest = replace(self._latest, **values)
+
+    async def stream_telemetry(self) -> None:
+        """Keep :attr:`telemetry` current; runs until cancelled."""
+        t, update = self.telemetry_plugin, self._update
+
+        def position(pv: Any) -> None:
+            p, v = pv.position, pv.velocity
+            update(
+                position=np.array([p.north_m, p.east_m, p.down_m]),
+                velocity=np.array([v.north_m_s, v.east_m_s, v.down_m_s]),
+                stamp_s=self.clock(),
+            )
+
+        def attitude(a: Any) -> None:
+            update(yaw=math.radians(a.yaw_deg))
+
+        def armed(value: bool) -> None:
+            update(armed=value)
+
+        def mode(m: Any) -> None:
+            update(flight_mode=m.name)
+
+        def in_air(value: bool) -> None:
+            update(in_air=value)
+
+        def health(h: Any) -> None:
+            update(healthy=bool(h.is_armable and h.is_local_position_ok))
+
+        def connection(up: bool) -> None:
+            update(connected=up)
+
+        async with asyncio.TaskGroup() as group:
+            for stream, apply in (
+                (t.subscribe_position_velocity_ned(), position),
+                (t.subscribe_attitude_euler(), attitude),
+                (t.subscribe_armed(), armed),
+                (t.subscribe_flight_mode(), mode),
+                (t.subscribe_in_air(), in_air),
+                (t.subscribe_health(), health),
+                (self.system.is_connected_state(), connection),
+            ):
+                group.create_task(_follow(stream, apply))
+
+    async def _call(self, what: str, call: Callable[[], Awaitable[Any]]) -> None:
+        try:
+            await call()
+        except Exception as exc:  # MAVSDK raises its own error per plugin; all mean "refused"
+            result = getattr(getattr(exc, "result", None), "name", None) or str(exc)
+            raise LinkError(f"{what}: {result}") from exc
+
+    async def perform(self, request: VehicleAction) -> None:
+        """Ask the autopilot for ``request``; :class:`LinkError` if it refuses or is silent."""
+        action = request.action
+        if action == Action.TAKEOFF and request.altitude_m is not None:
+            altitude = request.altitude_m
+            await self._call(
+                "set takeoff altitude", lambda: self.action.set_takeoff_altitude(altitude)
+            )
+        call = {
+            Action.ARM: self.action.arm,
+            Action.TAKEOFF: self.action.takeoff,
+            Action.LAND: self.action.land,
+            Action.HOLD: self.action.hold,
+            Action.START_OFFBOARD: self.offboard.start,
+        }[action]
+        await self._call(action.value, call)
+
+    async def send(self, sp: Setpoint) -> None:
+        """Position + velocity feed-forward, yaw in degrees as MAVSDK wants it."""
+        yaw = math.degrees(sp.yaw)
+        position = PositionNedYaw(*(float(v) for v in sp.position), yaw)
+        velocity = VelocityNedYaw(*(float(v) for v in sp.velocity), yaw)
+        await self._call(
+            "setpoint", lambda: self.offboard.set_position_velocity_ned(position, velocity)
+        )
+
+    def send_now(self, sp: Setpoint) -> None:
+        """The same, blocking, from any thread (the stall guard's, when the loop is stuck). It
+        uses the plugin inside the async wrapper: a second Offboard plugin would stream too."""
+        yaw = math.degrees(sp.yaw)
+        position = PositionNedYaw(*(float(v) for v in sp.position), yaw)
+        velocity = VelocityNedYaw(*(float(v) for v in sp.velocity), yaw)
+        try:
+            self.offboard._plugin.set_position_velocity_ned(position, velocity)
+        except Exception as exc:
+            raise LinkError(f"brake setpoint: {exc}") from exc
+
+
+async def _follow(stream: AsyncIterator[Any], apply: Callable[[Any], None]) -> None:
+    async for item in stream:
+        apply(item)

@@ -1,0 +1,199 @@
+"""The Zenoh adapter: keys, subscriptions handed into asyncio, liveliness, queries, shutdown.
+
+zenoh-python calls back on its own threads (docs/zenoh.md). A callback only copies
+the payload and appends it to a bounded deque; one ``call_soon_threadsafe`` wakes the loop per
+burst, so zenoh's receive thread never blocks. When the loop falls behind, the oldest items go
+first and are counted. Everything declared is undeclared before the session closes.
+
+Errors: :class:`ZenohError` (here) wraps zenoh's ``ZError`` when a session cannot be opened.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import threading
+import time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import zenoh
+
+from companion.errors import ZenohError
+from companion.shell.ports import Item
+from companion.shell.zenoh_session import ZenohConfig, open_session
+
+
+@dataclass(frozen=True)
+class Keys:
+    """The wire contract's key expressions for one vehicle."""
+
+    prefix: str
+    vehicle: str
+
+    def _key(self, *parts: str) -> str:
+        return "/".join((self.prefix, self.vehicle, *parts))
+
+    @property
+    def obstacles(self) -> str:
+        """Every source's reports: ``<prefix>/<vehicle>/obstacles/<source>``."""
+        return self._key("obstacles", "*")
+
+    def obstacles_from(self, source: str) -> str:
+        return self._key("obstacles", source)
+
+    def topic(self, name: str) -> str:
+        """One of this vehicle's outputs: ``<prefix>/<vehicle>/<name>`` (status, tracks)."""
+        return self._key(name)
+
+    @property
+    def tracks(self) -> str:
+        return self._key("tracks")
+
+    @property
+    def status(self) -> str:
+        return self._key("status")
+
+    @property
+    def state(self) -> str:
+        return self._key("state")
+
+    @property
+    def alive(self) -> str:
+        return self._key("alive")
+
+    @property
+    def commands(self) -> str:
+        return self._key("cmd", "**")
+
+    @staticmethod
+    def last(key: str) -> str:
+        return key.rsplit("/", 1)[-1]
+
+
+class Inbox:
+    """A bounded hand-off from zenoh's threads to the event loop, woken once per burst."""
+
+    def __init__(
+        self, loop: asyncio.AbstractEventLoop, limit: int, deliver: Callable[[list[Item]], None]
+    ) -> None:
+        self.loop = loop
+        self.items: deque[Item] = deque(maxlen=limit)
+        self.deliver = deliver
+        self.dropped = 0
+        self._lock = threading.Lock()
+        self._woken = False
+
+    def push(self, item: Item) -> None:
+        """Called on a zenoh thread: never blocks on the loop."""
+        with self._lock:
+            if len(self.items) == self.items.maxlen:
+                self.dropped += 1
+            self.items.append(item)
+            if self._woken:
+                return
+            self._woken = True
+        with contextlib.suppress(RuntimeError):  # the loop has closed: shutting down
+            self.loop.call_soon_threadsafe(self._drain)
+
+    def _drain(self) -> None:
+        with self._lock:
+            batch = list(self.items)
+            self.items.clear()
+            self._woken = False
+        if batch:
+            self.deliver(batch)
+
+
+class ZenohLink:
+    """One session and what it declared."""
+
+    def __init__(
+        self,
+        session: zenoh.Session,
+        keys: Keys,
+        loop: asyncio.AbstractEventLoop,
+        clock: Callable[[], float] = time.time,
+    ) -> None:
+        """``clock`` stamps each sample's arrival, in zenoh's thread: the daemon's one clock."""
+        self.session = session
+        self.clock = clock
+        self.keys = keys
+        self.loop = loop
+        self._declared: list[Any] = []
+        self._publishers: dict[str, Any] = {}
+        self.inboxes: list[Inbox] = []
+
+    @classmethod
+    async def open(
+        cls, config: ZenohConfig, keys: Keys, clock: Callable[[], float] = time.time
+    ) -> ZenohLink:
+        loop = asyncio.get_running_loop()
+        try:
+            session = await loop.run_in_executor(None, open_session, config)
+        except zenoh.ZError as exc:
+            raise ZenohError(f"cannot open the Zenoh session ({config.mode}): {exc}") from exc
+        return cls(session, keys, loop, clock)
+
+    def subscribe(self, key: str, deliver: Callable[[list[Item]], None], limit: int = 4096) -> None:
+        """Samples on ``key`` arrive at ``deliver`` on the loop, in batches."""
+        inbox = Inbox(self.loop, limit, deliver)
+
+        def on_sample(sample: zenoh.Sample) -> None:
+            inbox.push((str(sample.key_expr), sample.payload.to_bytes(), self.clock()))
+
+        self._declared.append(self.session.declare_subscriber(key, on_sample))
+        self.inboxes.append(inbox)
+
+    def watch_liveliness(self, key: str, changed: Callable[[str, bool], None]) -> None:
+        """``changed(key, alive)`` on the loop for each token on ``key`` (present ones first)."""
+
+        def on_token(sample: zenoh.Sample) -> None:
+            alive = sample.kind == zenoh.SampleKind.PUT
+            with contextlib.suppress(RuntimeError):
+                self.loop.call_soon_threadsafe(changed, str(sample.key_expr), alive)
+
+        subscriber = self.session.liveliness().declare_subscriber(key, on_token, history=True)
+        self._declared.append(subscriber)
+
+    def announce(self, key: str) -> None:
+        """Declare a liveliness token: others see this process alive while it lives."""
+        self._declared.append(self.session.liveliness().declare_token(key))
+
+    def publish(self, key: str, payload: bytes) -> None:
+        publisher = self._publishers.get(key)
+        if publisher is None:
+            publisher = self._publishers[key] = self.session.declare_publisher(key)
+            self._declared.append(publisher)
+        publisher.put(payload)
+
+    def answer(self, key: str, reply: Callable[[], bytes]) -> None:
+        """A queryable on ``key``; ``reply()`` runs on the loop and its bytes are the answer."""
+
+        def respond(query: zenoh.Query) -> None:
+            with query:  # finalised (the querier told it is complete) on leaving
+                query.reply(key, reply())
+
+        def on_query(query: zenoh.Query) -> None:
+            try:
+                self.loop.call_soon_threadsafe(respond, query)
+            except RuntimeError:  # the loop has closed: finalise it unanswered
+                with query:
+                    pass
+
+        self._declared.append(self.session.declare_queryable(key, on_query))
+
+    @property
+    def dropped(self) -> int:
+        """Samples dropped because the loop fell behind (oldest first)."""
+        return sum(inbox.dropped for inbox in self.inboxes)
+
+    async def close(self) -> None:
+        """Undeclare everything, then close the session (off the loop: it may take a moment)."""
+        for entity in reversed(self._declared):
+            entity.undeclare()
+        self._declared.clear()
+        self._publishers.clear()
+        await self.loop.run_in_executor(None, self.session.close)

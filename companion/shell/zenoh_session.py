@@ -1,0 +1,126 @@
+"""Opening a Zenoh session from typed config (docs/zenoh.md, zenoh-python 1.10).
+
+Peer on loopback by default, with explicit endpoints and multicast scouting and gossip off, so
+nothing is announced or listened for beyond what the config names. Client of a router, or a
+router itself, by ``mode``. TLS (mutual when a certificate and key are given) and user/password
+authentication come from files the config names.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import socket
+from pathlib import Path
+from typing import Literal
+
+import zenoh
+from pydantic import Field, field_validator, model_validator
+
+from companion.core.section import Section
+
+ENDPOINT_PATTERN = r"^(tcp|udp|tls|quic|unixsock-stream)/.+"
+
+
+class ZenohConfig(Section):
+    """Where the session listens, what it connects to, and how it proves who it is."""
+
+    mode: Literal["peer", "client", "router"] = Field(
+        "peer", description="peer (no infrastructure), client of a router, or a router itself"
+    )
+    connect: list[str] = Field(
+        default_factory=list, description="endpoints to connect to, e.g. tcp/127.0.0.1:7447"
+    )
+    listen: list[str] = Field(
+        default_factory=lambda: ["tcp/127.0.0.1:0"],
+        description="endpoints to listen on (port 0: any free port) [peer, router]",
+    )
+    tls_root_ca: Path | None = Field(None, description="CA certificate of the peers [PEM file]")
+    tls_certificate: Path | None = Field(None, description="own certificate, mutual TLS [PEM]")
+    tls_private_key: Path | None = Field(None, description="own private key, mutual TLS [PEM]")
+    user: str | None = Field(None, description="user name for user/password authentication")
+    password_file: Path | None = Field(None, description="file holding the password (one line)")
+    users_file: Path | None = Field(None, description="router: 'user:password' lines it accepts")
+
+    @field_validator("connect", "listen")
+    @classmethod
+    def _endpoints(cls, endpoints: list[str]) -> list[str]:
+        for endpoint in endpoints:
+            if not re.match(ENDPOINT_PATTERN, endpoint):
+                raise ValueError(
+                    f"{endpoint!r} is not a Zenoh endpoint: write proto/host:port, "
+                    "e.g. tcp/127.0.0.1:7447"
+                )
+        return endpoints
+
+    @model_validator(mode="after")
+    def _pairs(self) -> ZenohConfig:
+        if (self.tls_certificate is None) != (self.tls_private_key is None):
+            raise ValueError("tls_certificate and tls_private_key go together (mutual TLS)")
+        if (self.user is None) != (self.password_file is None):
+            raise ValueError("user and password_file go together")
+        for path in (
+            self.tls_root_ca,
+            self.tls_certificate,
+            self.tls_private_key,
+            self.password_file,
+            self.users_file,
+        ):
+            if path is not None and not path.is_file():
+                raise ValueError(f"{path} does not exist")
+        return self
+
+    def json5(self) -> str:
+        """The zenoh configuration document (JSON is valid JSON5)."""
+        connect: dict[str, object] = {
+            "endpoints": self.connect,
+            "timeout_ms": -1 if self.mode == "client" else 0,
+            # Reconnect within ~100 ms of a router coming back (ZENOH.md: default ~1.5 s).
+            "retry": {"period_init_ms": 100, "period_max_ms": 500, "period_increase_factor": 1.5},
+        }
+        document: dict[str, object] = {
+            "mode": self.mode,
+            "connect": connect,
+            "scouting": {"multicast": {"enabled": False}, "gossip": {"enabled": False}, "delay": 0},
+        }
+        if self.mode != "client":
+            document["listen"] = {"endpoints": self.listen}
+        transport: dict[str, dict[str, object]] = {}
+        if self.tls_root_ca or self.tls_certificate:
+            tls: dict[str, object] = {}
+            if self.tls_root_ca:
+                tls["root_ca_certificate"] = str(self.tls_root_ca)
+            if self.tls_certificate and self.tls_private_key:
+                tls |= {
+                    "enable_mtls": True,
+                    "connect_certificate": str(self.tls_certificate),
+                    "connect_private_key": str(self.tls_private_key),
+                    "listen_certificate": str(self.tls_certificate),
+                    "listen_private_key": str(self.tls_private_key),
+                }
+            transport["link"] = {"tls": tls}
+        usrpwd: dict[str, str] = {}
+        if self.user and self.password_file:
+            usrpwd |= {
+                "user": self.user,
+                "password": self.password_file.read_text(encoding="utf-8").strip(),
+            }
+        if self.users_file:
+            usrpwd["dictionary_file"] = str(self.users_file)
+        if usrpwd:
+            transport["auth"] = {"usrpwd": usrpwd}
+        if transport:
+            document["transport"] = transport
+        return json.dumps(document)
+
+
+def open_session(config: ZenohConfig) -> zenoh.Session:
+    """Open a session (blocks until connected when a client)."""
+    return zenoh.open(zenoh.Config.from_json5(config.json5()))
+
+
+def free_local_port() -> int:
+    """A TCP port on 127.0.0.1 that nothing listens on now (for a listener started next)."""
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])

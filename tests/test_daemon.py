@@ -1,0 +1,252 @@
+"""The daemon shell against in-memory fakes of its ports: fast tests of its own behaviour."""
+
+from __future__ import annotations
+
+import asyncio
+import contextlib
+import json
+import logging
+import threading
+from collections.abc import AsyncIterator
+from typing import Any
+
+import numpy as np
+import pytest
+
+from companion.core.mission import Action, Mode
+from companion.core.types import Setpoint
+from companion.errors import LinkError
+from companion.shell.config import CompanionConfig
+from companion.shell.daemon import Daemon
+from tests.aio import condition, run
+from tests.fakes import FakeBus, FakeVehicle, sensor
+
+FAST = {
+    "vehicle": {"auto_arm": True, "altitude_m": 3.0},
+    "control": {
+        "rate_hz": 100.0,
+        "stall_s": 0.1,
+        "status_period_s": 0.05,
+        "offboard_warmup_s": 0.05,
+    },
+    "mission": {"goal": [30.0, 0.0]},
+}
+
+
+class Flight:
+    def __init__(self, daemon: Daemon, vehicle: FakeVehicle, bus: FakeBus) -> None:
+        self.daemon, self.vehicle, self.bus = daemon, vehicle, bus
+
+    @property
+    def mode(self) -> Mode:
+        return self.daemon.core.mission.mode
+
+    def command(self, name: str, body: Any = None) -> None:
+        key = f"{self.daemon.keys.prefix}/{self.daemon.keys.vehicle}/cmd/{name}"
+        self.bus.put(key, json.dumps(body or {}).encode())
+
+    def performed(self) -> list[Action]:
+        return [r.action for r in self.vehicle.performed]
+
+
+@contextlib.asynccontextmanager
+async def flight(vehicle: FakeVehicle | None = None, **sections: Any) -> AsyncIterator[Flight]:
+    data = {name: FAST.get(name, {}) | sections.get(name, {}) for name in FAST | sections}
+    daemon = Daemon(CompanionConfig.model_validate(data))
+    vehicle, bus = vehicle or FakeVehicle(), FakeBus()
+    task = asyncio.create_task(daemon.run(vehicle, bus))
+    feed = asyncio.create_task(sensor(bus, daemon.keys.obstacles_from("lidar")))
+    try:
+        yield Flight(daemon, vehicle, bus)
+    finally:
+        feed.cancel()
+        task.cancel()
+        with contextlib.suppress(asyncio.CancelledError):
+            await task
+
+
+async def navigating(f: Flight) -> None:
+    """Until the daemon navigates with the autopilot in OFFBOARD."""
+    await condition(
+        lambda: f.mode == Mode.NAVIGATING and f.vehicle.telemetry.flight_mode == "OFFBOARD", 2.0
+    )
+
+
+def test_it_arms_takes_off_and_asks_for_offboard_after_streaming_the_warmup() -> None:
+    async def main() -> None:
+        async with flight() as f:
+            await navigating(f)
+            assert f.performed() == [Action.ARM, Action.TAKEOFF, Action.START_OFFBOARD]
+            takeoff = f.vehicle.performed[1]
+            assert takeoff.altitude_m == 3.0
+            assert f.vehicle.telemetry.flight_mode == "OFFBOARD"
+            assert all(s.finite() for s in f.vehicle.sent)
+            assert f.vehicle.sent[-1].velocity[0] > 0  # towards the goal, north
+
+    run(main(), timeout=10)
+
+
+def test_offboard_is_asked_only_after_the_warmup_of_streaming() -> None:
+    async def main() -> None:
+        vehicle = FakeVehicle()
+        async with flight(vehicle, control={"offboard_warmup_s": 0.3}) as f:
+            await condition(lambda: Action.START_OFFBOARD in f.performed(), 2.0)
+            asked = vehicle.performed_at[f.performed().index(Action.START_OFFBOARD)]
+            assert asked - vehicle.first_sent_at >= 0.3 - 0.011  # within a tick of the warm-up
+            assert len(vehicle.sent) >= 20  # streamed at 100 Hz before asking
+
+    run(main(), timeout=10)
+
+
+def test_a_land_command_from_the_network_lands_and_is_acknowledged() -> None:
+    async def main() -> None:
+        async with flight() as f:
+            await navigating(f)
+            f.command("land")
+            await condition(lambda: Action.LAND in f.performed(), 1.0)
+            await condition(lambda: f.mode == Mode.LANDED, 1.0)  # the fake lands at once
+            assert f.daemon.core.mission.reason == "landed and disarmed"
+            acks = f.daemon.status()["commands"]
+            assert acks[-1]["command"] == "land"
+            assert acks[-1]["accepted"]
+
+    run(main(), timeout=10)
+
+
+def test_a_malformed_goal_is_refused_counted_and_the_flight_goes_on() -> None:
+    async def main() -> None:
+        async with flight() as f:
+            await navigating(f)
+            f.command("goal", {"position": ["north", 3]})
+            f.command("warp")
+            await condition(lambda: f.daemon.core.counters["commands_rejected"] == 2, 1.0)
+            sent = len(f.vehicle.sent)
+            await condition(lambda: len(f.vehicle.sent) > sent + 5, 1.0)
+            assert f.mode == Mode.NAVIGATING
+            assert [a["accepted"] for a in f.daemon.status()["commands"]] == [False, False]
+
+    run(main(), timeout=10)
+
+
+@pytest.mark.parametrize("warm", [True, False], ids=["in-offboard", "during-the-warmup"])
+def test_the_link_lost_and_regained_in_flight_waits_then_holds(warm: bool) -> None:
+    async def main() -> None:
+        async with flight(control={"offboard_warmup_s": 0.05 if warm else 5.0}) as f:
+            await condition(lambda: f.mode == Mode.NAVIGATING and bool(f.vehicle.sent), 2.0)
+            if warm:
+                await navigating(f)
+            f.vehicle.set(connected=False)
+            await condition(lambda: f.mode == Mode.WAITING_FOR_LINK, 1.0)
+            sent = len(f.vehicle.sent)
+            f.vehicle.set(connected=True)
+            await condition(lambda: f.mode == Mode.HOLDING, 1.0)
+            assert f.daemon.core.mission.reason == "link regained in flight"
+            assert len(f.vehicle.sent) == sent  # no setpoints while lost or holding
+
+    run(main(), timeout=10)
+
+
+def test_a_refused_offboard_request_is_counted_and_asked_again() -> None:
+    async def main() -> None:
+        vehicle = FakeVehicle()
+        vehicle.refuse.add(Action.START_OFFBOARD)
+        async with flight(vehicle) as f:
+            await condition(lambda: f.performed().count(Action.START_OFFBOARD) >= 2, 2.0)
+            assert f.daemon.core.counters["action_failed"] >= 1
+            assert f.mode == Mode.NAVIGATING  # still streaming, still asking
+
+    run(main(), timeout=10)
+
+
+def test_an_unexpected_error_in_an_action_ends_the_daemon_instead_of_vanishing() -> None:
+    async def main() -> None:
+        vehicle = FakeVehicle()
+        vehicle.explode.add(Action.ARM)
+        daemon = Daemon(CompanionConfig.model_validate(FAST))
+        with pytest.raises(ExceptionGroup) as raised:
+            await asyncio.wait_for(daemon.run(vehicle, FakeBus()), 2.0)
+        assert raised.group_contains(RuntimeError, match="adapter bug during arm")
+
+    run(main(), timeout=10)
+
+
+def test_a_stalled_loop_gets_a_brake_from_the_guard() -> None:
+    async def main() -> None:
+        async with flight() as f:
+            await navigating(f)
+            assert np.linalg.norm(f.vehicle.sent[-1].velocity) > 0
+            blocked = threading.Event()
+
+            def hang() -> None:  # the fault: the loop blocked for three stall periods
+                blocked.wait(3 * f.daemon.config.control.stall_s)
+
+            asyncio.get_running_loop().call_soon(hang)
+            await asyncio.sleep(0)  # let the loop run the hang
+            assert len(f.vehicle.braked) == 1
+            (brake,) = f.vehicle.braked
+            assert np.all(brake.velocity == 0)
+            assert f.daemon.counters["stall_brakes"] == 1
+
+    run(main(), timeout=10)
+
+
+def test_status_answers_before_the_daemon_runs() -> None:
+    daemon = Daemon(CompanionConfig())
+    status = daemon.status()
+    assert status["state"] == "waiting_for_link"
+    assert status["shell"]["dropped_samples"] == 0
+
+
+def test_status_and_tracks_are_published_with_the_shells_figures() -> None:
+    async def main() -> None:
+        async with flight() as f:
+            await navigating(f)
+            await condition(lambda: any(k.endswith("/status") for k, _ in f.bus.published), 1.0)
+            key, payload = next(p for p in reversed(f.bus.published) if p[0].endswith("/status"))
+            status = json.loads(payload)
+            assert key == "fleet/drone0/status"
+            assert {"loop", "shell", "perception", "counters"} <= set(status)
+            assert any(k == "fleet/drone0/tracks" for k, _ in f.bus.published)
+            reply = json.loads(f.bus.answers["fleet/drone0/status"]())
+            assert reply["state"] == "navigating"
+
+    run(main(), timeout=10)
+
+
+def test_shutdown_ends_the_stall_guard_thread() -> None:
+    async def main() -> None:
+        async with flight() as f:
+            await navigating(f)
+            assert any(t.name == "stall-guard" for t in threading.enumerate())
+        assert not any(t.name == "stall-guard" for t in threading.enumerate())
+
+    run(main(), timeout=10)
+
+
+def test_a_lost_source_is_dropped_from_perception() -> None:
+    async def main() -> None:
+        async with flight() as f:
+            await navigating(f)
+            f.bus.liveliness(f.daemon.keys.obstacles_from("radar"), alive=False)
+            await condition(lambda: f.daemon.core.counters["sources_dropped"] == 1, 1.0)
+
+    run(main(), timeout=10)
+
+
+def test_a_brake_that_cannot_go_out_is_logged_not_swallowed(
+    caplog: pytest.LogCaptureFixture,
+) -> None:
+    class Unreachable(FakeVehicle):
+        def send_now(self, setpoint: Setpoint) -> None:
+            raise LinkError("brake setpoint: link down")
+
+    async def main() -> None:
+        async with flight(Unreachable()) as f:
+            await navigating(f)
+            blocked = threading.Event()
+            asyncio.get_running_loop().call_soon(blocked.wait, 3 * f.daemon.config.control.stall_s)
+            await asyncio.sleep(0)
+        assert "the brake setpoint did not go out: brake setpoint: link down" in caplog.text
+
+    with caplog.at_level(logging.WARNING, logger="companion.shell.daemon"):
+        run(main(), timeout=10)
