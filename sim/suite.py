@@ -1,8 +1,8 @@
 """The scenario suite: every scenario flown and judged, as a table, a CSV and a picture.
 
-Targets (in lockstep): every reachable goal reached, no collision, mean path length within
-``TARGET_RATIO`` of optimal. Lockstep flights run in ``jobs`` processes; real-time flights one
-after another (their timing is the point).
+Targets: every reachable goal reached, no collision, no stall longer than ``TARGET_STALL_S``,
+mean path length within ``TARGET_RATIO`` of optimal. Lockstep flights run in ``jobs`` processes;
+real-time flights one after another (their timing is the point).
 """
 
 from __future__ import annotations
@@ -21,12 +21,14 @@ matplotlib.use("Agg")  # headless
 
 import matplotlib.pyplot as plt
 
-from sim.flight import Mode, fly
+from sim.flight import DEFAULT_TIMING, Mode, fly
 from sim.generate import generated
 from sim.scenario import SHIPPED, Scenario, load
 from sim.summary import Summary, summarize
 
 TARGET_RATIO = 1.25
+TARGET_STALL_S = 3.0
+"""A flight that hovers longer than this away from its goal has failed."""
 COLUMNS = (
     "scenario",
     "reached",
@@ -39,6 +41,7 @@ COLUMNS = (
     "virtual_obstacles",
     "failsafes",
     "tick_p99_ms",
+    "longest_stall_s",
 )
 
 
@@ -56,9 +59,9 @@ def entries(folder: Path | None = None, seeds: int = 0) -> list[Entry]:
     return found + [Entry(generated(seed), Path("/")) for seed in range(seeds)]
 
 
-def _fly(entry: Entry, mode: Mode, logs: Path, instance: int) -> Summary:
-    log = fly(entry.scenario, entry.base, mode, logs / f"{entry.scenario.name}.jsonl", instance)
-    return summarize(log)
+def _fly(entry: Entry, mode: Mode, logs: Path, instance: int, timing: str) -> Summary:
+    path = logs / f"{entry.scenario.name}.jsonl"
+    return summarize(fly(entry.scenario, entry.base, mode, path, instance, timing=timing))
 
 
 def run(
@@ -67,6 +70,7 @@ def run(
     logs: Path,
     jobs: int = 2,
     progress: Callable[[int, int, str], None] | None = None,
+    timing: str = DEFAULT_TIMING,
 ) -> list[Summary]:
     """Fly every entry; each flight's log goes to ``logs/<name>.jsonl``."""
     results: list[Summary] = []
@@ -79,11 +83,11 @@ def run(
         return results
 
     if mode == "realtime" or jobs <= 1:
-        return report(_fly(e, mode, logs, i) for i, e in enumerate(suite))
+        return report(_fly(e, mode, logs, i, timing) for i, e in enumerate(suite))
     # spawn: a fresh interpreter per worker, nothing inherited from this one's threads
     with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
         n = len(suite)
-        return report(pool.map(_fly, suite, [mode] * n, [logs] * n, [0] * n))
+        return report(pool.map(_fly, suite, [mode] * n, [logs] * n, [0] * n, [timing] * n))
 
 
 def verdict(results: list[Summary]) -> tuple[bool, str]:
@@ -91,14 +95,17 @@ def verdict(results: list[Summary]) -> tuple[bool, str]:
     reachable = [s for s in results if s.reachable]
     missed = [s.scenario for s in reachable if not s.reached]
     collided = [s.scenario for s in results if s.collisions]
+    stalled = [s.scenario for s in results if s.longest_stall_s > TARGET_STALL_S]
     ratios = [s.length_ratio for s in results if s.length_ratio is not None]
     mean = statistics.fmean(ratios) if ratios else float("nan")
-    ok = not missed and not collided and mean <= TARGET_RATIO
+    ok = not missed and not collided and not stalled and mean <= TARGET_RATIO
     line = (
         f"{sum(s.reached for s in reachable)}/{len(reachable)} reachable goals reached"
         f"{' (missed: ' + ', '.join(missed) + ')' if missed else ''}; "
         f"{sum(s.collisions for s in results)} collisions"
         f"{' (' + ', '.join(collided) + ')' if collided else ''}; "
+        f"{len(stalled)} stalls over {TARGET_STALL_S:g} s"
+        f"{' (' + ', '.join(stalled) + ')' if stalled else ''}; "
         f"mean length / optimal {mean:.3f} (target <= {TARGET_RATIO}): "
         f"{'targets met' if ok else 'TARGETS NOT MET'}"
     )
@@ -121,6 +128,7 @@ def table(results: list[Summary]) -> str:
     """A Markdown table, one row per flight."""
     head = ["scenario", "reached", "collisions", "min clearance m", "time s", "path m"]
     head += ["optimal m", "length / optimal", "escapes", "failsafes", "tick p99 ms"]
+    head += ["longest stall s"]
     rows = ["| " + " | ".join(head) + " |", "|" + " --- |" * len(head)]
     for s in results:
         values = s.model_dump()

@@ -3,7 +3,9 @@
 The flight is the stretch from the first ``navigating`` tick to the tick that reached the goal
 (or the last tick). Collisions and clearance come from the truth records (every physics step
 while airborne): a collision is an entry of the vehicle's disc into an obstacle, counted once
-until it leaves again.
+until it leaves again. A stall is a stretch while navigating in which the vehicle moves slower
+than ``STALL_SPEED_MPS`` more than ``STALL_DISTANCE_M`` from the goal: hovering away from the
+goal is a failure like a collision.
 """
 
 from __future__ import annotations
@@ -22,11 +24,14 @@ FAILSAFE_REASONS = frozenset(
 )
 """Reason codes of a degraded tick (pipeline.py, navigator.py, governor.py)."""
 FAILSAFE_STATES = frozenset({"failsafe_hold"})
+STALL_SPEED_MPS = 0.2
+STALL_DISTANCE_M = 1.0
 
 
 class Summary(BaseModel):
     scenario: str
     mode: str
+    timing: str | None
     radius_m: float
     reached: bool
     collisions: int
@@ -40,6 +45,8 @@ class Summary(BaseModel):
     failsafes: list[str]
     tick_p99_ms: float | None
     setpoint_rate_hz: float
+    longest_stall_s: float
+    """The longest stretch navigating, slower than 0.2 m/s, more than 1 m from the goal."""
 
     @property
     def reachable(self) -> bool:
@@ -74,9 +81,11 @@ def summarize(log: FlightLog) -> Summary:
     codes |= {r.state for r in log.ticks} & FAILSAFE_STATES
     ticks = sorted(r.tick_ms for r in log.ticks if start <= r.t <= end)
     duration = end - start
+    stall = longest_stall(log, scenario.goal.position, start, end)
     return Summary(
         scenario=scenario.name,
         mode=log.header.mode,
+        timing=log.header.timing,
         radius_m=v.radius_m,
         reached=done is not None,
         collisions=collisions,
@@ -89,7 +98,32 @@ def summarize(log: FlightLog) -> Summary:
         failsafes=sorted(codes),
         tick_p99_ms=round(ticks[min(len(ticks) - 1, int(0.99 * len(ticks)))], 2) if ticks else None,
         setpoint_rate_hz=round(len(sent) / duration, 1) if duration > 0 else 0.0,
+        longest_stall_s=round(stall, 2),
     )
+
+
+def longest_stall(log: FlightLog, goal: tuple[float, float], start: float, end: float) -> float:
+    """The longest run of truth samples in ``[start, end]``, the latest tick navigating, slower
+    than :data:`STALL_SPEED_MPS` and farther than :data:`STALL_DISTANCE_M` from ``goal``."""
+    truth = [r for r in log.truth if start <= r.t <= end]
+    if not truth or not log.ticks:
+        return 0.0
+    t = np.array([r.t for r in truth])
+    position = np.array([r.position[:2] for r in truth])
+    speed = np.array([r.speed_mps for r in truth])
+    tick_t = np.array([r.t for r in log.ticks])
+    navigating = np.array([r.state == "navigating" for r in log.ticks])
+    latest = np.clip(np.searchsorted(tick_t, t, side="right") - 1, 0, len(tick_t) - 1)
+    far = np.hypot(*(position - np.asarray(goal)).T) > STALL_DISTANCE_M
+    stalled = navigating[latest] & far & (speed < STALL_SPEED_MPS)
+    longest, began = 0.0, None
+    for k, now in enumerate(t):
+        if stalled[k]:
+            began = now if began is None else began
+            longest = max(longest, now - began)
+        else:
+            began = None
+    return float(longest)
 
 
 def describe(s: Summary) -> str:
@@ -113,6 +147,7 @@ def describe(s: Summary) -> str:
             f"  path {s.path_length_m:.1f} m ({optimal})",
             f"  collisions {s.collisions}, min clearance {clearance}",
             f"  virtual obstacles {s.virtual_obstacles}, failsafes {failsafes}",
-            f"  tick p99 {p99}, setpoints {s.setpoint_rate_hz:.1f} Hz",
+            f"  tick p99 {p99}, setpoints {s.setpoint_rate_hz:.1f} Hz, "
+            f"longest stall {s.longest_stall_s:.1f} s",
         )
     )
