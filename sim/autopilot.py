@@ -73,6 +73,8 @@ class AutopilotConfig:
     disarm_after_land_s: float = 2.0
     physics_dt_s: float = 0.01
     limits: Limits = field(default_factory=Limits)
+    streams: bool = True
+    """Stream telemetry over MAVLink (lockstep reads the state instead, and turns this off)."""
 
     @property
     def sysid(self) -> int:
@@ -393,7 +395,7 @@ class Autopilot:
             self.time += dt
             self._physics(self.time)
         for message_id, interval in self.intervals.items():
-            if now >= self.due[message_id]:
+            if self.config.streams and now >= self.due[message_id]:
                 self._send(message_id, now)
                 self.due[message_id] = max(self.due[message_id] + interval, now)
 

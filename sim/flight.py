@@ -16,8 +16,11 @@ from sim import lockstep, realtime
 from sim.companion_config import companion_config
 from sim.recording import header_for
 from sim.scenario import Scenario, build_world
+from sim.timing import PROFILES
 
 Mode = Literal["realtime", "lockstep"]
+DEFAULT_TIMING = "realistic"
+"""Lockstep's timing profile unless another is named: what real time does on this machine."""
 
 
 def fly(
@@ -28,19 +31,22 @@ def fly(
     instance: int = 0,
     speed: float | None = None,
     on_tick: Callable[[FlightLog, TickRecord], None] | None = None,
+    timing: str = DEFAULT_TIMING,
 ) -> FlightLog:
     """Fly ``scenario`` (its map path relative to ``base``); the log also goes to ``log_path``.
 
-    ``speed`` paces a lockstep run at that multiple of real time; ``instance`` picks the
-    real-time simulator's MAVLink ports. ``on_tick`` sees the log so far and each new tick.
+    ``speed`` paces a lockstep run at that multiple of real time, ``timing`` names its timing
+    profile (``sim/timing.py``); ``instance`` picks the real-time simulator's MAVLink ports.
+    ``on_tick`` sees the log so far and each new tick.
     """
     world = build_world(scenario, base)
     resolution = companion_config(scenario).grid.resolution_m  # what lockstep and realtime fly
-    header = header_for(scenario, base, mode, resolution)
+    header = header_for(scenario, base, mode, resolution, timing if mode == "lockstep" else None)
     with FlightLogWriter(header, log_path) as log:
         tick = (lambda r: on_tick(log.log, r)) if on_tick is not None else None
         if mode == "lockstep":
-            return lockstep.fly(scenario, world, log, speed=speed, on_tick=tick)
+            profile = PROFILES[timing]
+            return lockstep.fly(scenario, world, log, speed=speed, on_tick=tick, timing=profile)
         return asyncio.run(realtime.fly(scenario, world, log, instance, tick))
 
 

@@ -6,16 +6,22 @@ JSON bytes with their arrival times, telemetry, the results of vehicle actions. 
 the simulator's own PX4 stub (``sim.autopilot.Autopilot``), asked what MAVSDK would ask of it
 (arm, take-off, OFFBOARD, hold, land, setpoints), so a lockstep flight starts on the ground,
 disarmed, and goes through arming, take-off and the offboard warm-up like a real one. As fast as
-the CPU allows, or paced at ``speed`` times real time. Every tick and every physics step while
-armed go to the flight log.
+the CPU allows, or paced at ``speed`` times real time. Events (scans, report arrivals, telemetry
+samples, ticks, the stall guard's brake) happen at their own times between the 10 ms physics
+steps, drawn from a seeded timing profile (``sim/timing.py``). Every tick and every physics step
+while armed go to the flight log.
 """
 
 from __future__ import annotations
 
+import heapq
+import itertools
 import math
 import time
 from collections.abc import Callable
+from dataclasses import dataclass, replace
 
+import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from companion.core.companion import (
@@ -25,7 +31,7 @@ from companion.core.companion import (
     TickInputs,
     VehicleAction,
 )
-from companion.core.mission import Action, Mode
+from companion.core.mission import OFFBOARD_MODES, Action, Mode
 from companion.core.record import TickRecord
 from companion.core.types import Setpoint, Telemetry
 from companion.shell.config import CompanionConfig
@@ -33,10 +39,12 @@ from companion.shell.flight_log import FlightLog, FlightLogWriter
 from sim import autopilot as px4
 from sim.app import autopilot_config
 from sim.companion_config import companion_config
-from sim.recording import truth_record
+from sim.recording import truth_records
 from sim.scenario import Scenario
 from sim.sensor import Sensor
+from sim.timing import PROFILES, Timing
 from sim.vehicle import Setpoint as VehicleSetpoint
+from sim.vehicle import State as VehicleState
 from sim.world import World
 
 PHYSICS_DT_S = 0.01
@@ -112,6 +120,18 @@ class AutopilotLink:
         )
 
 
+@dataclass
+class Clock:
+    """When each kind of event next happens on the simulated clock."""
+
+    scan: float
+    sample: float
+    tick: float
+    tick_nominal: float
+    brake: float = math.inf
+    """The stall guard's brake, when a tick is late by ``stall_s``."""
+
+
 def fly(
     scenario: Scenario,
     world: World,
@@ -119,48 +139,130 @@ def fly(
     config: CompanionConfig | None = None,
     speed: float | None = None,
     on_tick: Callable[[TickRecord], None] | None = None,
+    timing: Timing = PROFILES["ideal"],
+    seed: int | None = None,
 ) -> FlightLog:
-    """Fly ``scenario`` from the ground to its goal, or until its time limit after take-off."""
+    """Fly ``scenario`` from the ground to its goal, or until its time limit after take-off,
+    with ``timing``'s jitter, latency and losses drawn from ``seed`` (default: the scenario's
+    sensor seed): the same seed, the same flight."""
     c = config or companion_config(scenario)
+    rng = np.random.default_rng(scenario.sensor.seed if seed is None else seed)
     core = Companion(c, record_epoch_s=0.0)
-    stub = px4.Autopilot(autopilot_config(scenario, 0), _Discard(), now=0.0)
+    quiet = replace(autopilot_config(scenario, 0), streams=False)
+    stub = px4.Autopilot(quiet, _Discard(), now=0.0)
     link = AutopilotLink(stub)
     sensor = Sensor(world, scenario.sensor)
-    control_every = max(1, round(1.0 / (c.control.rate_hz * PHYSICS_DT_S)))
-    scan_every = max(1, round(1.0 / (scenario.sensor.rate_hz * PHYSICS_DT_S)))
-    in_transit: list[Arrival] = []
+    scan_period = 1.0 / scenario.sensor.rate_hz
+    tick_period = 1.0 / c.control.rate_hz
+    clock = Clock(
+        scan=float(rng.uniform(0.0, scan_period)) if timing.sensor_phase else 0.0,
+        sample=0.0 if timing.telemetry_period_s else math.inf,
+        tick=0.0,
+        tick_nominal=0.0,
+    )
+    reports: list[tuple[float, int, Arrival]] = []  # a heap by arrival time
+    samples: list[tuple[float, int, Telemetry]] = []
+    seen = Telemetry.unknown()
     results: list[ActionResult] = []
+    last_setpoint: Setpoint | None = None
     navigating_since = math.inf
+    order = itertools.count()
+    steps: list[tuple[float, VehicleState]] = []
+    """Physics steps whose truth is not logged yet (judged in batches, at each tick)."""
+
+    def judge() -> None:
+        for record in truth_records(steps, world):
+            log.truth(record)
+        steps.clear()
+
     began = time.monotonic()
     for k in range(round((STARTUP_S + scenario.time_limit_s) / PHYSICS_DT_S) + 1):
         t = k * PHYSICS_DT_S
         stub.advance(t)
         if stub.armed:
-            log.truth(truth_record(t, stub.state, world))
-        if k % scan_every == 0:
-            n, e, _ = stub.state.position
-            report = sensor.scan((float(n), float(e)), stub.state.yaw, t, t)
-            arrival = t + scenario.sensor.latency_s
-            in_transit.append(Arrival(report.source, report.to_json(), arrival))
-        if k % control_every:
-            continue
-        arrived = [a for a in in_transit if a.at_s <= t]
-        in_transit = [a for a in in_transit if a.at_s > t]
-        clock = time.perf_counter()
-        out = core.step(TickInputs(link.telemetry(t), arrived, results=results), t)
-        results = [link.perform(action, t) for action in out.actions]
-        if out.setpoint is not None:
-            link.stream(out.setpoint, t)
-        elapsed_ms = (time.perf_counter() - clock) * 1e3
-        assert out.record is not None
-        record = out.record.model_copy(update={"tick_ms": round(elapsed_ms, 3)})
-        log.tick(record)
-        if on_tick is not None:
-            on_tick(record)
-        if record.state == Mode.NAVIGATING:
-            navigating_since = min(navigating_since, t)
-        if record.reached or t - navigating_since > scenario.time_limit_s:
-            break
-        if speed is not None:  # pacing for a person watching, not waiting for anything
-            time.sleep(max(0.0, began + t / speed - time.monotonic()))
+            steps.append((t, stub.state))
+        horizon = t + PHYSICS_DT_S
+        while (now := min(clock.scan, clock.sample, clock.tick, clock.brake)) < horizon:
+            if now == clock.scan:
+                n, e, _ = stub.state.position
+                report = sensor.scan((float(n), float(e)), stub.state.yaw, now, now)
+                clock.scan += scan_period * (1 + rng.uniform(-1, 1) * timing.sensor_jitter)
+                if rng.random() < timing.report_loss:
+                    continue
+                delay = scenario.sensor.latency_s + timing.latency(
+                    rng, timing.report_latency_s, timing.report_jitter_s
+                )
+                if rng.random() < timing.report_reorder:
+                    delay += scan_period
+                arrival = Arrival(report.source, report.to_json(), now + delay)
+                heapq.heappush(reports, (arrival.at_s, next(order), arrival))
+            elif now == clock.sample:
+                delay = timing.latency(rng, timing.telemetry_latency_s, timing.telemetry_jitter_s)
+                sample = link.telemetry(now)
+                heapq.heappush(samples, (now + delay, next(order), sample))
+                clock.sample = (
+                    now + timing.telemetry_period_s if timing.telemetry_period_s else horizon
+                )
+            elif now == clock.brake:  # the stall guard: a brake instead of the stale setpoint
+                if last_setpoint is not None and core.mission.mode in OFFBOARD_MODES:
+                    tel = link.telemetry(now)
+                    link.stream(Setpoint.brake(tel.position, tel.yaw), now)
+                clock.brake = math.inf
+            else:
+                while samples and samples[0][0] <= now:
+                    _, _, sample = heapq.heappop(samples)
+                    if sample.stamp_s > seen.stamp_s:  # the newest sample that has arrived
+                        seen = sample
+                arrived = []
+                while reports and reports[0][0] <= now:
+                    arrived.append(heapq.heappop(reports)[2])
+                telemetry = seen if timing.telemetry_period_s else link.telemetry(now)
+                telemetry = replace(telemetry, stamp_s=now)  # stamped on arrival, as the daemon
+                judge()
+                started = time.perf_counter()
+                out = core.step(TickInputs(telemetry, arrived, results=results), now)
+                results = [link.perform(action, now) for action in out.actions]
+                if out.setpoint is not None:
+                    link.stream(out.setpoint, now)
+                last_setpoint = out.setpoint
+                elapsed_ms = (time.perf_counter() - started) * 1e3
+                assert out.record is not None
+                record = out.record.model_copy(update={"tick_ms": round(elapsed_ms, 3)})
+                log.tick(record)
+                if on_tick is not None:
+                    on_tick(record)
+                if record.state == Mode.NAVIGATING:
+                    navigating_since = min(navigating_since, now)
+                if record.reached or now - navigating_since > scenario.time_limit_s:
+                    judge()
+                    return log.log
+                _schedule_tick(clock, now, tick_period, c.control.stall_s, timing, rng)
+                if speed is not None:  # pacing for a person watching, not waiting for anything
+                    time.sleep(max(0.0, began + now / speed - time.monotonic()))
+    judge()
     return log.log
+
+
+def _schedule_tick(
+    clock: Clock,
+    now: float,
+    period: float,
+    stall_s: float,
+    timing: Timing,
+    rng: np.random.Generator,
+) -> None:
+    """The next tick: on schedule, give or take the jitter; after an overrun, as soon as the loop
+    is free again (it does not burst to catch up), the stall guard braking if that is late."""
+    periods = 1
+    if rng.random() < timing.overrun_probability:
+        low, high = timing.overrun_periods
+        periods = int(rng.integers(low, high + 1))
+    clock.tick_nominal += period
+    if periods > 1:
+        clock.tick_nominal = now + periods * period
+    jitter = float(np.clip(rng.normal(0.0, timing.tick_jitter_s), -period / 2, period / 2))
+    clock.tick = max(
+        clock.tick_nominal + jitter if timing.tick_jitter_s else clock.tick_nominal, now + 1e-6
+    )
+    if clock.tick - now > stall_s:
+        clock.brake = now + stall_s

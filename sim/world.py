@@ -194,6 +194,11 @@ class World:
             nearest = np.minimum(nearest, shape.distance(p, t))
         return nearest
 
+    @property
+    def moving(self) -> bool:
+        """Whether any obstacle moves (else a clearance does not depend on time)."""
+        return any(s.velocity != (0.0, 0.0) for s in self.shapes if not isinstance(s, Polygon))
+
     def clearance(self, point: Vector2, t: float) -> float:
         """Signed distance from ``point`` to the nearest obstacle surface at time ``t``."""
         return float(self.clearances(point, t))

@@ -48,8 +48,9 @@ def add_parsers(commands: Any) -> None:
     sim.add_argument(
         "--lockstep",
         action="store_true",
-        help="the same pipeline and simulator on a simulated clock, no sockets, fast",
+        help="the same core and simulator on a simulated clock, no sockets, fast",
     )
+    _timing_option(sim)
     sim.add_argument(
         "--speed",
         type=_positive,
@@ -76,6 +77,7 @@ def add_parsers(commands: Any) -> None:
     suite.add_argument("--seeds", type=int, default=0, metavar="N", help="random scenarios 0..N-1")
     suite.add_argument("--out", type=Path, default=Path("suite-out"), metavar="DIR")
     suite.add_argument("--jobs", type=int, default=2, metavar="J", help="lockstep processes")
+    _timing_option(suite)
     suite.set_defaults(run=run_suite)
 
     plot = commands.add_parser("plot", help="draw a flight log (from companion sim) as a PNG")
@@ -83,6 +85,18 @@ def add_parsers(commands: Any) -> None:
     plot.add_argument("--out", type=Path, metavar="FILE.png", help="default: beside the log")
     plot.add_argument("--json", action="store_true", help="print the log's summary as JSON")
     plot.set_defaults(run=run_plot)
+
+
+def _timing_option(parser: Any) -> None:
+    from sim.timing import PROFILES
+
+    parser.add_argument(
+        "--timing",
+        choices=sorted(PROFILES),
+        default="realistic",
+        help="with --lockstep: what real time does to the core, seeded (default realistic: "
+        "this machine on loopback; ideal: none of it; harsh: a busy small computer)",
+    )
 
 
 def _positive(text: str) -> float:
@@ -127,7 +141,9 @@ def run_sim(args: argparse.Namespace) -> int:
     progress = flight.FlightProgress(scenario)
     signal.signal(signal.SIGTERM, _interrupt)  # a stop request ends the flight like Ctrl-C
     try:
-        log = flight.fly(scenario, path.parent, mode, log_path, args.instance, args.speed, progress)
+        log = flight.fly(
+            scenario, path.parent, mode, log_path, args.instance, args.speed, progress, args.timing
+        )
     except KeyboardInterrupt:
         log = None
     progress.done()
@@ -166,8 +182,9 @@ def run_suite(args: argparse.Namespace) -> int:
     mode: Mode = "lockstep" if args.lockstep else "realtime"
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
-    print(f"{len(cases)} scenarios, {mode}; logs in {out / 'logs'}", file=sys.stderr)
-    results = suite.run(cases, mode, out / "logs", args.jobs, ProgressBar())
+    timing = f" ({args.timing} timing)" if args.lockstep else ""
+    print(f"{len(cases)} scenarios, {mode}{timing}; logs in {out / 'logs'}", file=sys.stderr)
+    results = suite.run(cases, mode, out / "logs", args.jobs, ProgressBar(), args.timing)
     ok, line = suite.verdict(results)
     suite.write_csv(results, out / "suite.csv")
     suite.plot_suite(results, out / "suite.png", f"suite ({mode}): {line}")

@@ -163,6 +163,8 @@ class Companion:
         self.local_goal: tuple[float, float] | None = None
         self.reasons: tuple[str, ...] = ()
         self.last_status = -math.inf
+        self.tick_tracks: list[TrackEstimate] = []
+        """The tracks this tick's plan saw (for its record)."""
 
     # -- one tick ---------------------------------------------------------------------------
 
@@ -283,9 +285,10 @@ class Companion:
         if not self.telemetry.has_position:
             return None
         goal = self.goal if self.mission.mode == Mode.NAVIGATING else None
+        self.tick_tracks = self.perception.tracker.estimates(now)
         result = self.pipeline.tick(
             self.telemetry.state,
-            self.perception.tracker.estimates(now),
+            self.tick_tracks,
             self.perception.drain_evidence(),
             goal,
             now - self.last_data_stamp,
@@ -344,7 +347,7 @@ class Companion:
         if self.record_epoch_s is None:
             return None
         tel = self.telemetry
-        tracks = self.tracks(now) if tick is not None else []
+        tracks = self.tick_tracks if tick is not None else []
         return tick_record(
             now - self.record_epoch_s,
             self.mission.mode.value,

@@ -33,6 +33,7 @@ class Header(Record):
     kind: Literal["header"] = "header"
     format: Literal["companion.flightlog/1"] = FORMAT
     mode: Literal["realtime", "lockstep"]
+    timing: str | None = Field(None, description="lockstep's timing profile (sim/timing.py)")
     created: str = Field(description="ISO 8601, UTC")
     resolution_m: float = Field(gt=0, description="the planning grid's cell size")
     scenario: dict[str, Any] = Field(description="the scenario flown, its map path absolute")
@@ -91,14 +92,15 @@ def tick_record(
     tracks: Sequence[TrackEstimate],
     tick_ms: float,
 ) -> TickRecord:
-    """The record of one control tick (positions to the millimetre)."""
+    """The record of one control tick (positions to the millimetre). Built from the core's own
+    values, checked already, so not validated again (``model_construct``: a tick's budget)."""
     decision = tick.decision if tick is not None else None
-    return TickRecord(
+    return TickRecord.model_construct(
         t=round(t, 4),
         state=state,
         position=_v(position),
         velocity=_v(velocity),
-        setpoint=SetpointRecord(
+        setpoint=SetpointRecord.model_construct(
             position=_v(sent.position), velocity=_v(sent.velocity), yaw=round(sent.yaw, 4)
         )
         if sent is not None
