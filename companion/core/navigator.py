@@ -1,9 +1,12 @@
 """Choosing where to go next on the rolling grid, and the setpoint that goes there.
 
-Each tick, on the current occupancy:
+Each tick, on the current occupancy of real obstacles (tracks, point evidence, the geofence:
+never the virtual obstacles, which are the descent's memory and not the world):
 1. The target is the mission goal's cell, or, when the goal lies outside the window, the last
-   window cell on the straight line towards it; if that is occupied or cut off, the reachable
-   free cell nearest the goal.
+   window cell on the straight line towards it; if that is occupied or cut off, the way out of
+   the window with the shortest path plus straight line on to the goal (beyond the window is
+   assumed free, as D* Lite does); only when the vehicle is shut in, the reachable cell nearest
+   the goal.
 2. If the straight line to the target is free, the local goal is on it, at most ``lookahead_m``
    away (``direct``). Otherwise the
    local goal is the point ``lookahead_m`` along an A* route to the target (``route``; searched
@@ -12,8 +15,9 @@ Each tick, on the current occupancy:
    reused while its cells stay free and it still leads near the target, refreshed every
    ``replan_s``.
 3. The paper's potential field is descended from the vehicle to the local goal, placing virtual
-   obstacles where it is trapped (``escape``); they are remembered on the grid. If the descent
-   fails its budget the route itself is followed.
+   obstacles where it is trapped (``escape``); they are remembered on the grid, and forgotten
+   when, with the window moved on, they would cut the vehicle off from the local goal
+   (``virtual_forgotten``). If the descent fails its budget the route itself is followed.
 4. The setpoint heads for the carrot, the farthest point within ``carrot_m`` down that path still
    in a free straight line from the vehicle, at the cruise speed, slowed to
    stop where the plan ends (the goal, or the end of the reachable space); yaw faces the travel.
@@ -32,7 +36,7 @@ from scipy import ndimage
 
 from companion.core import descent
 from companion.core.descent import PlannerConfig
-from companion.core.grid import Cell, Grid, components
+from companion.core.grid import Cell, Grid, components, connected
 from companion.core.rolling_grid import BoolGrid, RollingGrid
 from companion.core.search import astar
 from companion.core.section import Section
@@ -78,6 +82,9 @@ class Navigator:
     """World cells of the A* route, when one is in use."""
     route_time: float = -math.inf
     route_target: tuple[int, int] | None = None
+    exit: tuple[int, int] | None = None
+    """World cell of the way out of the window, when the goal cannot be reached inside it."""
+    exit_time: float = -math.inf
 
     def decide(
         self,
@@ -104,7 +111,7 @@ class Navigator:
         if occupancy[start[1], start[0]]:
             start = nearest_free(occupancy, start)
             reasons.append("inside_inflation")
-        target = self._target(grid, occupancy, start, goal)
+        target = self._target(grid, occupancy, start, goal, now)
         if target is None:
             return Decision(Setpoint.brake(position, yaw), None, (), ("no_free_cell",))
         if line_free(occupancy, start, target):
@@ -118,9 +125,7 @@ class Navigator:
                 return Decision(Setpoint.brake(position, yaw), None, (), ("no_path",))
             local = along(route_cells, c.lookahead_m / grid.resolution)
             reasons.append("route")
-        blocked = occupancy | grid_virtual(grid, now)
-        blocked[start[1], start[0]] = False
-        blocked[local[1], local[0]] = False
+        blocked = self._with_memory(grid, occupancy, start, local, now, reasons)
         result = descent.plan(Grid(blocked), start, local, self.planner)
         path = list(result.path) if result.reached else route_cells
         if result.virtual_obstacles:
@@ -152,21 +157,89 @@ class Navigator:
             tuple(result.virtual_obstacles),
         )
 
+    @staticmethod
+    def _with_memory(
+        grid: RollingGrid,
+        occupancy: BoolGrid,
+        start: Cell,
+        local: Cell,
+        now: float,
+        reasons: list[str],
+    ) -> BoolGrid:
+        """What the descent may not enter: the real obstacles and the remembered virtual ones,
+        unless those cut the vehicle off from its local goal; then they are forgotten
+        (``virtual_forgotten``): a memory that traps the vehicle is worse than none."""
+        blocked = occupancy | grid.virtual(now)
+        blocked[start[1], start[0]] = False
+        blocked[local[1], local[0]] = False
+        if connected(blocked, start, local):
+            return blocked
+        grid.forget_virtual()
+        reasons.append("virtual_forgotten")
+        blocked = occupancy.copy()
+        blocked[start[1], start[0]] = False
+        blocked[local[1], local[0]] = False
+        return blocked
+
     def _target(
-        self, grid: RollingGrid, occupancy: BoolGrid, start: Cell, goal: tuple[float, float]
+        self,
+        grid: RollingGrid,
+        occupancy: BoolGrid,
+        start: Cell,
+        goal: tuple[float, float],
+        now: float,
     ) -> Cell | None:
+        """Where to head in the window: the goal's cell, or the window cell on the straight line
+        to it, when the vehicle can reach it; else the best way out of the window (see
+        :meth:`_exit`); else, shut in, the reachable cell nearest the goal."""
         cell = grid.to_cell(*goal)
         if not grid.inside(cell):
             cell = clip_to_window(start, cell, grid.cells)
         labels = components(occupancy)
         mine = labels[start[1], start[0]]
-        if labels[cell[1], cell[0]] == mine and mine != 0:
-            return cell
-        ys, xs = np.nonzero(labels == mine)
-        if mine == 0 or not len(xs):
+        if mine == 0:
             return None
+        if labels[cell[1], cell[0]] == mine:
+            return cell
+        way_out = self._exit(grid, labels == mine, start, goal, now)
+        if way_out is not None:
+            return way_out
+        ys, xs = np.nonzero(labels == mine)
         gx, gy = grid.to_cell(*goal)
         best = int(np.argmin((xs - gx) ** 2 + (ys - gy) ** 2))
+        return (int(xs[best]), int(ys[best]))
+
+    def _exit(
+        self,
+        grid: RollingGrid,
+        reachable: BoolGrid,
+        start: Cell,
+        goal: tuple[float, float],
+        now: float,
+    ) -> Cell | None:
+        """The reachable cell on the window's edge that minimises the distance to it plus the
+        distance on to the goal: the way on if what lies beyond the window is free (the
+        free-space assumption of D* Lite); the route there is the A* route's job. Never the
+        vehicle's own cell (the edge is half a window away), so it cannot hover in a dead end
+        nearest the goal. Kept (in world cells) while it stays reachable, fresh and farther than
+        the lookahead, so the choice does not flicker between ticks."""
+        ox, oy = grid.origin
+        if self.exit is not None:
+            x, y = self.exit[0] - ox, self.exit[1] - oy
+            far = math.hypot(x - start[0], y - start[1]) * grid.resolution > self.config.lookahead_m
+            fresh = now - self.exit_time < self.config.replan_s
+            if fresh and far and grid.inside((x, y)) and reachable[y, x]:
+                return (x, y)
+        edge = np.zeros_like(reachable)
+        edge[0, :] = edge[-1, :] = edge[:, 0] = edge[:, -1] = True
+        ys, xs = np.nonzero(edge & reachable)
+        if not len(xs):
+            self.exit = None
+            return None
+        gx, gy = grid.to_cell(*goal)
+        cost = np.hypot(xs - start[0], ys - start[1]) + np.hypot(xs - gx, ys - gy)
+        best = int(np.argmin(cost))
+        self.exit, self.exit_time = (int(xs[best]) + ox, int(ys[best]) + oy), now
         return (int(xs[best]), int(ys[best]))
 
     def _route(
@@ -227,11 +300,6 @@ def coarse_route(occupancy: BoolGrid, start: Cell, target: Cell) -> list[Cell]:
     if not all(line_free(occupancy, a, b) for a, b in itertools.pairwise(corners)):
         return []
     return corners
-
-
-def grid_virtual(grid: RollingGrid, now: float) -> BoolGrid:
-    """The remembered virtual obstacles still in force."""
-    return np.asarray(now - grid.virtual_stamps <= grid.config.virtual_decay_s, dtype=np.bool_)
 
 
 def nearest_free(occupancy: BoolGrid, cell: Cell) -> Cell:

@@ -5,10 +5,13 @@ in the window, array index ``[y, x]`` is world cell ``(origin_x + x, origin_y + 
 planner's ``x`` is east and ``y`` is north. When the vehicle crosses a cell the origin snaps by
 whole cells and the remembered layers (point evidence, virtual obstacles, both stamped) are
 shifted with numpy slices, keeping the overlap and clearing what entered (Nav2's
-``Costmap2D::updateOrigin``). Layers are painted in a configured order and combined by max:
-tracked objects inflated by the vehicle radius, a safety margin and ``k`` sigma of their position
-uncertainty (moving ones over their whole sweep to the predicted position), point evidence
-younger than its decay time inflated the same way, virtual obstacles, and the geofence.
+``Costmap2D::updateOrigin``). The occupancy is the real obstacles' layers, painted in a
+configured order and combined by max: tracked objects inflated by the vehicle radius, a safety
+margin and ``k`` sigma of their position uncertainty (moving ones over their whole sweep to the
+predicted position), point evidence younger than its decay time inflated the same way, and the
+geofence. Virtual obstacles are the planner's own memory, not obstacles: they are kept apart
+(:meth:`RollingGrid.virtual`), so the target, the route and the governor's braking never see
+them.
 """
 
 from __future__ import annotations
@@ -25,8 +28,8 @@ from scipy import ndimage
 from companion.core.section import Section
 from companion.core.types import Evidence, Geofence, TrackEstimate
 
-Layer = Literal["tracks", "points", "virtual", "geofence"]
-ALL_LAYERS: tuple[Layer, ...] = ("tracks", "points", "virtual", "geofence")
+Layer = Literal["tracks", "points", "geofence"]
+ALL_LAYERS: tuple[Layer, ...] = ("tracks", "points", "geofence")
 BoolGrid = npt.NDArray[np.bool_]
 StampGrid = npt.NDArray[np.float64]
 
@@ -139,10 +142,17 @@ class RollingGrid:
             if 0 <= x < self.cells and 0 <= y < self.cells:
                 self.virtual_stamps[y, x] = now
 
+    def virtual(self, now: float) -> BoolGrid:
+        """The remembered virtual obstacles still in force."""
+        return np.asarray(now - self.virtual_stamps <= self.config.virtual_decay_s)
+
+    def forget_virtual(self) -> None:
+        self.virtual_stamps[:] = -math.inf
+
     # -- painting -------------------------------------------------------------------------------
 
     def occupancy(self, tracks: Sequence[TrackEstimate], now: float) -> BoolGrid:
-        """Every layer painted in order and combined by max (logical or)."""
+        """The real obstacles: every layer painted in order and combined by max (logical or)."""
         grid = np.zeros((self.cells, self.cells), dtype=np.bool_)
         c = self.config
         for layer in c.layers:
@@ -152,8 +162,6 @@ class RollingGrid:
             elif layer == "points":
                 fresh = now - self.point_stamps <= c.point_decay_s
                 grid |= ndimage.binary_dilation(fresh, structure=self._disc)
-            elif layer == "virtual":
-                grid |= now - self.virtual_stamps <= c.virtual_decay_s
             elif layer == "geofence" and self.geofence is not None:
                 n, e = self.centres()
                 fence = self.geofence

@@ -1,0 +1,90 @@
+"""The navigator cannot trap itself: remembered virtual cells never cut the way forward."""
+
+from __future__ import annotations
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from companion.core.config import NAVIGATION_BUDGETS
+from companion.core.descent import PlannerConfig
+from companion.core.grid import connected
+from companion.core.navigator import Navigator, NavigatorConfig
+from companion.core.rolling_grid import GridConfig, RollingGrid
+
+GRID = GridConfig(size_m=10.0, resolution_m=0.5)  # 20 x 20 cells
+
+
+def navigator() -> Navigator:
+    return Navigator(NavigatorConfig(), PlannerConfig(descent=NAVIGATION_BUDGETS))
+
+
+def window() -> RollingGrid:
+    grid = RollingGrid(GRID, vehicle_radius_m=0.3)
+    grid.recentre(0.0, 0.0)
+    return grid
+
+
+def moves(decision_velocity: np.ndarray) -> bool:
+    return bool(np.hypot(*decision_velocity[:2]) > 0.05)
+
+
+def test_a_pocket_of_remembered_cells_around_the_vehicle_is_forgotten_not_hovered_in() -> None:
+    """The stall seen in real time: virtual cells remembered from earlier ticks close a ring
+    around the vehicle, the target falls back to its own cell (``direct``, local goal = its own
+    cell), and it hovers until they decay 20 s later."""
+    grid, nav = window(), navigator()
+    occupancy = np.zeros((grid.cells, grid.cells), dtype=np.bool_)
+    occupancy[:, 14] = True  # a wall east of the vehicle with a gap in the north
+    occupancy[17:, 14] = False
+    x, y = grid.to_cell(0.0, 0.0)
+    ring = [(x + dx, y + dy) for dx in (-1, 0, 1) for dy in (-1, 0, 1) if dx or dy]
+    grid.remember_virtual(ring, now=0.0)
+    goal = grid.to_world((18, y))  # beyond the wall
+    decision = nav.decide(grid, occupancy, np.zeros(3), 0.0, goal, 5.0, 1.0, 0.05)
+    assert decision.local_goal != grid.to_world((x, y)), decision.reasons
+    assert moves(decision.setpoint.velocity)
+    assert "virtual_forgotten" in decision.reasons
+
+
+@settings(max_examples=150)
+@given(
+    st.integers(0, 2**32 - 1),
+    st.floats(0.0, 0.3),
+    st.floats(0.0, 0.6),
+    st.integers(-6, 6),
+    st.integers(-6, 6),
+)
+def test_with_any_memory_the_vehicle_moves_whenever_the_real_occupancy_has_a_way(
+    seed: int, density: float, memory: float, gx: int, gy: int
+) -> None:
+    grid, nav = window(), navigator()
+    rng = np.random.default_rng(seed)
+    occupancy = rng.random((grid.cells, grid.cells)) < density
+    x, y = grid.to_cell(0.0, 0.0)
+    goal_cell = (x + gx, y + gy)
+    occupancy[y, x] = occupancy[goal_cell[1], goal_cell[0]] = False
+    virtual = np.argwhere(rng.random((grid.cells, grid.cells)) < memory)
+    grid.remember_virtual([(int(c), int(r)) for r, c in virtual], now=0.0)
+    goal = grid.to_world(goal_cell)
+    decision = nav.decide(grid, occupancy, np.zeros(3), 0.0, goal, 5.0, 0.5, 0.05)
+    if decision.reached or not connected(occupancy, (x, y), goal_cell):
+        return
+    assert decision.local_goal != grid.to_world((x, y)), decision.reasons
+    assert moves(decision.setpoint.velocity)
+
+
+def test_behind_a_wall_wider_than_the_window_it_follows_the_wall_not_hovers() -> None:
+    """The goal lies beyond a wall that spans the whole window. The greedy fallback (the
+    reachable cell nearest the goal) is the wall's foot right in front of the vehicle, where it
+    would hover for ever, the window moving with it. The way out of the window is along the
+    wall instead."""
+    grid, nav = window(), navigator()
+    occupancy = np.zeros((grid.cells, grid.cells), dtype=np.bool_)
+    x, y = grid.to_cell(0.0, 0.0)
+    occupancy[y + 2, :] = True
+    goal = (60.0, 0.0)  # far north, beyond the wall and the 10 m window
+    position = np.array([*grid.to_world((x, y + 1)), -5.0])  # at the wall's foot
+    decision = nav.decide(grid, occupancy, position, 0.0, goal, 5.0, 0.0, 0.05)
+    assert decision.local_goal != grid.to_world((x, y + 1)), decision.reasons
+    assert abs(decision.setpoint.velocity[1]) > 0.5  # along the wall, east or west
