@@ -29,7 +29,8 @@ def test_shipped_scenario_reaches_the_goal_without_collision(name: str) -> None:
 
 def test_seeded_random_scenarios_are_flown_safely_and_near_optimally(tmp_path: Path) -> None:
     cases = [suite.Entry(generated(seed), Path("/")) for seed in range(SEEDS)]
-    assert {c.scenario.name.split("-")[0] for c in cases} >= {"forest", "maze", "room", "random"}
+    kinds = {c.scenario.name.split("-")[0] for c in cases}
+    assert kinds >= {"forest", "maze", "room", "random", "trap", "corridor", "crossing"}
     results = suite.run(cases, "lockstep", tmp_path, jobs=2)
     assert len(results) == SEEDS
     for summary in results:
