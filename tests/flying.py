@@ -4,14 +4,17 @@ from __future__ import annotations
 
 import contextlib
 import math
+import statistics
 from collections.abc import AsyncIterator
+from pathlib import Path
 from typing import Any
 
 from companion.core.mission import Mode
-from sim import realtime
+from sim import flight, realtime
 from sim.realtime import Flying
-from sim.scenario import load, resolve
-from sim.summary import Summary
+from sim.scenario import Scenario, load, resolve
+from sim.suite import TARGET_STALL_S
+from sim.summary import Summary, summarize
 from tests.aio import condition
 
 
@@ -41,3 +44,28 @@ def assert_flown_well(s: Summary) -> None:
     assert s.collisions == 0, f"{s.scenario}: {s.collisions} collisions"
     assert s.min_clearance_m is not None
     assert s.min_clearance_m > s.radius_m, f"{s.scenario}: clearance {s.min_clearance_m} m"
+
+
+def outcome(s: Summary) -> tuple[bool, bool]:
+    return s.reached, s.collisions == 0
+
+
+LOCKSTEP_RUNS = 3
+TIME_TOLERANCE = (0.75, 1.3)
+"""Real time's flight time over lockstep's median, allowed; plus 2 s for take-off timing."""
+
+
+def assert_agrees_with_lockstep(real: Summary, scenario: Scenario, base: Path) -> None:
+    """The same outcome as every seeded ``realistic`` lockstep flight, no stall in any, and a
+    flight time within the tolerance of their median."""
+    stepped = []
+    for seed in range(LOCKSTEP_RUNS):
+        seeded = scenario.model_copy(
+            update={"sensor": scenario.sensor.model_copy(update={"seed": seed})}
+        )
+        stepped.append(summarize(flight.fly(seeded, base, "lockstep", timing="realistic")))
+    assert {outcome(s) for s in stepped} == {outcome(real)}
+    assert max(s.longest_stall_s for s in [real, *stepped]) < TARGET_STALL_S
+    median = statistics.median(s.time_s for s in stepped)
+    low, high = TIME_TOLERANCE
+    assert low * median - 2.0 <= real.time_s <= high * median + 2.0, (real.time_s, median)

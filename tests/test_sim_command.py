@@ -17,7 +17,10 @@ import pytest
 
 from companion.errors import FlightLogError
 from companion.shell.flight_log import read
-from sim.scenario import SHIPPED
+from sim.scenario import SHIPPED, load
+from sim.suite import TARGET_STALL_S
+from sim.summary import Summary
+from tests.flying import assert_agrees_with_lockstep
 
 REPO = Path(__file__).resolve().parents[1]
 COMPANION = str(Path(sys.executable).with_name("companion"))
@@ -53,8 +56,12 @@ def test_companion_sim_json_as_the_readme_says_flies_the_default_scenario(tmp_pa
     assert Path(real["plot"]).read_bytes().startswith(PNG)
     assert Path(real["plot"]).parent == tmp_path / "sim-out"
     assert read(Path(real["log"])).ticks
+    assert real["longest_stall_s"] < TARGET_STALL_S
     stepped = summary_of(companion("sim", "--lockstep", "--json", cwd=tmp_path))
-    assert (stepped["reached"], stepped["collisions"]) == (real["reached"], real["collisions"])
+    assert stepped["timing"] == "realistic"  # lockstep's default: what real time does here
+    flown = Summary.model_validate({k: real[k] for k in Summary.model_fields})
+    scenario, _ = load(SHIPPED / "u-trap.toml")
+    assert_agrees_with_lockstep(flown, scenario, SHIPPED)
 
 
 def _wait_for_line(process: subprocess.Popen[str], needle: str, timeout: float) -> str:

@@ -1,5 +1,7 @@
 """Every shipped scenario through the real-time stack (the daemon, real MAVSDK 4 over UDP
-loopback, real Zenoh on 127.0.0.1) agrees in outcome with its lockstep flight.
+loopback, real Zenoh on 127.0.0.1) agrees with lockstep under ``realistic`` timing: the same
+outcome, no stall, and a flight time within ``TIME_TOLERANCE`` of lockstep's median over
+``LOCKSTEP_RUNS`` seeds (``tests/flying.py``).
 
 ``u-trap``, the default scenario, is flown by the README's command in ``test_sim_command.py``.
 """
@@ -13,14 +15,10 @@ import pytest
 from companion.shell.flight_log import read
 from sim import flight
 from sim.scenario import SHIPPED, load
-from sim.summary import Summary, summarize
-from tests.flying import assert_flown_well
+from sim.summary import summarize
+from tests.flying import assert_agrees_with_lockstep, assert_flown_well
 
 REAL_TIME = [p.stem for p in sorted(SHIPPED.glob("*.toml")) if p.stem != "u-trap"]
-
-
-def outcome(s: Summary) -> tuple[bool, bool]:
-    return s.reached, s.collisions == 0
 
 
 @pytest.mark.parametrize(("name", "instance"), [(n, 20 + i) for i, n in enumerate(REAL_TIME)])
@@ -31,9 +29,8 @@ def test_shipped_scenario_flies_in_real_time_and_agrees_with_lockstep(
     scenario, _ = load(path)
     log_path = tmp_path / "flight.jsonl"
     real = summarize(flight.fly(scenario, path.parent, "realtime", log_path, instance))
-    stepped = summarize(flight.fly(scenario, path.parent, "lockstep"))
     assert_flown_well(real)
-    assert outcome(real) == outcome(stepped)
+    assert_agrees_with_lockstep(real, scenario, path.parent)
     assert real.setpoint_rate_hz > 15.0  # 20 Hz configured; a setpoint stream, not a trickle
     states = [r.state for r in read(log_path).ticks]  # the log on disk is the whole flight
     assert states[0] == "waiting_for_link"
