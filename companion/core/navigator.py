@@ -132,7 +132,8 @@ class Navigator:
             reasons.append("escape")
         if not result.reached:
             reasons.append("descent_failed")
-        carrot = grid.to_world(visible_carrot(occupancy, path, c.carrot_m / grid.resolution))
+        at = (east / grid.resolution - grid.origin[0], north / grid.resolution - grid.origin[1])
+        carrot = grid.to_world(visible_carrot(occupancy, path, c.carrot_m / grid.resolution, at))
         heading = (carrot[0] - north, carrot[1] - east)
         length = math.hypot(*heading)
         end = grid.to_world(path[-1])
@@ -331,16 +332,34 @@ def line_free(occupancy: BoolGrid, a: Cell, b: Cell) -> bool:
     return not bool(occupancy[ys, xs].any())
 
 
-def visible_carrot(occupancy: BoolGrid, path: list[Cell], cells: float) -> Cell:
-    """The farthest cell of ``path`` within ``cells`` of travel still in a free straight line
-    from its start, so the vehicle heading for it does not cut a corner into the inflation."""
+def visible_carrot(
+    occupancy: BoolGrid, path: list[Cell], cells: float, at: tuple[float, float]
+) -> Cell:
+    """The farthest cell of ``path`` within ``cells`` of travel that the vehicle, at ``at``
+    (window cells, fractional: ``x`` east, ``y`` north), sees in a free straight line, so heading
+    for it cuts no corner into the inflation and the governor's braking ray ahead is free. When
+    it sees none (off its cell's centre beside a door), its own cell's centre: one step that
+    puts it back where the plan's first move is free, instead of a heading the governor can only
+    brake to zero for ever."""
     carrot, travelled = path[0], 0.0
     for a, b in itertools.pairwise(path):
         travelled += math.hypot(b[0] - a[0], b[1] - a[1])
-        if travelled > cells or not line_free(occupancy, path[0], b):
+        if travelled > cells or not segment_free(occupancy, at, (b[0] + 0.5, b[1] + 0.5)):
             break
         carrot = b
-    return carrot if carrot != path[0] or len(path) == 1 else path[1]
+    return carrot
+
+
+def segment_free(occupancy: BoolGrid, a: tuple[float, float], b: tuple[float, float]) -> bool:
+    """True if every cell the segment between two points (window cells, fractional) passes,
+    sampled every third of a cell, is free."""
+    steps = math.ceil(max(abs(b[0] - a[0]), abs(b[1] - a[1])) * 3) + 1
+    t = np.linspace(0.0, 1.0, steps)
+    xs = np.floor(a[0] + t * (b[0] - a[0])).astype(np.int64)
+    ys = np.floor(a[1] + t * (b[1] - a[1])).astype(np.int64)
+    h, w = occupancy.shape
+    inside = (xs >= 0) & (xs < w) & (ys >= 0) & (ys < h)
+    return bool(inside.all()) and not bool(occupancy[ys, xs].any())
 
 
 def toward(start: Cell, target: Cell, cells: float) -> Cell:
