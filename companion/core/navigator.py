@@ -337,17 +337,17 @@ def visible_carrot(
 ) -> Cell:
     """The farthest cell of ``path`` within ``cells`` of travel that the vehicle, at ``at``
     (window cells, fractional: ``x`` east, ``y`` north), sees in a free straight line, so heading
-    for it cuts no corner into the inflation and the governor's braking ray ahead is free. When
-    it sees none (off its cell's centre beside a door), its own cell's centre: one step that
-    puts it back where the plan's first move is free, instead of a heading the governor can only
-    brake to zero for ever."""
+    for it cuts no corner into the inflation and the governor's braking ray ahead is free (seen
+    from the cell's centre instead, a vehicle off the centre beside a door headed into the
+    inflation and was braked to zero for ever). When it sees none (it is inside the inflation),
+    the plan's first step."""
     carrot, travelled = path[0], 0.0
     for a, b in itertools.pairwise(path):
         travelled += math.hypot(b[0] - a[0], b[1] - a[1])
         if travelled > cells or not segment_free(occupancy, at, (b[0] + 0.5, b[1] + 0.5)):
             break
         carrot = b
-    return carrot
+    return carrot if carrot != path[0] or len(path) == 1 else path[1]
 
 
 def segment_free(occupancy: BoolGrid, a: tuple[float, float], b: tuple[float, float]) -> bool:
