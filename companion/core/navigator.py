@@ -13,7 +13,8 @@ never the virtual obstacles, which are the descent's memory and not the world):
    on cells twice the size first, a quarter of the work, then on the fine cells), so the
    potential field never faces a trap larger than its escape budget. The route is kept and
    reused while its cells stay free and it still leads near the target, refreshed every
-   ``replan_s``.
+   ``replan_s``, and replaced by the fresh one only if that is shorter by a fifth: a gap that
+   flickers open and shut with the tracks' noise must not flip the vehicle between two ways.
 3. The paper's potential field is descended from the vehicle to the local goal, placing virtual
    obstacles where it is trapped (``escape``); they are remembered on the grid, and forgotten
    when, with the window moved on, they would cut the vehicle off from the local goal
@@ -58,6 +59,8 @@ class NavigatorConfig(Section):
 
 ROUTE_TARGET_SLACK_CELLS = 8
 """A route is reused while its target cell is within this many cells of the new one."""
+ROUTE_SWITCH_GAIN = 0.8
+"""A refreshed route replaces a still valid one only if it is this much shorter or less."""
 
 
 @dataclass(frozen=True)
@@ -85,6 +88,8 @@ class Navigator:
     exit: tuple[int, int] | None = None
     """World cell of the way out of the window, when the goal cannot be reached inside it."""
     exit_time: float = -math.inf
+    exit_heading: tuple[float, float] | None = None
+    """Unit direction, in cells, towards the way out first chosen, kept until the way opens."""
 
     def decide(
         self,
@@ -201,6 +206,7 @@ class Navigator:
         if mine == 0:
             return None
         if labels[cell[1], cell[0]] == mine:
+            self.exit_heading = None  # the way is open again: no side to keep to
             return cell
         way_out = self._exit(grid, labels == mine, start, goal, now)
         if way_out is not None:
@@ -223,7 +229,9 @@ class Navigator:
         free-space assumption of D* Lite); the route there is the A* route's job. Never the
         vehicle's own cell (the edge is half a window away), so it cannot hover in a dead end
         nearest the goal. Kept (in world cells) while it stays reachable, fresh and farther than
-        the lookahead, so the choice does not flicker between ticks."""
+        the lookahead; chosen again, it keeps to the side first chosen (an edge cell behind that
+        heading only when none ahead is reachable), as a bug algorithm follows a wall one way:
+        without that, going round a wall wider than the window flip-flopped between its ends."""
         ox, oy = grid.origin
         if self.exit is not None:
             x, y = self.exit[0] - ox, self.exit[1] - oy
@@ -238,10 +246,17 @@ class Navigator:
             self.exit = None
             return None
         gx, gy = grid.to_cell(*goal)
-        cost = np.hypot(xs - start[0], ys - start[1]) + np.hypot(xs - gx, ys - gy)
+        dx, dy = xs - start[0], ys - start[1]
+        cost = np.hypot(dx, dy) + np.hypot(xs - gx, ys - gy)
+        if self.exit_heading is not None:  # keep to the side chosen: turn back only if shut
+            hx, hy = self.exit_heading
+            cost = cost + (dx * hx + dy * hy < 0) * 4.0 * grid.cells
         best = int(np.argmin(cost))
-        self.exit, self.exit_time = (int(xs[best]) + ox, int(ys[best]) + oy), now
-        return (int(xs[best]), int(ys[best]))
+        x, y = int(xs[best]), int(ys[best])
+        self.exit, self.exit_time = (x + ox, y + oy), now
+        length = math.hypot(x - start[0], y - start[1])
+        self.exit_heading = ((x - start[0]) / length, (y - start[1]) / length)
+        return (x, y)
 
     def _route(
         self, grid: RollingGrid, occupancy: BoolGrid, start: Cell, target: Cell, now: float
@@ -258,14 +273,21 @@ class Navigator:
             )
             <= ROUTE_TARGET_SLACK_CELLS
         )  # a far goal's target cell slides with the window
-        fresh = now - self.route_time < self.config.replan_s and near
-        if fresh and cells and all(grid.inside(c) and not occupancy[c[1], c[0]] for c in cells):
+        fresh = now - self.route_time < self.config.replan_s
+        valid = bool(cells) and near
+        valid = valid and all(grid.inside(c) and not occupancy[c[1], c[0]] for c in cells)
+        kept: list[Cell] = []
+        if valid:
             nearest = min(
                 range(len(cells)),
                 key=lambda k: (cells[k][0] - start[0]) ** 2 + (cells[k][1] - start[1]) ** 2,
             )
-            return [start, *cells[nearest + 1 :]]
+            kept = [start, *cells[nearest + 1 :]]
+            if fresh:
+                return kept
         path = coarse_route(occupancy, start, target) or fine_route(occupancy, start, target)
+        if kept and path_length_cells(path) > ROUTE_SWITCH_GAIN * path_length_cells(kept):
+            path = kept  # not enough shorter to turn for: a flickering gap must not flip it
         self.route = [(x + ox, y + oy) for x, y in path]
         self.route_time, self.route_target = now, world_target
         return path
