@@ -2,10 +2,11 @@
 
 Each tick, on the current occupancy of real obstacles (tracks, point evidence, the geofence:
 never the virtual obstacles, which are the descent's memory and not the world):
-1. The target is the mission goal's cell, or, when the goal lies outside the window, the last
-   window cell on the straight line towards it; if that is occupied or cut off, the way out of
-   the window with the shortest path plus straight line on to the goal (beyond the window is
-   assumed free, as D* Lite does); only when the vehicle is shut in, the reachable cell nearest
+1. The target is the mission goal's cell when it can be reached in the window; else the way
+   out of the window with the least distance to it plus distance on to the goal (beyond the
+   window is assumed free, as D* Lite does): the window cell on the straight line to the goal
+   when that can be reached; kept in the world for ``replan_s``, and keeping to one side of an
+   obstacle wider than the window; only when the vehicle is shut in, the reachable cell nearest
    the goal.
 2. If the straight line to the target is free, the local goal is on it, at most ``lookahead_m``
    away (``direct``). Otherwise the
@@ -195,24 +196,23 @@ class Navigator:
         goal: tuple[float, float],
         now: float,
     ) -> Cell | None:
-        """Where to head in the window: the goal's cell, or the window cell on the straight line
-        to it, when the vehicle can reach it; else the best way out of the window (see
-        :meth:`_exit`); else, shut in, the reachable cell nearest the goal."""
-        cell = grid.to_cell(*goal)
-        if not grid.inside(cell):
-            cell = clip_to_window(start, cell, grid.cells)
+        """Where to head in the window: the goal's cell when the vehicle can reach it there; else
+        the best way out of the window (see :meth:`_exit`), which is the window cell on the
+        straight line to the goal whenever that can be reached; else, shut in, the reachable
+        cell nearest the goal."""
         labels = components(occupancy)
         mine = labels[start[1], start[0]]
         if mine == 0:
             return None
-        if labels[cell[1], cell[0]] == mine:
-            self.exit_heading = None  # the way is open again: no side to keep to
+        cell = grid.to_cell(*goal)
+        if grid.inside(cell) and labels[cell[1], cell[0]] == mine:
+            self.exit_heading = None  # the way is open: no side to keep to
             return cell
         way_out = self._exit(grid, labels == mine, start, goal, now)
         if way_out is not None:
             return way_out
         ys, xs = np.nonzero(labels == mine)
-        gx, gy = grid.to_cell(*goal)
+        gx, gy = cell
         best = int(np.argmin((xs - gx) ** 2 + (ys - gy) ** 2))
         return (int(xs[best]), int(ys[best]))
 
@@ -255,7 +255,9 @@ class Navigator:
         x, y = int(xs[best]), int(ys[best])
         self.exit, self.exit_time = (x + ox, y + oy), now
         length = math.hypot(x - start[0], y - start[1])
-        self.exit_heading = ((x - start[0]) / length, (y - start[1]) / length)
+        straight = cost[best] <= math.hypot(gx - start[0], gy - start[1]) + 2.0
+        # on the line to the goal: nothing to go round, so no side to keep to
+        self.exit_heading = None if straight else ((x - start[0]) / length, (y - start[1]) / length)
         return (x, y)
 
     def _route(
@@ -331,18 +333,6 @@ def nearest_free(occupancy: BoolGrid, cell: Cell) -> Cell:
         return cell
     _, (iy, ix) = ndimage.distance_transform_edt(occupancy, return_indices=True)
     return (int(ix[cell[1], cell[0]]), int(iy[cell[1], cell[0]]))
-
-
-def clip_to_window(start: Cell, cell: Cell, size: int) -> Cell:
-    """The last window cell on the straight line from ``start`` towards ``cell``."""
-    dx, dy = cell[0] - start[0], cell[1] - start[1]
-    t = 1.0
-    for d, s in ((dx, start[0]), (dy, start[1])):
-        if d > 0:
-            t = min(t, (size - 1 - s) / d)
-        elif d < 0:
-            t = min(t, -s / d)
-    return (round(start[0] + t * dx), round(start[1] + t * dy))
 
 
 def line_free(occupancy: BoolGrid, a: Cell, b: Cell) -> bool:
