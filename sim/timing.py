@@ -8,10 +8,13 @@ overtaken by the next one, how old the telemetry is (a ``telemetry_period_s`` st
 ``tick_jitter_s``; now and then an overrun that takes several periods, during which the
 autopilot keeps the last setpoint and the daemon's stall guard brakes after ``stall_s``).
 
-``realistic`` is this machine on loopback, measured by ``benchmarks/timing.py`` (a real-time
-flight: the daemon's tick intervals and the reports' arrival against their stamps) and by
-``docs/mavsdk4.md`` (telemetry: a 50 Hz stream, 0.4-0.6 ms p50 to MAVSDK). ``harsh`` is a busy
-small companion computer: ten times the latency, lost and late reports, long overruns.
+``realistic`` is this machine on loopback, measured by ``benchmarks/timing.py`` over three
+real-time U-trap flights (2 cores): tick intervals 0.71 ms standard deviation, no overrun in
+1500 ticks (at most 0.2 % then, one of two periods here); report transport (arrival on the
+daemon's clock, less the stamp and the sensor's own latency) p50 1.7 ms, p99 3.6 ms (1.2 ms plus
+an exponential tail of 0.65 ms: p50 1.65, p99 4.2); none lost or out of order; telemetry from
+``docs/mavsdk4.md`` (a 50 Hz stream, 0.4-0.6 ms to MAVSDK at p50). ``harsh`` is a busy small
+companion computer: ten times the latency, lost and late reports, long overruns.
 """
 
 from __future__ import annotations
@@ -56,15 +59,15 @@ PROFILES = {
         "realistic",
         sensor_jitter=0.02,
         sensor_phase=True,
-        report_latency_s=0.0003,
-        report_jitter_s=0.0005,
-        report_loss=0.001,
+        report_latency_s=0.0012,
+        report_jitter_s=0.00065,
+        report_loss=0.0,
         telemetry_period_s=0.02,
         telemetry_latency_s=0.0004,
         telemetry_jitter_s=0.0003,
-        tick_jitter_s=0.001,
-        overrun_probability=0.01,
-        overrun_periods=(2, 3),
+        tick_jitter_s=0.0007,
+        overrun_probability=0.002,
+        overrun_periods=(2, 2),
     ),
     "harsh": Timing(
         "harsh",
