@@ -40,7 +40,7 @@ from sim import autopilot as px4
 from sim.app import autopilot_config
 from sim.companion_config import companion_config
 from sim.recording import truth_records
-from sim.scenario import Scenario
+from sim.scenario import STARTUP_S, Scenario
 from sim.sensor import Sensor
 from sim.timing import PROFILES, Timing
 from sim.vehicle import Setpoint as VehicleSetpoint
@@ -48,8 +48,6 @@ from sim.vehicle import State as VehicleState
 from sim.world import World
 
 PHYSICS_DT_S = 0.01
-STARTUP_S = 40.0
-"""Allowed for arming and taking off before the scenario's time limit starts (as in real time)."""
 FLIGHT_MODES = {
     px4.OFFBOARD: "OFFBOARD",
     px4.HOLD: "HOLD",

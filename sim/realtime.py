@@ -26,11 +26,8 @@ from companion.shell.zenoh_session import ZenohConfig, free_local_port
 from sim.app import SimOptions, Simulation
 from sim.autopilot import ports
 from sim.companion_config import companion_config
-from sim.scenario import Scenario
+from sim.scenario import STARTUP_S, Scenario
 from sim.world import World
-
-STARTUP_S = 40.0
-"""Allowed for connecting, arming and taking off before the scenario's time limit starts."""
 
 
 class SimThread:

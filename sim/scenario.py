@@ -23,6 +23,8 @@ from sim.world import Box, CellMap, Cylinder, Polygon, Shape, World
 
 Position = tuple[float, float]
 SHIPPED = Path(__file__).parent / "scenarios"
+STARTUP_S = 40.0
+"""Allowed for connecting, arming and taking off before a scenario's time limit starts."""
 
 
 class Spec(BaseModel):
