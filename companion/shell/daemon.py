@@ -109,7 +109,6 @@ class Daemon:
         self.sources_lost: list[str] = []
         self.results: list[ActionResult] = []
         self.counters: dict[str, int] = {"setpoint_failed": 0, "stall_brakes": 0}
-        self.vehicle: VehiclePort | None = None
         self.bus: BusPort | None = None
         self._guard = GuardView()
         self._guard_lock = threading.Lock()
@@ -232,7 +231,7 @@ class Daemon:
     ) -> None:
         """Fly until cancelled, on the ports given (opened by the caller)."""
         c = self.config
-        self.vehicle, self.bus = vehicle, bus
+        self.bus = bus
         bus.subscribe(self.keys.obstacles, self.on_obstacles)
         bus.watch_liveliness(self.keys.obstacles, self.on_source)
         bus.subscribe(self.keys.commands, self.on_command)

@@ -49,10 +49,6 @@ class Keys:
         return self._key(name)
 
     @property
-    def tracks(self) -> str:
-        return self._key("tracks")
-
-    @property
     def status(self) -> str:
         return self._key("status")
 
