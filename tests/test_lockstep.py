@@ -50,6 +50,8 @@ def test_a_lockstep_flight_starts_on_the_ground_and_goes_through_the_mission() -
     scenario, _ = load(path)
     log = flight.fly(scenario, path.parent, "lockstep")
     states = [s for s, _ in itertools.groupby(r.state for r in log.ticks)]
+    if states[0] == "waiting_for_link":  # realistic timing: no telemetry has arrived at t = 0
+        states = states[1:]
     assert states[:4] == ["ready", "arming", "takeoff", "navigating"]
     assert log.truth[0].position[2] == pytest.approx(0.0, abs=0.05)  # armed on the ground
     assert log.ticks[-1].reached
