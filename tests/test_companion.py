@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import re
 from pathlib import Path
@@ -17,9 +18,12 @@ from companion.core.companion import (
     TickInputs,
 )
 from companion.core.config import CoreConfig
+from companion.core.ingest import Ingest, Rejection
 from companion.core.mission import Mode
+from companion.core.section import validate
 from companion.core.types import Telemetry
 from companion.core.wire import DetectedObject, ObstacleReport
+from companion.errors import ConfigError
 from companion.shell.config import CompanionConfig, with_environment
 from companion.shell.flight_log import FlightLogWriter
 from sim import lockstep
@@ -136,3 +140,31 @@ def test_leaving_the_offboard_states_stops_the_stream_even_during_the_warmup() -
     assert core.mission.mode == Mode.WAITING_FOR_LINK
     assert out.setpoint is None
     assert core.offboard_since is None
+
+
+def test_a_goal_outside_the_geofence_is_refused_in_the_config_with_one_line() -> None:
+    with pytest.raises(ConfigError, match=r"^here: mission.goal \[1e\+308, 0.0\] is outside"):
+        validate(CompanionConfig, {"mission": {"goal": [1e308, 0]}}, "here")
+
+
+@pytest.mark.parametrize(
+    ("covariance", "ok"),
+    [
+        ([[1.0, 0.0], [0.0, 1.0]], True),
+        ([[1e308, 0.0], [0.0, 1e308]], False),
+        ([[1.0, 2.0], [2.0, 1.0]], False),  # not positive semi-definite
+        ([[1.0, 0.5], [0.4, 1.0]], False),  # not symmetric
+        ([[-1.0, 0.0], [0.0, 1.0]], False),
+    ],
+    ids=["fine", "huge", "indefinite", "asymmetric", "negative"],
+)
+def test_a_covariance_must_be_symmetric_psd_and_bounded(
+    covariance: list[list[float]], ok: bool
+) -> None:
+    obj = {"position_m": [1, 1], "size_m": [1, 1], "covariance_m2": covariance}
+    payload = json.dumps({"source": "s", "seq": 0, "stamp_s": 0.0, "objects": [obj]}).encode()
+    verdict = Ingest().accept("s", payload, 0.0)
+    assert isinstance(verdict, ObstacleReport) == ok
+    if not ok:
+        assert isinstance(verdict, Rejection)
+        assert verdict.reason == "implausible"

@@ -7,6 +7,7 @@ import contextlib
 import json
 import logging
 import threading
+import time
 from collections.abc import AsyncIterator
 from typing import Any
 
@@ -250,3 +251,35 @@ def test_a_brake_that_cannot_go_out_is_logged_not_swallowed(
 
     with caplog.at_level(logging.WARNING, logger="companion.shell.daemon"):
         run(main(), timeout=10)
+
+
+def test_one_hostile_report_or_goal_is_refused_and_the_flight_goes_on() -> None:
+    """A huge covariance used to overflow the grid's painting, a goal at 1e308 m the cell
+    arithmetic, and deeply nested JSON to raise an uncaught RecursionError: each killed the
+    daemon. Each is now one rejection, counted."""
+    huge = {
+        "source": "lidar",
+        "seq": 10**6,
+        "stamp_s": 0.0,
+        "objects": [
+            {"position_m": [5, 0], "size_m": [1, 1], "covariance_m2": [[1e308, 0], [0, 1e308]]}
+        ],
+    }
+
+    async def main() -> None:
+        async with flight() as f:
+            await navigating(f)
+            key = f.daemon.keys.obstacles_from("lidar")
+            f.bus.put(key, json.dumps(huge | {"stamp_s": time.time()}).encode())
+            f.bus.put(key, b"[" * 5000)
+            f.command("goal", {"position": [1e308, 0]})
+            await condition(lambda: f.daemon.core.counters["commands_rejected"] == 1, 1.0)
+            sent = len(f.vehicle.sent)
+            await condition(lambda: len(f.vehicle.sent) > sent + 5, 1.0)
+            rejected = f.daemon.core.perception.ingest.rejected
+            assert rejected[("implausible", "lidar")] == 1
+            assert rejected[("invalid_json", "lidar")] == 1
+            assert "outside the geofence" in f.daemon.status()["commands"][-1]["why"]
+            assert f.mode == Mode.NAVIGATING
+
+    run(main(), timeout=10)

@@ -218,8 +218,11 @@ class Companion:
                 north, east = (float(v) for v in body["position"])
                 if not (math.isfinite(north) and math.isfinite(east)):
                     raise ValueError("not finite")
-            except (ValueError, KeyError, TypeError) as exc:
+            except (ValueError, KeyError, TypeError, RecursionError) as exc:
                 self._refuse(ack, f"goal needs position [north, east]: {exc}")
+                return
+            if not self.config.geofence.fence().contains(north, east):
+                self._refuse(ack, f"goal {[north, east]} is outside the geofence")
                 return
             self.goal = (north, east)
             self.goal_reached = False

@@ -83,3 +83,10 @@ class CoreConfig(Section):
     tracker: TrackerConfig = TrackerConfig()
     planner: PlannerConfig = PlannerConfig(descent=NAVIGATION_BUDGETS)
     mission: MissionSection = MissionSection()
+
+    @model_validator(mode="after")
+    def _goal_inside_the_fence(self) -> CoreConfig:
+        goal = self.mission.goal
+        if goal is not None and not self.geofence.fence().contains(*goal):
+            raise ValueError(f"mission.goal {list(goal)} is outside the geofence")
+        return self

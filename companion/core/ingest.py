@@ -173,7 +173,7 @@ class Ingest:
             data = json.loads(payload, parse_constant=_refuse_constant)
         except _NotFiniteError as exc:
             return Rejection("not_finite", source, f"{exc} in the report")
-        except (ValueError, UnicodeDecodeError) as exc:
+        except (ValueError, UnicodeDecodeError, RecursionError) as exc:  # '[' * 5000 recurses
             return Rejection("invalid_json", source, str(exc)[:120])
         try:
             report = ObstacleReport.model_validate(data)
@@ -209,6 +209,14 @@ class Ingest:
                 return f"object size {o.size_m} is outside 0..{c.max_size_m} m"
             if o.velocity_mps is not None and math.hypot(*o.velocity_mps) > c.max_speed_mps:
                 return f"object speed {o.velocity_mps} is above {c.max_speed_mps} m/s"
+            if o.covariance_m2 is not None:
+                (a, b), (b2, d) = o.covariance_m2
+                largest = c.max_size_m**2
+                if b != b2 or a < 0 or d < 0 or a * d < b * b or max(a, d) > largest:
+                    return (
+                        f"covariance {o.covariance_m2} is not symmetric positive semi-definite "
+                        f"with variances up to {largest:g} m^2"
+                    )
         for p in report.points_m:
             if max(abs(p[0]), abs(p[1])) > c.max_coordinate_m:
                 return f"point {p} is beyond {c.max_coordinate_m} m"

@@ -26,7 +26,9 @@ Model = TypeVar("Model", bound=BaseModel)
 
 def _describe(error: ValidationError, source: str) -> str:
     first = error.errors()[0]
-    key = ".".join(str(part) for part in first["loc"]) or "(top level)"
+    if not first["loc"]:  # a check across sections: its message says which keys
+        return f"{source}: {first['msg'].removeprefix('Value error, ')}"
+    key = ".".join(str(part) for part in first["loc"])
     if first["type"] == "extra_forbidden":
         return f"{source}: unknown key '{key}' (check the spelling against configs/)"
     if first["type"] == "missing":
