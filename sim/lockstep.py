@@ -198,9 +198,7 @@ def fly(
                 delay = timing.latency(rng, timing.telemetry_latency_s, timing.telemetry_jitter_s)
                 sample = link.telemetry(now)
                 heapq.heappush(samples, (now + delay, next(order), sample))
-                clock.sample = (
-                    now + timing.telemetry_period_s if timing.telemetry_period_s else horizon
-                )
+                clock.sample = now + timing.telemetry_period_s  # scheduled only with a stream
             elif now == clock.brake:  # the stall guard: a brake instead of the stale setpoint
                 if last_setpoint is not None and core.mission.mode in OFFBOARD_MODES:
                     tel = link.telemetry(now)
