@@ -43,7 +43,7 @@ class Flight:
         return self.daemon.core.mission.mode
 
     def command(self, name: str, body: Any = None) -> None:
-        key = f"{self.daemon.keys.prefix}/{self.daemon.keys.vehicle}/cmd/{name}"
+        key = f"{self.daemon.keys.prefix}/{self.daemon.keys.vehicle}/cmd/gcs/{name}"
         self.bus.put(key, json.dumps(body or {}).encode())
 
     def performed(self) -> list[Action]:
@@ -164,8 +164,11 @@ def test_an_unexpected_error_in_an_action_ends_the_daemon_instead_of_vanishing()
         vehicle = FakeVehicle()
         vehicle.explode.add(Action.ARM)
         daemon = Daemon(CompanionConfig.model_validate(FAST))
+        bus = FakeBus()
+        feed = asyncio.create_task(sensor(bus, daemon.keys.obstacles_from("lidar")))
         with pytest.raises(ExceptionGroup) as raised:
-            await asyncio.wait_for(daemon.run(vehicle, FakeBus()), 2.0)
+            await asyncio.wait_for(daemon.run(vehicle, bus), 2.0)
+        feed.cancel()
         assert raised.group_contains(RuntimeError, match="adapter bug during arm")
 
     run(main(), timeout=10)

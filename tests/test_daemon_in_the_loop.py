@@ -113,5 +113,5 @@ def test_the_pilots_hold_is_respected_until_a_resume_command() -> None:
 
 
 def _put_resume(session: object, daemon: object) -> bool:
-    session.put(f"{daemon.keys.prefix}/{daemon.keys.vehicle}/cmd/resume", b"{}")  # type: ignore[attr-defined]
+    session.put(f"{daemon.keys.prefix}/{daemon.keys.vehicle}/cmd/gcs/resume", b"{}")  # type: ignore[attr-defined]
     return False

@@ -86,7 +86,7 @@ def test_rejections_are_logged_at_most_once_per_interval(caplog: pytest.LogCaptu
     with caplog.at_level("WARNING"):
         for i in range(5):
             ingest.accept("s", b"junk", NOW + i)
-    assert ingest.rejected[("invalid_json", "s")] == 5
+    assert ingest.rejected[("invalid_json", "*")] == 5  # not a live source: counted under *
     assert len(caplog.records) == 1
     assert "invalid_json" in caplog.records[0].getMessage()
 

@@ -21,6 +21,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+from companion.core.command import Command, latest_goal, parse, preempts
 from companion.core.config import CoreConfig
 from companion.core.ingest import Ingest, Pose
 from companion.core.mission import OFFBOARD_MODES, Action, Inputs, Mission, Mode, step
@@ -36,12 +37,15 @@ POSE_HISTORY = 400
 POSE_SLACK_S = 0.05
 """A report stamped this far past the newest pose still takes that pose."""
 ACKS_KEPT = 10
-COMMANDS = ("goal", "hold", "land", "resume")
+STALL_MEMORY_S = 3.0
+"""An OFFBOARD loss this soon after the companion's own stall is blamed on the stall (PX4
+notices a silent offboard stream after ``COM_OF_LOSS_T``, 1 s by default)."""
 
 
 @dataclass(frozen=True)
 class Arrival:
-    """A message as it arrived: the last part of its key, its bytes, when (the core's clock)."""
+    """A message as it arrived: its key below the vehicle's topic (``lidar`` for a report,
+    ``gcs/land`` for a command), its bytes, when (the core's clock)."""
 
     name: str
     payload: bytes
@@ -97,6 +101,8 @@ class TickOutputs:
     """The flight-log record (``tick_ms`` 0: the shell times the tick), when recording."""
     changes: tuple[str, ...] = ()
     """A line for each change of mission state, for a person."""
+    acks: tuple[dict[str, Any], ...] = ()
+    """This tick's command acknowledgements (who sent what, accepted or why not)."""
 
 
 @dataclass
@@ -153,7 +159,8 @@ class Companion:
         self.telemetry = Telemetry.unknown()
         self.goal: tuple[float, float] | None = c.mission.goal
         self.goal_reached = False
-        self.commands: deque[str] = deque()
+        self.pending: str | None = None
+        """The one mission command waiting for the next mission step."""
         self.acks: deque[dict[str, Any]] = deque(maxlen=ACKS_KEPT)
         self.counters: Counter[str] = Counter()
         self.last_data_stamp = -math.inf
@@ -163,6 +170,9 @@ class Companion:
         self.local_goal: tuple[float, float] | None = None
         self.reasons: tuple[str, ...] = ()
         self.last_status = -math.inf
+        self.last_step = math.inf
+        self.stalled_at = -math.inf
+        """When the last gap between two steps longer than ``control.stall_s`` ended."""
         self.tick_tracks: list[TrackEstimate] = []
         """The tracks this tick's plan saw (for its record)."""
 
@@ -170,6 +180,10 @@ class Companion:
 
     def step(self, inputs: TickInputs, now: float) -> TickOutputs:
         """Take what arrived, advance the mission, and decide this tick's setpoint."""
+        if now - self.last_step > self.config.control.stall_s:
+            self.stalled_at = now
+            self.counters["stalls"] += 1
+        self.last_step = now
         self.telemetry = inputs.telemetry
         self.poses.add(inputs.telemetry)
         for result in inputs.results:
@@ -178,8 +192,7 @@ class Companion:
             self.perception.drop_source(source)
             self.counters["sources_dropped"] += 1
         self._take_reports(inputs.reports, now)
-        for command in inputs.commands:
-            self._command(command)
+        acks = self._commands(inputs.commands, now)
         before = self.mission
         self.mission, transitions = step(self.mission, self._mission_inputs(now))
         actions = self._actions(transitions, now)
@@ -196,6 +209,7 @@ class Companion:
             self._publications(now),
             self._record(now, tick, setpoint),
             changes,
+            acks,
         )
 
     def _take_reports(self, reports: Sequence[Arrival], now: float) -> None:
@@ -206,32 +220,52 @@ class Companion:
             if isinstance(v, ObstacleReport):
                 self.last_data_stamp = max(self.last_data_stamp, v.stamp_s)
 
-    def _command(self, arrival: Arrival) -> None:
-        name = arrival.name
-        ack: dict[str, Any] = {"command": name, "at": arrival.at_s}
-        if name not in COMMANDS:
-            self._refuse(ack, "unknown command (goal, hold, land, resume)")
-            return
-        if name == "goal":
-            try:
-                body = json.loads(arrival.payload)
-                north, east = (float(v) for v in body["position"])
-                if not (math.isfinite(north) and math.isfinite(east)):
-                    raise ValueError("not finite")
-            except (ValueError, KeyError, TypeError, RecursionError) as exc:
-                self._refuse(ack, f"goal needs position [north, east]: {exc}")
-                return
-            if not self.config.geofence.fence().contains(north, east):
-                self._refuse(ack, f"goal {[north, east]} is outside the geofence")
-                return
-            self.goal = (north, east)
-            self.goal_reached = False
-        self.commands.append(name)
-        self.acks.append(ack | {"accepted": True})
+    def _commands(self, arrivals: Sequence[Arrival], now: float) -> tuple[dict[str, Any], ...]:
+        """Judge a tick's commands; of its goals only the latest (the others are superseded)."""
+        last = latest_goal([a.name for a in arrivals])
+        acks = []
+        for i, arrival in enumerate(arrivals):
+            if arrival.name.endswith("/goal") and i != last:
+                self.counters["goals_superseded"] += 1
+                continue
+            acks.append(self._command(arrival, now))
+        self.acks.extend(acks)
+        return tuple(acks)
 
-    def _refuse(self, ack: dict[str, Any], why: str) -> None:
+    def _command(self, arrival: Arrival, now: float) -> dict[str, Any]:
+        """Judge one command (:mod:`companion.core.command`); an accepted one becomes the
+        pending command unless a weightier one waits. Returns its acknowledgement."""
+        verdict = parse(arrival.name, arrival.payload, self.config.command.commanders)
+        if isinstance(verdict, str):
+            return self._refuse({"command": arrival.name[-80:], "at": arrival.at_s}, verdict)
+        ack: dict[str, Any] = {"command": verdict.name, "by": verdict.by, "at": arrival.at_s}
+        if verdict.goal is not None:
+            why = self._unreachable(verdict, now)
+            if why:
+                return self._refuse(ack, why)
+            self.goal = verdict.goal
+            self.goal_reached = False
+        if preempts(verdict.name, self.pending):
+            self.pending = verdict.name
+        return ack | {"accepted": True}
+
+    def _unreachable(self, command: Command, now: float) -> str | None:
+        """Why a goal cannot be flown to: outside the geofence, or inside a known obstacle."""
+        assert command.goal is not None
+        north, east = command.goal
+        if not self.config.geofence.fence().contains(north, east):
+            return f"goal {[north, east]} is outside the geofence"
+        grid = self.pipeline.grid
+        cell = grid.to_cell(north, east)
+        if grid.inside(cell):
+            occupied = grid.occupancy(self.perception.tracker.estimates(now), now)
+            if occupied[cell[1], cell[0]]:
+                return f"goal {[north, east]} is inside an obstacle (with the vehicle's margin)"
+        return None
+
+    def _refuse(self, ack: dict[str, Any], why: str) -> dict[str, Any]:
         self.counters["commands_rejected"] += 1
-        self.acks.append(ack | {"accepted": False, "why": why})
+        return ack | {"accepted": False, "why": why}
 
     def _result(self, result: ActionResult) -> None:
         self.in_flight.discard(result.action)
@@ -252,8 +286,13 @@ class Companion:
             goal_set=self.goal is not None,
             goal_reached=self.goal_reached,
             data_lost=now - self.last_data_stamp > self.config.staleness.hold_after_s,
-            command=self.commands.popleft() if self.commands else None,
+            command=self._take_pending(),
+            stalled=now - self.stalled_at <= STALL_MEMORY_S,
         )
+
+    def _take_pending(self) -> str | None:
+        pending, self.pending = self.pending, None
+        return pending
 
     def _actions(self, transitions: list[Action], now: float) -> list[VehicleAction]:
         out = []

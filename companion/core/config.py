@@ -8,6 +8,7 @@ from __future__ import annotations
 
 from pydantic import Field, model_validator
 
+from companion.core.command import CommandConfig
 from companion.core.descent import DescentConfig, PlannerConfig
 from companion.core.governor import GovernorConfig
 from companion.core.ingest import IngestConfig
@@ -66,7 +67,7 @@ class GeofenceSection(Section):
 
 
 class MissionSection(Section):
-    """A goal to fly to at start-up (else one arrives on ``<prefix>/<id>/cmd/goal``)."""
+    """A goal to fly to at start-up (else one arrives on ``<prefix>/<id>/cmd/<principal>/goal``)."""
 
     goal: tuple[float, float] | None = Field(None, description="[north, east] [m]")
 
@@ -83,6 +84,7 @@ class CoreConfig(Section):
     tracker: TrackerConfig = TrackerConfig()
     planner: PlannerConfig = PlannerConfig(descent=NAVIGATION_BUDGETS)
     mission: MissionSection = MissionSection()
+    command: CommandConfig = CommandConfig()
 
     @model_validator(mode="after")
     def _goal_inside_the_fence(self) -> CoreConfig:

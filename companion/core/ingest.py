@@ -3,13 +3,23 @@
 Each payload is judged in this order, and the first failure names the reason it is rejected:
 ``too_large`` (over the size limit), ``invalid_json``, ``not_finite`` (NaN or infinity: Python's
 JSON reader accepts them, the schema may not), ``schema`` (not an ``ObstacleReport``),
+``unknown_source`` (not one of the configured sources), ``too_many_sources`` (a new source when
+``max_sources`` are live), ``too_many`` (more objects or points than a report may carry),
 ``source_mismatch`` (the report's ``source`` is not its key's), ``implausible`` (coordinates,
 sizes or speeds beyond the configured range), ``stale`` or ``future`` (the stamp against the
-receiver's clock), ``seq_regress`` (a sequence number not above the last one), ``no_pose`` (a
-body-frame report with no vehicle pose at its stamp). Rejections are counted by reason and
-source and logged at most once per interval per pair. Staleness and loss are the application's
-to judge (Zenoh's "reliable" does not retransmit): each source's age and loss rate (from
-sequence gaps) are known at every moment. Nothing here reads a clock: ``now`` is passed in.
+receiver's clock), ``seq_regress`` (a sequence number already seen), ``no_pose`` (a
+body-frame report with no vehicle pose at its stamp).
+
+Sequence numbers run per stream: a source may have several (a restarted sensor, or a second
+publisher on the same key), and a report continues the stream just below it, within
+``max_seq_jump``. A number far from every stream opens a new one, flagged (``seq_streams``)
+but accepted: a spoofer's huge ``seq`` can never lock the real sensor out. State is bounded:
+at most ``max_sources`` sources (one silent for ``source_timeout_s`` gives its place up) and
+``MAX_STREAMS`` streams each; rejections from sources that are not live count under ``*``.
+Rejections are counted by reason and source and logged through a :class:`Throttle`. Staleness
+and loss are the application's to judge (Zenoh's "reliable" does not retransmit): each
+source's age and loss rate (from sequence gaps) are known at every moment. Nothing here reads a
+clock: ``now`` is passed in.
 """
 
 from __future__ import annotations
@@ -19,12 +29,13 @@ import logging
 import math
 from collections import Counter
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from pydantic import Field, ValidationError
 
 from companion.core.section import Section
+from companion.core.throttle import Throttle
 from companion.core.wire import DetectedObject, ObstacleReport
 
 log = logging.getLogger(__name__)
@@ -34,6 +45,9 @@ REASONS = (
     "invalid_json",
     "not_finite",
     "schema",
+    "unknown_source",
+    "too_many_sources",
+    "too_many",
     "source_mismatch",
     "implausible",
     "stale",
@@ -41,6 +55,11 @@ REASONS = (
     "seq_regress",
     "no_pose",
 )
+
+MAX_STREAMS = 4
+"""Sequence streams remembered per source (the least recently continued goes first)."""
+ANY_SOURCE = "*"
+"""Where rejections of sources that are not live are counted."""
 
 Pose = tuple[float, float, float]
 """``(north, east, yaw)`` of the vehicle [m, m, rad]."""
@@ -50,6 +69,19 @@ class IngestConfig(Section):
     """Limits on what a report may contain; beyond them it is rejected."""
 
     max_payload_bytes: int = Field(262_144, gt=0, description="largest accepted payload [bytes]")
+    max_objects: int = Field(256, ge=0, description="most objects one report may carry")
+    max_points: int = Field(4096, ge=0, description="most surface points one report may carry")
+    sources: list[str] = Field(
+        default_factory=list,
+        description="the only sources accepted (empty: any, up to max_sources)",
+    )
+    max_sources: int = Field(16, ge=1, le=1024, description="sources followed at once")
+    source_timeout_s: float = Field(
+        5.0, gt=0, description="a source silent this long gives its place to a new one [s]"
+    )
+    max_seq_jump: int = Field(
+        1000, ge=1, description="a seq further ahead than this opens a new stream (flagged)"
+    )
     max_coordinate_m: float = Field(
         5_000.0, gt=0, description="farthest plausible position from the local origin [m]"
     )
@@ -73,8 +105,35 @@ class SourceHealth:
 
     received: int = 0
     lost: int = 0
-    last_seq: int = -1
+    streams: list[int] = field(default_factory=list)
+    """The last ``seq`` of each stream, the most recently continued last."""
+    new_streams: int = 0
+    """Streams opened after the first: restarts, or a second publisher on this key."""
     last_stamp: float = -math.inf
+    last_heard: float = -math.inf
+    """Arrival of the last accepted report (the receiver's clock)."""
+
+    def stream_for(self, seq: int, max_jump: int) -> int | None:
+        """The index of the stream ``seq`` continues (the closest below it), or None."""
+        best: int | None = None
+        for i, last in enumerate(self.streams):
+            if last < seq <= last + max_jump and (best is None or last > self.streams[best]):
+                best = i
+        return best
+
+    def repeats(self, seq: int, max_jump: int) -> bool:
+        """``seq`` is at or just behind a stream's last: a duplicate or a replay."""
+        return any(last - max_jump <= seq <= last for last in self.streams)
+
+    def take(self, seq: int, stream: int | None) -> None:
+        """Count ``seq`` on its stream (a new one when None)."""
+        if stream is None:
+            self.new_streams += bool(self.streams)
+            self.streams = [*self.streams[-(MAX_STREAMS - 1) :], seq]
+            return
+        self.lost += seq - self.streams[stream] - 1
+        del self.streams[stream]
+        self.streams.append(seq)
 
     def age(self, now: float) -> float:
         return now - self.last_stamp
@@ -149,7 +208,7 @@ class Ingest:
         self.pose_at = pose_at
         self.sources: dict[str, SourceHealth] = {}
         self.rejected: Counter[tuple[str, str]] = Counter()
-        self._logged: dict[tuple[str, str], float] = {}
+        self.log_throttle = Throttle(self.config.log_interval_s)
 
     def accept(self, source: str, payload: bytes, now: float) -> ObstacleReport | Rejection:
         """The report in the local frame, or why it was rejected (counted and logged)."""
@@ -157,15 +216,30 @@ class Ingest:
         if isinstance(verdict, Rejection):
             self._count(verdict, now)
             return verdict
+        report, stream = verdict
         health = self.sources.setdefault(source, SourceHealth())
-        if health.last_seq >= 0:
-            health.lost += verdict.seq - health.last_seq - 1
+        health.take(report.seq, stream)
         health.received += 1
-        health.last_seq = verdict.seq
-        health.last_stamp = verdict.stamp_s
-        return verdict
+        health.last_stamp = report.stamp_s
+        health.last_heard = now
+        return report
 
-    def _judge(self, source: str, payload: bytes, now: float) -> ObstacleReport | Rejection:
+    def _room_for(self, source: str, now: float) -> Rejection | None:
+        """Whether ``source`` may be followed: configured, and a place for it if it is new."""
+        c = self.config
+        if c.sources and source not in c.sources:
+            return Rejection("unknown_source", source, f"not one of {c.sources}")
+        if source in self.sources or len(self.sources) < c.max_sources:
+            return None
+        silent = min(self.sources, key=lambda s: self.sources[s].last_heard)
+        if now - self.sources[silent].last_heard < c.source_timeout_s:
+            return Rejection("too_many_sources", source, f"{c.max_sources} sources are live")
+        self.drop_source(silent)
+        return None
+
+    def _judge(
+        self, source: str, payload: bytes, now: float
+    ) -> tuple[ObstacleReport, int | None] | Rejection:
         c = self.config
         if len(payload) > c.max_payload_bytes:
             return Rejection("too_large", source, f"{len(payload)} bytes > {c.max_payload_bytes}")
@@ -175,6 +249,14 @@ class Ingest:
             return Rejection("not_finite", source, f"{exc} in the report")
         except (ValueError, UnicodeDecodeError, RecursionError) as exc:  # '[' * 5000 recurses
             return Rejection("invalid_json", source, str(exc)[:120])
+        room = self._room_for(source, now)
+        if room is not None:
+            return room
+        if isinstance(data, dict):  # counted before the schema builds thousands of objects
+            for part, limit in (("objects", c.max_objects), ("points_m", c.max_points)):
+                items = data.get(part)
+                if isinstance(items, list) and len(items) > limit:
+                    return Rejection("too_many", source, f"{len(items)} {part} > {limit}")
         try:
             report = ObstacleReport.model_validate(data)
         except ValidationError as exc:
@@ -190,15 +272,16 @@ class Ingest:
             return Rejection("stale", source, f"stamp {now - report.stamp_s:.3f} s old")
         if report.stamp_s - now > c.max_future_s:
             return Rejection("future", source, f"stamp {report.stamp_s - now:.3f} s ahead")
-        last = self.sources.get(source)
-        if last is not None and report.seq <= last.last_seq:
-            return Rejection("seq_regress", source, f"seq {report.seq} after {last.last_seq}")
+        health = self.sources.get(source)
+        stream = None if health is None else health.stream_for(report.seq, c.max_seq_jump)
+        if stream is None and health is not None and health.repeats(report.seq, c.max_seq_jump):
+            return Rejection("seq_regress", source, f"seq {report.seq} was already seen")
         if report.frame == "body":
             pose = self.pose_at(report.stamp_s)
             if pose is None:
                 return Rejection("no_pose", source, "no vehicle pose at the report's stamp")
             report = to_local(report, pose)
-        return report
+        return report, stream
 
     def _implausible(self, report: ObstacleReport) -> str | None:
         c = self.config
@@ -223,10 +306,10 @@ class Ingest:
         return None
 
     def _count(self, rejection: Rejection, now: float) -> None:
-        key = (rejection.reason, rejection.source)
+        source = rejection.source if rejection.source in self.sources else ANY_SOURCE
+        key = (rejection.reason, source)
         self.rejected[key] += 1
-        if now - self._logged.get(key, -math.inf) >= self.config.log_interval_s:
-            self._logged[key] = now
+        if self.log_throttle.allow(key, now):
             log.warning(
                 "rejected a report from %s: %s (%s); %d so far, fix the sender",
                 rejection.source,
@@ -236,8 +319,11 @@ class Ingest:
             )
 
     def drop_source(self, source: str) -> None:
-        """Forget a source (its liveliness token went away): a new one starts afresh."""
+        """Forget a source (its liveliness token went away, or it gave its place up): a new one
+        starts afresh, and its rejections are kept under ``*``."""
         self.sources.pop(source, None)
+        for reason, name in [key for key in self.rejected if key[1] == source]:
+            self.rejected[(reason, ANY_SOURCE)] += self.rejected.pop((reason, name))
 
     def status(self, now: float) -> dict[str, Any]:
         """Counters and per-source health, for the status message."""
@@ -253,6 +339,7 @@ class Ingest:
                     "received": h.received,
                     "lost": h.lost,
                     "loss_rate": round(h.loss_rate, 4),
+                    "new_streams": h.new_streams,
                 }
                 for name, h in sorted(self.sources.items())
             },

@@ -2,10 +2,12 @@
 
 ``waiting_for_link -> ready -> arming -> takeoff -> navigating -> holding | landing -> landed``,
 with ``failsafe_hold`` reachable from every flying state. Start-up never arms by itself unless
-``auto_arm`` is configured. When the autopilot leaves OFFBOARD (the pilot or its own failsafe)
-the daemon does not fight it: it holds off (``holding``, reason ``pilot_override``) and re-enters
-only on a ``resume`` command. Each step returns the new state, the reason for a change, and the
-actions the shell must take.
+``auto_arm`` is configured, and never without fresh obstacle data. When the autopilot leaves
+OFFBOARD (the pilot, or its own failsafe) the daemon does not fight it: it holds off
+(``holding``) and re-enters only on a ``resume`` command; the reason says whose doing it was,
+``pilot_override``, or ``companion_stall`` when the companion's own ticks had stopped just
+before (the autopilot's offboard-loss failsafe). Each step returns the new state, the reason
+for a change, and the actions the shell must take.
 """
 
 from __future__ import annotations
@@ -55,6 +57,8 @@ class Inputs:
     data_lost: bool
     command: str | None = None
     """``hold``, ``land``, ``resume`` or ``goal`` (a new goal arrived)."""
+    stalled: bool = False
+    """The companion's own ticks stopped for longer than the stall limit, recently."""
 
 
 @dataclass(frozen=True)
@@ -101,12 +105,15 @@ def step(m: Mission, i: Inputs) -> tuple[Mission, list[Action]]:
         if i.offboard and not m.offboard_active:
             m = replace(m, offboard_active=True)
         elif m.offboard_active and not i.offboard and i.in_air:
-            return _to(m, Mode.HOLDING, "pilot_override", False), []
+            reason = "companion_stall" if i.stalled else "pilot_override"
+            return _to(m, Mode.HOLDING, reason, False), []
 
     if m.mode == Mode.READY:
         if i.in_air and i.goal_set and i.command in ("resume", "goal"):
             return _to(m, Mode.NAVIGATING, "goal set in flight", True), [Action.START_OFFBOARD]
         if m.auto_arm and i.goal_set and i.healthy:
+            if i.data_lost:
+                return _to(m, Mode.READY, "waiting for fresh obstacle data before arming"), []
             return _to(m, Mode.ARMING, "auto_arm with a goal"), [Action.ARM]
         return m, []
     if m.mode == Mode.ARMING:

@@ -66,6 +66,9 @@ class TrackerConfig(Section):
     confirm_window: int = Field(5, ge=1, description="N: within this many scans")
     delete_after_s: float = Field(1.5, gt=0, description="a track without update dies after [s]")
     size_smoothing: float = Field(0.3, gt=0, le=1, description="weight of a new size measurement")
+    max_tracks: int = Field(
+        512, ge=1, le=100_000, description="tracks kept at most; beyond, detections are counted"
+    )
 
 
 @functools.lru_cache(maxsize=64)
@@ -142,6 +145,8 @@ class Tracker:
         self._position_noise = np.eye(2) * self.config.measurement_sigma_m**2
         self._velocity_noise = np.eye(2) * self.config.velocity_sigma_mps**2
         self._ids = itertools.count(1)
+        self.not_started = 0
+        """Detections that would have started a track beyond ``max_tracks``."""
 
     def step(self, reports: Iterable[ObstacleReport], now: float) -> list[TrackEstimate]:
         for report in sorted(reports, key=lambda r: r.stamp_s):
@@ -227,9 +232,18 @@ class Tracker:
                     track.window.popleft()
         self._judge_tentative()
         seen = set(matched.values())
-        for j, o in enumerate(report.objects):
-            if j not in seen and not self._inside_a_track(measurements[j].position):
-                self.tracks.append(self._new_track(measurements[j], o, report.source, stamp))
+        fresh = [j for j in range(len(measurements)) if j not in seen]
+        if not fresh:
+            return
+        z = np.stack([measurements[j].position for j in fresh])
+        sizes = np.array([report.objects[j].size_m for j in fresh], dtype=np.float64)
+        for k in self._outside_every_track(z, sizes):
+            j = fresh[k]
+            if len(self.tracks) >= self.config.max_tracks:
+                self.not_started += 1
+                continue
+            o = report.objects[j]
+            self.tracks.append(self._new_track(measurements[j], o, report.source, stamp))
 
     def _gated_costs(self, measurements: Sequence[Measurement]) -> FloatArray:
         """Squared Mahalanobis distances, tracks x detections; NOT_ALLOWED outside the gate."""
@@ -258,13 +272,25 @@ class Tracker:
             allowed[:, moving] &= v2 < gate
         return np.where(allowed, d2, NOT_ALLOWED)
 
-    def _inside_a_track(self, position: FloatArray) -> bool:
-        """A detection within an existing track's footprint is that object, never a new one."""
-        return any(
-            abs(position[0] - t.filter.x[0]) <= t.size_m[0] / 2
-            and abs(position[1] - t.filter.x[1]) <= t.size_m[1] / 2
-            for t in self.tracks
-        )
+    def _outside_every_track(self, z: FloatArray, sizes: FloatArray) -> list[int]:
+        """Which detections (positions ``z`` (D, 2), sizes (D, 2)) start tracks: one within an
+        existing track's footprint, or within one started just before it in this scan, is
+        that object. Vectorised over the tracks: O(D) numpy rows, not O(T D) Python."""
+        if self.tracks:
+            centres = np.stack([t.filter.x[:2] for t in self.tracks]).reshape(-1, 2)
+            halves = np.array([t.size_m for t in self.tracks]) / 2.0
+            inside = (np.abs(z[:, None, :] - centres[None, :, :]) <= halves[None]).all(axis=2)
+            candidates = np.flatnonzero(~inside.any(axis=1))
+        else:
+            candidates = np.arange(len(z))
+        started: list[int] = []
+        for k in candidates:
+            if started:
+                j = np.array(started)
+                if (np.abs(z[k] - z[j]) <= sizes[j] / 2.0).all(axis=1).any():
+                    continue
+            started.append(int(k))
+        return started
 
     def _refresh(self, track: Track, o: DetectedObject, source: str, stamp: float) -> None:
         w = self.config.size_smoothing

@@ -129,4 +129,5 @@ SECTION_ORDER = (
     "tracker",
     "planner",
     "mission",
+    "command",
 )

@@ -38,6 +38,7 @@ from companion.core.companion import (
 )
 from companion.core.mission import OFFBOARD_MODES
 from companion.core.record import TickRecord
+from companion.core.throttle import Throttle
 from companion.core.types import Setpoint
 from companion.errors import LinkError
 from companion.shell.config import CompanionConfig
@@ -45,6 +46,9 @@ from companion.shell.ports import BusPort, Item, VehiclePort
 from companion.shell.zenoh_link import Keys
 
 log = logging.getLogger(__name__)
+
+ACCEPTED_LOG_INTERVAL_S = 0.5
+"""An authorised sender repeating one command is logged at most this often."""
 
 
 def notify(message: str) -> None:
@@ -110,6 +114,9 @@ class Daemon:
         self.results: list[ActionResult] = []
         self.counters: dict[str, int] = {"setpoint_failed": 0, "stall_brakes": 0}
         self.bus: BusPort | None = None
+        self.refusals = Throttle(config.ingest.log_interval_s)
+        """At most one log line per kind of refused command per interval."""
+        self.accepted = Throttle(ACCEPTED_LOG_INTERVAL_S)
         self._guard = GuardView()
         self._guard_lock = threading.Lock()
         self._stop_guard = threading.Event()
@@ -121,7 +128,7 @@ class Daemon:
         self.reports.extend(Arrival(Keys.last(k), p, at) for k, p, at in items)
 
     def on_command(self, items: list[Item]) -> None:
-        self.commands.extend(Arrival(Keys.last(k), p, at) for k, p, at in items)
+        self.commands.extend(Arrival(self.keys.command_topic(k), p, at) for k, p, at in items)
 
     def on_source(self, key: str, alive: bool) -> None:
         if not alive:
@@ -135,9 +142,16 @@ class Daemon:
             vehicle.telemetry, self.reports, self.commands, self.sources_lost, self.results
         )
         self.reports, self.commands, self.sources_lost, self.results = [], [], [], []
-        out = self.core.step(inputs, self.clock())
+        now = self.clock()
+        out = self.core.step(inputs, now)
         for change in out.changes:
             log.info("state %s", change)
+        for ack in out.acks:
+            if ack["accepted"]:
+                if self.accepted.allow((ack["by"], ack["command"]), now):
+                    log.info("command %s from %s accepted", ack["command"], ack["by"])
+            elif self.refusals.allow(ack["why"][:40], now):
+                log.warning("command %s refused: %s", ack["command"], ack["why"])
         for request in out.actions:
             assert self._group is not None
             self._group.create_task(self._perform(vehicle, request), name=request.action.value)

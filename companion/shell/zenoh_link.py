@@ -62,7 +62,12 @@ class Keys:
 
     @property
     def commands(self) -> str:
+        """Operators' commands: ``<prefix>/<vehicle>/cmd/<principal>/<command>``."""
         return self._key("cmd", "**")
+
+    def command_topic(self, key: str) -> str:
+        """A command's key below ``cmd/`` (``gcs/land``)."""
+        return key.removeprefix(self._key("cmd", ""))
 
     @staticmethod
     def last(key: str) -> str:
