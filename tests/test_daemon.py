@@ -227,6 +227,32 @@ def test_shutdown_ends_the_stall_guard_thread() -> None:
     run(main(), timeout=10)
 
 
+def test_stopping_mid_flight_brakes_and_holds_before_the_daemon_exits() -> None:
+    """SIGTERM used to exit in 30-60 ms with the vehicle flying its last setpoint."""
+
+    async def main() -> None:
+        async with flight() as f:
+            await navigating(f)
+            assert np.linalg.norm(f.vehicle.sent[-1].velocity) > 0
+        assert f.performed()[-1] == Action.HOLD
+        assert np.all(f.vehicle.sent[-1].velocity == 0)
+
+    run(main(), timeout=10)
+
+
+def test_stopping_while_landing_leaves_the_landing_alone() -> None:
+    async def main() -> None:
+        vehicle = FakeVehicle()
+        async with flight(vehicle) as f:
+            await navigating(f)
+            vehicle.refuse.add(Action.LAND)  # still landing when the stop comes
+            f.command("land")
+            await condition(lambda: f.mode == Mode.LANDING, 1.0)
+        assert Action.HOLD not in f.performed()
+
+    run(main(), timeout=10)
+
+
 def test_a_lost_source_is_dropped_from_perception() -> None:
     async def main() -> None:
         async with flight() as f:

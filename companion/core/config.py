@@ -46,6 +46,9 @@ class ControlSection(Section):
     offboard_warmup_s: float = Field(
         1.2, ge=0, le=10, description="setpoints stream this long before OFFBOARD is asked [s]"
     )
+    stop_timeout_s: float = Field(
+        3.0, gt=0, le=60, description="on stop, wait this long for HOLD to be confirmed [s]"
+    )
 
 
 class GeofenceSection(Section):

@@ -83,8 +83,8 @@ HEADER = """\
 def _toml_value(value: Any) -> str:
     if isinstance(value, bool):
         return "true" if value else "false"
-    if isinstance(value, str):
-        return json.dumps(value)
+    if isinstance(value, str | Path):
+        return json.dumps(str(value))
     if isinstance(value, list | tuple):
         return "[" + ", ".join(_toml_value(v) for v in value) + "]"
     return repr(value)
@@ -106,13 +106,17 @@ def _tables(model: Section, name: str) -> list[str]:
     return lines + nested
 
 
-def documented_defaults() -> str:
-    """The daemon's whole configuration at its defaults, as a TOML file a person can read."""
-    defaults = CompanionConfig()
+def as_toml(config: CompanionConfig) -> str:
+    """``config`` as a TOML file a person can read (and :func:`load` reads back)."""
     lines: list[str] = []
     for name in SECTION_ORDER:
-        lines += _tables(getattr(defaults, name), name)
-    return HEADER + "\n".join(lines) + "\n"
+        lines += _tables(getattr(config, name), name)
+    return "\n".join(lines) + "\n"
+
+
+def documented_defaults() -> str:
+    """The daemon's whole configuration at its defaults, as a TOML file a person can read."""
+    return HEADER + as_toml(CompanionConfig())
 
 
 SECTION_ORDER = (

@@ -36,7 +36,7 @@ from companion.core.companion import (
     TickOutputs,
     VehicleAction,
 )
-from companion.core.mission import OFFBOARD_MODES
+from companion.core.mission import OFFBOARD_MODES, Action, Mode
 from companion.core.record import TickRecord
 from companion.core.throttle import Throttle
 from companion.core.types import Setpoint
@@ -268,9 +268,28 @@ class Daemon:
                 self._group.create_task(vehicle.stream_telemetry(), name="telemetry")
                 self._group.create_task(self.control_loop(vehicle), name="control")
         finally:
+            notify("STOPPING=1")
             self._stop_guard.set()
             guard.join(timeout=1.0)
-            notify("STOPPING=1")
+            await self.stop_safely(vehicle)
+
+    async def stop_safely(self, vehicle: VehiclePort) -> None:
+        """On the way out (SIGTERM, systemd stop) while the companion flies the vehicle: brake,
+        then ask the autopilot to HOLD, confirmed or timed out. Without it the autopilot flies
+        the last setpoint until its offboard-loss timeout. A landing is left to finish."""
+        if self.core.mission.mode not in OFFBOARD_MODES | {Mode.TAKEOFF}:
+            return
+        tel = vehicle.telemetry
+        limit = self.config.control.stop_timeout_s
+        try:
+            async with asyncio.timeout(limit):
+                await vehicle.send(Setpoint.brake(tel.position, tel.yaw))
+                await vehicle.perform(VehicleAction(Action.HOLD))
+            log.info(
+                "stopping: braked and holding at %s", [round(float(v), 2) for v in tel.position]
+            )
+        except (LinkError, TimeoutError) as exc:
+            log.error("stopping: HOLD not confirmed within %.1f s (%s)", limit, exc or "timeout")
 
 
 async def serve(daemon: Daemon, ready: asyncio.Event | None = None) -> None:

@@ -74,7 +74,11 @@ class ZenohConfig(Section):
         """The zenoh configuration document (JSON is valid JSON5)."""
         connect: dict[str, object] = {
             "endpoints": self.connect,
-            "timeout_ms": -1 if self.mode == "client" else 0,
+            # A client waits for its router. A peer tries for 100 ms, then keeps retrying in the
+            # background: with 0 (no wait) zenoh 1.10 never retries, and a peer started before
+            # its endpoint stays alone for good (issue 17, finding 10).
+            "timeout_ms": -1 if self.mode == "client" else 100,
+            "exit_on_failure": False,
             # Reconnect within ~100 ms of a router coming back (ZENOH.md: default ~1.5 s).
             "retry": {"period_init_ms": 100, "period_max_ms": 500, "period_increase_factor": 1.5},
         }
