@@ -96,6 +96,7 @@ def bad_payloads(source: str) -> dict[str, bytes]:
         "invalid_json": b"{not json",
         "not_finite": variant(stamp_s=float("nan")),
         "schema": variant(seq="seven"),
+        "too_many": variant(objects=[{"position_m": [1.0, 0.0], "size_m": [1.0, 1.0]}] * 300),
         "source_mismatch": variant(source="someone-else"),
         "implausible": variant(objects=[{"position_m": [1e7, 0.0], "size_m": [1.0, 1.0]}]),
         "stale": variant(stamp_s=now - 60.0),
@@ -126,7 +127,13 @@ def test_every_kind_of_bad_input_is_rejected_while_good_reports_flow() -> None:
                 before = ingest.sources["good"].received
                 await condition(lambda: ingest.sources["good"].received >= before + 10, 5)
                 flowing.task.cancel()
-                assert set(payloads) == set(REASONS) - {"no_pose"}
+                # no_pose, unknown_source and too_many_sources need other configs: see
+                # test_companion.py and test_hostile_inputs.py
+                assert set(payloads) == set(REASONS) - {
+                    "no_pose",
+                    "unknown_source",
+                    "too_many_sources",
+                }
                 assert not any(src == "good" for _, src in ingest.rejected)
                 status = perception.status(time.time())
                 assert status["rejected"] == dict.fromkeys(payloads, 1)

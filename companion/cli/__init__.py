@@ -11,7 +11,7 @@ import sys
 from collections.abc import Sequence
 from typing import NoReturn
 
-from companion.cli import bench, plan, run, sim
+from companion.cli import bench, certs, plan, run, sim
 from companion.errors import InputError
 
 
@@ -31,6 +31,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_parser(commands)
     run.add_parsers(commands)
     sim.add_parsers(commands)
+    certs.add_parser(commands)
     return parser
 
 

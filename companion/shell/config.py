@@ -16,12 +16,12 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from companion.core.config import CoreConfig
 from companion.core.section import Section, validate
 from companion.errors import ConfigError
-from companion.shell.zenoh_session import ZenohConfig
+from companion.shell.zenoh_session import AccessPolicy, ZenohConfig
 from companion.tomlfile import read_toml
 
 ENV_PREFIX = "COMPANION_"
@@ -39,6 +39,26 @@ class CompanionConfig(CoreConfig):
 
     mavlink: MavlinkSection = MavlinkSection()
     zenoh: ZenohConfig = ZenohConfig()
+
+    @model_validator(mode="after")
+    def _sensors_named_when_authenticated(self) -> CompanionConfig:
+        if self.zenoh.authenticates and not self.ingest.sources:
+            raise ValueError(
+                "zenoh authenticates peers, so access control needs the sensors by name: "
+                'set [ingest] sources = ["lidar", ...] (their certificate or user names)'
+            )
+        return self
+
+    def access_policy(self) -> AccessPolicy:
+        """Who may do what on this vehicle's keys, for Zenoh's access control."""
+        z = self.zenoh
+        return AccessPolicy(
+            f"{self.vehicle.prefix}/{self.vehicle.id}",
+            tuple(self.command.commanders),
+            tuple(self.ingest.sources),
+            tuple(z.readers),
+            tuple(z.relays),
+        )
 
 
 def _env_value(text: str) -> Any:

@@ -233,6 +233,11 @@ class Daemon:
             "loop": self.stats.summary()
             | {"overruns": self.stats.overruns, "stalls": self.stats.stalls},
             "shell": self.counters | {"dropped_samples": dropped},
+            "access": {
+                "authentication": self.config.zenoh.authenticates or "none",
+                "commanders": self.config.command.commanders,
+                "sensors": self.config.ingest.sources or "any",
+            },
         }
 
     def status(self) -> dict[str, Any]:
@@ -298,7 +303,7 @@ async def serve(daemon: Daemon, ready: asyncio.Event | None = None) -> None:
     from companion.shell.zenoh_link import ZenohLink
 
     c = daemon.config
-    bus = await ZenohLink.open(c.zenoh, daemon.keys, daemon.clock)
+    bus = await ZenohLink.open(c.zenoh, daemon.keys, daemon.clock, c.access_policy())
     try:
         async with VehicleLink(c.mavlink.url, daemon.clock) as vehicle:
             await daemon.run(vehicle, bus, ready)

@@ -23,7 +23,7 @@ import zenoh
 
 from companion.errors import ZenohError
 from companion.shell.ports import Item
-from companion.shell.zenoh_session import ZenohConfig, open_session
+from companion.shell.zenoh_session import AccessPolicy, ZenohConfig, open_session
 
 
 @dataclass(frozen=True)
@@ -129,11 +129,16 @@ class ZenohLink:
 
     @classmethod
     async def open(
-        cls, config: ZenohConfig, keys: Keys, clock: Callable[[], float] = time.time
+        cls,
+        config: ZenohConfig,
+        keys: Keys,
+        clock: Callable[[], float] = time.time,
+        policy: AccessPolicy | None = None,
     ) -> ZenohLink:
+        """``policy`` is Zenoh's access control, enforced when peers authenticate."""
         loop = asyncio.get_running_loop()
         try:
-            session = await loop.run_in_executor(None, open_session, config)
+            session = await loop.run_in_executor(None, open_session, config, policy)
         except zenoh.ZError as exc:
             raise ZenohError(f"cannot open the Zenoh session ({config.mode}): {exc}") from exc
         return cls(session, keys, loop, clock)

@@ -3,7 +3,14 @@
 Peer on loopback by default, with explicit endpoints and multicast scouting and gossip off, so
 nothing is announced or listened for beyond what the config names. Client of a router, or a
 router itself, by ``mode``. TLS (mutual when a certificate and key are given) and user/password
-authentication come from files the config names.
+authentication come from files the config names; with TLS configured every endpoint must be
+``tls/``, so nothing listens or connects in plain text.
+
+With authentication on, the session enforces Zenoh's access control (default deny), generated
+from an :class:`AccessPolicy`: each commander may put only on ``cmd/<its name>/*``, each sensor
+only on ``obstacles/<its name>`` (and its liveliness token there), every known identity may read
+the outputs; identities are matched by certificate common name (mutual TLS) or user name.
+Measured on zenoh 1.10 in peer and router mode alike (docs/security.md).
 """
 
 from __future__ import annotations
@@ -11,8 +18,9 @@ from __future__ import annotations
 import json
 import re
 import socket
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 import zenoh
 from pydantic import Field, field_validator, model_validator
@@ -20,6 +28,7 @@ from pydantic import Field, field_validator, model_validator
 from companion.core.section import Section
 
 ENDPOINT_PATTERN = r"^(tcp|udp|tls|quic|unixsock-stream)/.+"
+READ_MESSAGES = ["declare_subscriber", "query", "declare_liveliness_subscriber", "liveliness_query"]
 
 
 class ZenohConfig(Section):
@@ -41,6 +50,14 @@ class ZenohConfig(Section):
     user: str | None = Field(None, description="user name for user/password authentication")
     password_file: Path | None = Field(None, description="file holding the password (one line)")
     users_file: Path | None = Field(None, description="router: 'user:password' lines it accepts")
+    readers: list[str] = Field(
+        default_factory=list,
+        description="identities that may read status and tracks, beyond commanders and sensors",
+    )
+    relays: list[str] = Field(
+        default_factory=list,
+        description="identities of routers in between: trusted to relay every allowed message",
+    )
 
     @field_validator("connect", "listen")
     @classmethod
@@ -68,10 +85,27 @@ class ZenohConfig(Section):
         ):
             if path is not None and not path.is_file():
                 raise ValueError(f"{path} does not exist")
+        if self.tls_root_ca or self.tls_certificate:
+            listening = self.listen if self.mode != "client" else []
+            plain = [e for e in self.connect + listening if not e.startswith("tls/")]
+            if plain:
+                raise ValueError(
+                    f"zenoh: TLS is configured, so every endpoint must be tls/...: {plain[0]!r}"
+                )
         return self
 
-    def json5(self) -> str:
-        """The zenoh configuration document (JSON is valid JSON5)."""
+    @property
+    def authenticates(self) -> str | None:
+        """How peers prove who they are: ``cert`` (mutual TLS), ``user``, or None."""
+        if self.tls_certificate is not None:
+            return "cert"
+        if self.users_file is not None:
+            return "user"
+        return None
+
+    def json5(self, policy: AccessPolicy | None = None) -> str:
+        """The zenoh configuration document (JSON is valid JSON5); ``policy`` is enforced when
+        peers authenticate."""
         connect: dict[str, object] = {
             "endpoints": self.connect,
             # A client waits for its router. A peer tries for 100 ms, then keeps retrying in the
@@ -115,12 +149,83 @@ class ZenohConfig(Section):
             transport["auth"] = {"usrpwd": usrpwd}
         if transport:
             document["transport"] = transport
+        if policy is not None and self.authenticates is not None:
+            document["access_control"] = policy.rules(self.authenticates)
         return json.dumps(document)
 
 
-def open_session(config: ZenohConfig) -> zenoh.Session:
+@dataclass(frozen=True)
+class AccessPolicy:
+    """Who may do what on one vehicle's keys (``<prefix>/<vehicle>/...``)."""
+
+    vehicle_key: str
+    commanders: tuple[str, ...]
+    sensors: tuple[str, ...]
+    readers: tuple[str, ...] = ()
+    relays: tuple[str, ...] = ()
+
+    def rules(self, match_by: str) -> dict[str, Any]:
+        """Zenoh's ``access_control`` section, default deny; ``match_by`` ``cert`` or ``user``."""
+        v = self.vehicle_key
+        attribute = "cert_common_names" if match_by == "cert" else "usernames"
+        everyone = sorted({*self.commanders, *self.sensors, *self.readers, *self.relays})
+
+        def rule(rule_id: str, flow: str, messages: list[str], keys: list[str]) -> dict[str, Any]:
+            return {
+                "id": rule_id,
+                "messages": messages,
+                "flows": [flow],
+                "permission": "allow",
+                "key_exprs": keys,
+            }
+
+        rules = [
+            rule(
+                "read",
+                "ingress",
+                [
+                    "declare_subscriber",
+                    "query",
+                    "declare_liveliness_subscriber",
+                    "liveliness_query",
+                ],
+                [f"{v}/status", f"{v}/tracks", f"{v}/alive"],
+            ),
+            rule(
+                "outputs",
+                "egress",
+                [
+                    "put",
+                    "reply",
+                    "liveliness_token",
+                    "declare_subscriber",
+                    "declare_queryable",
+                    "declare_liveliness_subscriber",
+                ],
+                [f"{v}/**"],
+            ),
+        ]
+        subjects = [{"id": f"id-{name}", attribute: [name]} for name in everyone]
+        policies = [{"rules": ["read", "outputs"], "subjects": [f"id-{n}" for n in everyone]}]
+        for name in everyone:
+            relay = name in self.relays
+            keys = [f"{v}/cmd/{c}/*" for c in self.commanders if relay or c == name]
+            keys += [f"{v}/obstacles/{s}" for s in self.sensors if relay or s == name]
+            if keys:
+                rules.append(rule(f"put-{name}", "ingress", ["put", "liveliness_token"], keys))
+                policies.append({"rules": [f"put-{name}"], "subjects": [f"id-{name}"]})
+        return {
+            "enabled": True,
+            "default_permission": "deny",
+            "rules": rules,
+            "subjects": subjects,
+            "policies": policies,
+        }
+
+
+def open_session(config: ZenohConfig, policy: AccessPolicy | None = None) -> zenoh.Session:
     """Open a session (blocks until connected when a client)."""
-    return zenoh.open(zenoh.Config.from_json5(config.json5()))
+    return zenoh.open(zenoh.Config.from_json5(config.json5(policy)))
 
 
 def free_local_port() -> int:
