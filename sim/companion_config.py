@@ -22,7 +22,10 @@ def companion_config(
             "altitude_m": v.altitude_m,
             "auto_arm": True,
         },
-        "mavlink": {"url": f"udpin://127.0.0.1:{ports(instance)[1]}"},  # loopback only
+        "mavlink": {  # loopback only; the stub of instance i is system 1 + i
+            "url": f"udpin://127.0.0.1:{ports(instance)[1]}",
+            "system_id": 1 + instance,
+        },
         "zenoh": {"connect": [endpoint] if endpoint else []},
         "governor": {"max_speed_mps": v.max_speed_mps, "max_accel_mps2": v.max_accel_mps2},
         "navigator": {"cruise_speed_mps": min(2.0, v.max_speed_mps)},

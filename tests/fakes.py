@@ -41,6 +41,7 @@ class FakeVehicle:
         self.first_sent_at = float("inf")
         self.braked: list[Setpoint] = []
         self.refuse: set[Action] = set()
+        self.ignored_systems: set[int] = set()
         self.explode: set[Action] = set()
         """Actions that raise an error the daemon does not expect (a bug in an adapter)."""
         self._lock = threading.Lock()

@@ -3,13 +3,15 @@
 from __future__ import annotations
 
 import asyncio
+import socket
+import threading
 import time
 
 import numpy as np
 
 from companion.core.mission import Mode
 from companion.shell.zenoh_session import open_session
-from sim.autopilot import HOLD
+from sim.autopilot import HOLD, ports
 from tests.aio import condition, run
 from tests.flying import flying, navigating
 from tests.zenoh_helpers import client_config
@@ -115,3 +117,48 @@ def test_the_pilots_hold_is_respected_until_a_resume_command() -> None:
 def _put_resume(session: object, daemon: object) -> bool:
     session.put(f"{daemon.keys.prefix}/{daemon.keys.vehicle}/cmd/gcs/resume", b"{}")  # type: ignore[attr-defined]
     return False
+
+
+class RogueAutopilot:
+    """Heartbeats from another system id, as a PX4, sent to the daemon's MAVLink port."""
+
+    def __init__(self, port: int, sysid: int = 42) -> None:
+        from pymavlink.dialects.v20 import common as mavlink
+
+        self.socket = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.port = port
+        self.mav = mavlink.MAVLink(self, srcSystem=sysid, srcComponent=1)
+        self.mavlink = mavlink
+        self.stop = threading.Event()
+        self.thread = threading.Thread(target=self._beat, daemon=True)
+
+    def write(self, data: bytes) -> None:
+        self.socket.sendto(data, ("127.0.0.1", self.port))
+
+    def _beat(self) -> None:
+        m = self.mavlink
+        while not self.stop.wait(0.05):
+            self.mav.heartbeat_send(m.MAV_TYPE_QUADROTOR, m.MAV_AUTOPILOT_PX4, 157, 0, 4)
+
+    def __enter__(self) -> RogueAutopilot:
+        self.thread.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop.set()
+        self.thread.join(timeout=1.0)
+        self.socket.close()
+
+
+def test_a_heartbeat_from_another_system_first_never_takes_the_link() -> None:
+    """The daemon used to bind to whichever autopilot's heartbeat came first, and never fly."""
+
+    async def rogue_first() -> None:
+        instance = 17
+        with RogueAutopilot(ports(instance)[1]):
+            async with flying("u-trap", instance) as f:
+                await navigating(f, speed=1.0)
+                assert f.daemon.status()["shell"]["ignored_systems"] == [42]
+                assert f.truth.mode_name == "OFFBOARD"
+
+    run(rogue_first(), timeout=120)

@@ -31,6 +31,9 @@ class MavlinkSection(Section):
     """The autopilot link (MAVSDK 4)."""
 
     url: str = Field("udpin://0.0.0.0:14540", description="MAVSDK connection URL")
+    system_id: int = Field(
+        1, ge=1, le=255, description="the autopilot's MAVLink system id: no other is flown"
+    )
     connect_timeout_s: float = Field(10.0, gt=0, description="wait for the autopilot [s]")
 
 

@@ -114,6 +114,7 @@ class Daemon:
         self.results: list[ActionResult] = []
         self.counters: dict[str, int] = {"setpoint_failed": 0, "stall_brakes": 0}
         self.bus: BusPort | None = None
+        self.vehicle: VehiclePort | None = None
         self.refusals = Throttle(config.ingest.log_interval_s)
         """At most one log line per kind of refused command per interval."""
         self.accepted = Throttle(ACCEPTED_LOG_INTERVAL_S)
@@ -232,7 +233,8 @@ class Daemon:
         return {
             "loop": self.stats.summary()
             | {"overruns": self.stats.overruns, "stalls": self.stats.stalls},
-            "shell": self.counters | {"dropped_samples": dropped},
+            "shell": self.counters
+            | {"dropped_samples": dropped, "ignored_systems": self.ignored_systems()},
             "access": {
                 "authentication": self.config.zenoh.authenticates or "none",
                 "commanders": self.config.command.commanders,
@@ -243,6 +245,10 @@ class Daemon:
     def status(self) -> dict[str, Any]:
         return self.core.status(self.clock()) | self._shell_status()
 
+    def ignored_systems(self) -> list[int]:
+        """MAVLink system ids heard on the autopilot link that are not the configured one."""
+        return sorted(self.vehicle.ignored_systems) if self.vehicle is not None else []
+
     # -- the whole ------------------------------------------------------------------------
 
     async def run(
@@ -251,6 +257,7 @@ class Daemon:
         """Fly until cancelled, on the ports given (opened by the caller)."""
         c = self.config
         self.bus = bus
+        self.vehicle = vehicle
         bus.subscribe(self.keys.obstacles, self.on_obstacles)
         bus.watch_liveliness(self.keys.obstacles, self.on_source)
         bus.subscribe(self.keys.commands, self.on_command)
@@ -305,7 +312,7 @@ async def serve(daemon: Daemon, ready: asyncio.Event | None = None) -> None:
     c = daemon.config
     bus = await ZenohLink.open(c.zenoh, daemon.keys, daemon.clock, c.access_policy())
     try:
-        async with VehicleLink(c.mavlink.url, daemon.clock) as vehicle:
+        async with VehicleLink(c.mavlink.url, daemon.clock, c.mavlink.system_id) as vehicle:
             await daemon.run(vehicle, bus, ready)
     finally:
         await bus.close()

@@ -25,6 +25,11 @@ class VehiclePort(Protocol):
         """The latest of everything the autopilot streams, stamped when it arrived."""
         ...
 
+    @property
+    def ignored_systems(self) -> set[int]:
+        """System ids heard on the link that are not the configured autopilot's."""
+        ...
+
     async def wait_for_autopilot(self, timeout_s: float) -> bool: ...
 
     async def stream_telemetry(self) -> None:

@@ -29,14 +29,22 @@ from companion.core.mission import Action
 from companion.core.types import Setpoint, Telemetry
 from companion.errors import LinkError
 
+DISCOVERY_PERIOD_S = 0.1
+"""How often the systems MAVSDK has heard are looked through for ours, until it appears."""
+
 
 class VehicleLink:
     """One autopilot through MAVSDK."""
 
-    def __init__(self, url: str, clock: Callable[[], float] = time.time) -> None:
-        """``clock`` stamps the telemetry: the daemon's one clock."""
+    def __init__(
+        self, url: str, clock: Callable[[], float] = time.time, system_id: int = 1
+    ) -> None:
+        """``clock`` stamps the telemetry: the daemon's one clock. Only the autopilot with
+        ``system_id`` is flown; other systems heard on the link are counted and ignored."""
         self.url = url
         self.clock = clock
+        self.system_id = system_id
+        self.ignored_systems: set[int] = set()
         self._latest = Telemetry.unknown()
         self._client: Mavsdk | None = None
         self._stack = contextlib.AsyncExitStack()
@@ -54,16 +62,31 @@ class VehicleLink:
         await self._stack.aclose()
 
     async def wait_for_autopilot(self, timeout_s: float) -> bool:
-        assert self._client is not None
-        system = await self._client.first_autopilot(timeout_s=timeout_s)
-        if system is None:
+        """Until the configured autopilot is heard (True) or ``timeout_s`` passes (False). A
+        heartbeat from another system id, even first, never binds the link to it."""
+        try:
+            async with asyncio.timeout(timeout_s):
+                while (found := await self._ours()) is None:
+                    await asyncio.sleep(DISCOVERY_PERIOD_S)
+        except TimeoutError:
             return False
-        self.system = system
+        self.system = system = found
         self.telemetry_plugin = TelemetryAsync(system)
         self.action = ActionAsync(system)
         self.offboard = OffboardAsync(system)  # kept for the whole flight (docs/mavsdk4.md)
         self._update(connected=True)
         return True
+
+    async def _ours(self) -> Any:
+        """The configured autopilot among the systems MAVSDK has heard, or None."""
+        assert self._client is not None
+        for system in await self._client.get_systems():
+            sysid = await system.get_system_id()
+            if sysid != self.system_id:
+                self.ignored_systems.add(sysid)
+            elif await system.has_autopilot():
+                return system
+        return None
 
     @property
     def telemetry(self) -> Telemetry:
