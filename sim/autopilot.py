@@ -22,6 +22,7 @@ from typing import Any, Protocol, cast
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
+from companion.errors import SimulationError
 from sim.vehicle import Limits, Setpoint, State, step
 
 OFFBOARD = 0x00060000
@@ -556,9 +557,15 @@ class AutopilotServer:
     async def __aenter__(self) -> AutopilotServer:
         loop = asyncio.get_running_loop()
         bind, peer = ports(self.config.instance)
-        self._transport, protocol = await loop.create_datagram_endpoint(
-            lambda: _Datagrams(("127.0.0.1", peer)), local_addr=("127.0.0.1", bind)
-        )
+        try:
+            self._transport, protocol = await loop.create_datagram_endpoint(
+                lambda: _Datagrams(("127.0.0.1", peer)), local_addr=("127.0.0.1", bind)
+            )
+        except OSError as exc:
+            raise SimulationError(
+                f"UDP 127.0.0.1:{bind} ({exc.strerror}): another simulator is instance "
+                f"{self.config.instance}; pick another --instance"
+            ) from None
         self.autopilot = Autopilot(self.config, protocol, loop.time())
         protocol.autopilot = self.autopilot
         self._protocol = protocol

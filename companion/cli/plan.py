@@ -125,6 +125,12 @@ def run(args: argparse.Namespace) -> int:
             plot_plan,  # matplotlib only when a picture is asked for
         )
 
+        try:
+            args.plot.parent.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise InputError(
+                f"--plot {args.plot}: cannot make its folder ({exc.strerror})"
+            ) from None
         plot_plan(grid, result, start, goal, args.plot, title, "lower" if args.example else "upper")
     if args.json:
         print(json.dumps(summary(result, elapsed_ms, task.optimal)))

@@ -14,6 +14,7 @@ from typing import Any
 from companion.errors import InputError
 from companion.shell.config import documented_defaults, load
 from companion.shell.daemon import Daemon, serve
+from companion.shell.preflight import check_machine
 
 
 def add_parsers(commands: Any) -> None:
@@ -36,6 +37,7 @@ def check_config(args: argparse.Namespace) -> int:
     if args.config is None:
         raise InputError("check-config needs a FILE (or --defaults)")
     config = load(args.config)
+    check_machine(config)
     print(
         f"{args.config}: ok (vehicle {config.vehicle.id}, autopilot {config.mavlink.url}, "
         f"zenoh {config.zenoh.mode})"
@@ -45,6 +47,7 @@ def check_config(args: argparse.Namespace) -> int:
 
 def run_daemon(args: argparse.Namespace) -> int:
     config = load(args.config)  # a bad value stops start-up here, with one line
+    check_machine(config)
     logging.basicConfig(
         level=args.log_level, stream=sys.stderr, format="%(levelname)s %(name)s: %(message)s"
     )

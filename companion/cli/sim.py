@@ -53,7 +53,7 @@ def add_parsers(commands: Any) -> None:
     _timing_option(sim)
     sim.add_argument(
         "--speed",
-        type=_positive,
+        type=_speed,
         metavar="X",
         help="with --lockstep: pace the flight at X times real time (default: as fast as it goes)",
     )
@@ -97,6 +97,17 @@ def _timing_option(parser: Any) -> None:
         help="with --lockstep: what real time does to the core, seeded (default realistic: "
         "this machine on loopback; ideal: none of it; harsh: a busy small computer)",
     )
+
+
+SPEEDS = (0.01, 10_000.0)
+
+
+def _speed(text: str) -> float:
+    """A pace between 1/100 and 10 000 times real time."""
+    value = _positive(text)
+    if not SPEEDS[0] <= value <= SPEEDS[1]:
+        raise argparse.ArgumentTypeError(f"{text!r}: give a pace from {SPEEDS[0]} to {SPEEDS[1]:g}")
+    return value
 
 
 def _positive(text: str) -> float:

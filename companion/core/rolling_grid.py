@@ -22,7 +22,7 @@ from typing import Literal
 
 import numpy as np
 import numpy.typing as npt
-from pydantic import Field
+from pydantic import Field, model_validator
 from scipy import ndimage
 
 from companion.core.section import Section
@@ -32,6 +32,10 @@ Layer = Literal["tracks", "points", "geofence"]
 ALL_LAYERS: tuple[Layer, ...] = ("tracks", "points", "geofence")
 BoolGrid = npt.NDArray[np.bool_]
 StampGrid = npt.NDArray[np.float64]
+
+
+MAX_WINDOW_CELLS = 1024
+"""Cells per side of the window at most: 1 M cells, painted every tick (the default is 160)."""
 
 
 class GridConfig(Section):
@@ -59,6 +63,17 @@ class GridConfig(Section):
         default_factory=lambda: list(ALL_LAYERS),
         description="painted in this order, combined by max",
     )
+
+    @model_validator(mode="after")
+    def _bounded(self) -> GridConfig:
+        cells = self.size_m / self.resolution_m
+        if cells > MAX_WINDOW_CELLS:
+            raise ValueError(
+                f"grid: size_m / resolution_m = {cells:.0f} cells a side, more than "
+                f"{MAX_WINDOW_CELLS} (the control tick paints the whole window): "
+                "make the window smaller or the cells coarser"
+            )
+        return self
 
 
 class RollingGrid:

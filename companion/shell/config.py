@@ -11,12 +11,13 @@ from __future__ import annotations
 import copy
 import json
 import os
+import re
 import tomllib
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from pydantic import Field, model_validator
+from pydantic import Field, field_validator, model_validator
 
 from companion.core.config import CoreConfig
 from companion.core.section import Section, validate
@@ -27,6 +28,12 @@ from companion.tomlfile import read_toml
 ENV_PREFIX = "COMPANION_"
 
 
+MAVLINK_URL = re.compile(
+    r"^(?:(?P<net>udpin|udpout|tcpin|tcpout)://(?P<host>[^:/\s]+):(?P<port>\d{1,5})"
+    r"|serial://(?P<device>/[^:\s]+)(?::(?P<baud>\d+))?)$"
+)
+
+
 class MavlinkSection(Section):
     """The autopilot link (MAVSDK 4)."""
 
@@ -35,6 +42,19 @@ class MavlinkSection(Section):
         1, ge=1, le=255, description="the autopilot's MAVLink system id: no other is flown"
     )
     connect_timeout_s: float = Field(10.0, gt=0, description="wait for the autopilot [s]")
+
+    @field_validator("url")
+    @classmethod
+    def _url(cls, url: str) -> str:
+        m = MAVLINK_URL.match(url)
+        if m is None:
+            raise ValueError(
+                "not a MAVSDK 4 URL: udpin://HOST:PORT, udpout://HOST:PORT, tcpin://, tcpout://, "
+                "or serial:///dev/DEVICE:BAUD"
+            )
+        if m["port"] is not None and not 1 <= int(m["port"]) <= 65535:
+            raise ValueError(f"port {m['port']} is not 1-65535")
+        return url
 
 
 class CompanionConfig(CoreConfig):

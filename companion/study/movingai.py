@@ -28,6 +28,12 @@ import numpy as np
 
 from companion.core.grid import Cell, Grid
 from companion.errors import MapFormatError
+from companion.textfile import read_bounded
+
+MAX_CELLS = 2048 * 2048
+"""The largest map read: 4.2 M cells (the planner's arrays then take a few hundred MB)."""
+MAX_FILE_BYTES = 16 << 20
+"""A map of MAX_CELLS with its header and line ends is under 16 MiB."""
 
 PASSABLE = frozenset(".GS")
 BLOCKED = frozenset("@OTW")
@@ -71,9 +77,7 @@ class Scenario:
 
 def _lines(path: Path) -> list[str]:
     try:
-        text = path.read_bytes().decode("ascii")
-    except OSError as exc:
-        raise MapFormatError(f"{path}: cannot read ({exc.strerror})") from exc
+        text = read_bounded(path, MAX_FILE_BYTES, MapFormatError).decode("ascii")
     except UnicodeDecodeError as exc:
         raise MapFormatError(f"{path}: not an ASCII text file") from exc
     lines = text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
@@ -96,6 +100,10 @@ def parse_map(path: Path) -> Grid:
         raise MapFormatError(f"{path}:1: expected 'type octile' (is this a Moving AI .map file?)")
     height = _header_int(path, lines, 1, "height")
     width = _header_int(path, lines, 2, "width")
+    if height * width > MAX_CELLS:
+        raise MapFormatError(
+            f"{path}: {width} x {height} cells, more than the {MAX_CELLS} a plan may take"
+        )
     if len(lines) < 4 or lines[3].strip() != "map":
         raise MapFormatError(f"{path}:4: expected 'map'")
     rows = lines[4:]
