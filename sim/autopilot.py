@@ -563,8 +563,8 @@ class AutopilotServer:
             )
         except OSError as exc:
             raise SimulationError(
-                f"UDP 127.0.0.1:{bind} ({exc.strerror}): another simulator is instance "
-                f"{self.config.instance}; pick another --instance"
+                f"cannot open the simulator's MAVLink port udp 127.0.0.1:{bind} "
+                f"({exc.strerror}); is another simulation running? pick another --instance"
             ) from None
         self.autopilot = Autopilot(self.config, protocol, loop.time())
         protocol.autopilot = self.autopilot

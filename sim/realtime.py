@@ -24,7 +24,6 @@ from companion.shell.daemon import Daemon, serve
 from companion.shell.flight_log import FlightLog, FlightLogWriter
 from companion.shell.zenoh_session import ZenohConfig, free_local_port
 from sim.app import SimOptions, Simulation
-from sim.autopilot import ports
 from sim.companion_config import companion_config
 from sim.scenario import STARTUP_S, Scenario
 from sim.world import World
@@ -73,12 +72,6 @@ class SimThread:
         self.thread.start()
         if not self.started.wait(30):
             raise SimulationError("the simulator did not start within 30 s")
-        if isinstance(self.error, OSError):
-            bind, _ = ports(self.instance)
-            raise SimulationError(
-                f"cannot open the simulator's MAVLink port udp 127.0.0.1:{bind} ({self.error}); "
-                "is another simulation running? pick another --instance"
-            )
         if self.error is not None:
             raise self.error
         assert self.sim is not None

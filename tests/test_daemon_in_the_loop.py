@@ -158,7 +158,7 @@ def test_a_heartbeat_from_another_system_first_never_takes_the_link() -> None:
         with RogueAutopilot(ports(instance)[1]):
             async with flying("u-trap", instance) as f:
                 await navigating(f, speed=1.0)
-                assert f.daemon.status()["shell"]["ignored_systems"] == [42]
-                assert f.truth.mode_name == "OFFBOARD"
+                assert f.truth.mode_name == "OFFBOARD"  # the real autopilot is flown
+                await condition(lambda: f.daemon.status()["shell"]["ignored_systems"] == [42], 3)
 
     run(rogue_first(), timeout=120)

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "companion"
-LEAVES = {"companion.errors", "companion.tomlfile"}
+LEAVES = {"companion.errors", "companion.textfile", "companion.tomlfile"}
 ALLOWED = {
     "core": {"core"},
     "shell": {"core", "shell"},

@@ -31,6 +31,8 @@ from companion.errors import LinkError
 
 DISCOVERY_PERIOD_S = 0.1
 """How often the systems MAVSDK has heard are looked through for ours, until it appears."""
+WATCH_PERIOD_S = 1.0
+"""How often, once flying, the systems heard are looked through for strangers (on status)."""
 
 
 class VehicleLink:
@@ -136,6 +138,13 @@ class VehicleLink:
                 (self.system.is_connected_state(), connection),
             ):
                 group.create_task(_follow(stream, apply))
+            group.create_task(self._watch_others())
+
+    async def _watch_others(self) -> None:
+        """Keep :attr:`ignored_systems` current: every system heard that is not ours."""
+        while True:
+            await self._ours()
+            await asyncio.sleep(WATCH_PERIOD_S)
 
     async def _call(self, what: str, call: Callable[[], Awaitable[Any]]) -> None:
         try:
