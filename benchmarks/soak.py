@@ -25,6 +25,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+import zenoh
+
 from companion.core.wire import DetectedObject, ObstacleReport
 from companion.shell.config import as_toml
 from companion.shell.zenoh_session import ZenohConfig, free_local_port, open_session
@@ -127,7 +129,7 @@ def main() -> None:
         patrol = (scenario.goal.position, scenario.vehicle.start)
         began = time.monotonic()
         baseline = math.nan
-        rate = Rate()
+        rate = Rate(gcs, f"{prefix}/status")
         leg, next_line = 0, began + 60.0
         try:
             flooder.start()
@@ -163,16 +165,25 @@ def main() -> None:
 
 
 class Rate:
-    """Setpoints the autopilot received per second, over the seconds it was in OFFBOARD from
-    one sample to the next (between legs the companion holds, and streams nothing)."""
+    """Setpoints the daemon sent per second, over the seconds the autopilot was in OFFBOARD
+    from one sample to the next (between legs the companion holds, and streams nothing)."""
 
-    def __init__(self) -> None:
+    def __init__(self, gcs: zenoh.Session, key: str) -> None:
+        self.gcs, self.key = gcs, key
         self.count, self.seconds = 0, 0.0
         self.last: tuple[float, int, bool] | None = None
 
+    def sent(self) -> int | None:
+        for reply in self.gcs.get(self.key, timeout=2.0):
+            return int(json.loads(reply.ok.payload.to_bytes())["shell"]["setpoints"])
+        return None
+
     def sample(self, autopilot: Any, counting: bool) -> None:
-        now, total = time.monotonic(), autopilot.counters["setpoints"]
         offboard = autopilot.mode_name == "OFFBOARD"
+        now, total = time.monotonic(), self.sent()
+        if total is None:
+            self.last = None
+            return
         if counting and self.last is not None and self.last[2] and offboard:
             self.count += total - self.last[1]
             self.seconds += now - self.last[0]

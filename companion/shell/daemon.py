@@ -112,7 +112,7 @@ class Daemon:
         self.commands: list[Arrival] = []
         self.sources_lost: list[str] = []
         self.results: list[ActionResult] = []
-        self.counters: dict[str, int] = {"setpoint_failed": 0, "stall_brakes": 0}
+        self.counters: dict[str, int] = {"setpoints": 0, "setpoint_failed": 0, "stall_brakes": 0}
         self.bus: BusPort | None = None
         self.vehicle: VehiclePort | None = None
         self.refusals = Throttle(config.ingest.log_interval_s)
@@ -161,6 +161,7 @@ class Daemon:
             try:
                 await vehicle.send(out.setpoint)
                 sent = out.setpoint
+                self.counters["setpoints"] += 1
             except LinkError as exc:
                 self.counters["setpoint_failed"] += 1
                 log.debug("setpoint: %s", exc)
