@@ -12,10 +12,11 @@ import pytest
 from companion.core.companion import Arrival, Companion, TickInputs
 from companion.core.config import CoreConfig
 from companion.core.ingest import Ingest, IngestConfig, Rejection
-from companion.core.mission import Inputs, Mission, Mode, step
+from companion.core.mission import Mission, Mode, step
 from companion.core.tracker import Tracker
 from companion.core.types import Telemetry
 from companion.core.wire import DetectedObject, ObstacleReport
+from tests.test_mission import CALM
 
 NOW = 1_000.0
 
@@ -231,17 +232,7 @@ def test_rejections_flood_the_log_at_a_bounded_rate(caplog: pytest.LogCaptureFix
 
 
 def test_it_never_arms_without_fresh_obstacle_data() -> None:
-    inputs = Inputs(
-        connected=True,
-        healthy=True,
-        armed=False,
-        in_air=False,
-        offboard=False,
-        altitude_m=0.0,
-        goal_set=True,
-        goal_reached=False,
-        data_lost=True,
-    )
+    inputs = dataclasses.replace(CALM, data_lost=True)
     mission, actions = step(Mission(mode=Mode.READY, auto_arm=True), inputs)
     assert (mission.mode, actions) == (Mode.READY, [])
     assert "obstacle data" in mission.reason

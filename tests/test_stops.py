@@ -52,18 +52,24 @@ def simulator(instance: int, endpoint: str) -> Iterator[Any]:
         yield scenario, sim
 
 
+def companion_run(tmp_path: Path, instance: int, endpoint: str) -> subprocess.Popen[str]:
+    """``companion run`` in its own process, configured for simulator ``instance``."""
+    scenario, _ = load(resolve("forest"))
+    config = tmp_path / "companion.toml"
+    config.write_text(as_toml(companion_config(scenario, instance, endpoint)))
+    return subprocess.Popen(
+        [sys.executable, "-m", "companion", "run", "--config", str(config)],
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+
 @contextlib.asynccontextmanager
 async def service(tmp_path: Path, instance: int) -> AsyncIterator[Service]:
     """The simulator here, and the daemon as a separate process, flying."""
     endpoint = f"tcp/127.0.0.1:{free_local_port()}"
-    with simulator(instance, endpoint) as (scenario, sim):
-        config = tmp_path / "companion.toml"
-        config.write_text(as_toml(companion_config(scenario, instance, endpoint)))
-        process = subprocess.Popen(
-            [sys.executable, "-m", "companion", "run", "--config", str(config)],
-            stderr=subprocess.PIPE,
-            text=True,
-        )
+    with simulator(instance, endpoint) as (_, sim):
+        process = companion_run(tmp_path, instance, endpoint)
         s = Service(process, sim.server.autopilot, f"fleet/drone{instance}/status", endpoint)
         try:
             yield s
@@ -133,14 +139,7 @@ def test_a_daemon_started_before_the_simulator_connects_when_it_comes(tmp_path: 
     async def main() -> None:
         instance = 23
         endpoint = f"tcp/127.0.0.1:{free_local_port()}"
-        scenario, _ = load(resolve("forest"))
-        config = tmp_path / "companion.toml"
-        config.write_text(as_toml(companion_config(scenario, instance, endpoint)))
-        process = subprocess.Popen(
-            [sys.executable, "-m", "companion", "run", "--config", str(config)],
-            stderr=subprocess.PIPE,
-            text=True,
-        )
+        process = companion_run(tmp_path, instance, endpoint)
         try:
             await asyncio.sleep(2.0)  # the fault: the simulator (and its endpoint) start later
             with simulator(instance, endpoint) as (_, sim):
