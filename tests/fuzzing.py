@@ -18,6 +18,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import logging
 import math
 import time
 from collections.abc import Callable
@@ -210,6 +211,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description="fuzz the companion's parsers")
     parser.add_argument("--seconds", type=float, default=600.0, help="in all, shared by targets")
     args = parser.parse_args()
+    logging.getLogger("companion").setLevel(logging.ERROR)  # every rejection is a warning
     each = args.seconds / len(TARGETS)
     for name in TARGETS:
         began = time.monotonic()

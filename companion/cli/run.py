@@ -38,9 +38,16 @@ def check_config(args: argparse.Namespace) -> int:
         raise InputError("check-config needs a FILE (or --defaults)")
     config = load(args.config)
     check_machine(config)
+    access = config.zenoh.authenticates
+    who = (
+        f"access control by {access}: commanders {', '.join(config.command.commanders)}, "
+        f"sensors {', '.join(config.ingest.sources)}"
+        if access
+        else "no authentication: anyone who reaches the endpoint may command"
+    )
     print(
-        f"{args.config}: ok (vehicle {config.vehicle.id}, autopilot {config.mavlink.url}, "
-        f"zenoh {config.zenoh.mode})"
+        f"{args.config}: ok (vehicle {config.vehicle.id}, autopilot {config.mavlink.url} "
+        f"system {config.mavlink.system_id}, zenoh {config.zenoh.mode}; {who})"
     )
     return 0
 
