@@ -13,6 +13,7 @@ from companion.core.companion import Arrival, Companion, TickInputs
 from companion.core.config import CoreConfig
 from companion.core.ingest import Ingest, IngestConfig, Rejection
 from companion.core.mission import Mission, Mode, step
+from companion.core.perception import EVIDENCE_KEPT
 from companion.core.tracker import Tracker
 from companion.core.types import Telemetry
 from companion.core.wire import DetectedObject, ObstacleReport
@@ -258,3 +259,14 @@ def test_offboard_lost_while_ticking_is_the_pilot() -> None:
     held = Telemetry(**{**flying().__dict__, "flight_mode": "POSCTL"})
     core.step(TickInputs(held), 5.0)
     assert core.mission.reason == "pilot_override"
+
+
+def test_point_evidence_stays_bounded_while_nothing_drains_it() -> None:
+    """Evidence is drained by the navigation tick only: on the ground it used to pile up."""
+    core = Companion(CoreConfig())  # waiting for its link: it does not navigate
+    for k in range(EVIDENCE_KEPT + 100):
+        t = NOW + 0.05 * k
+        wall = ObstacleReport(source="lidar", seq=k, stamp_s=t, points_m=((5.0, 0.0),) * 50)
+        core.step(TickInputs(flying(), [Arrival("lidar", wall.to_json(), t)]), t)
+    assert len(core.perception.evidence) == EVIDENCE_KEPT
+    assert core.perception.evidence[-1].stamp_s == pytest.approx(t)

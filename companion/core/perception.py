@@ -10,6 +10,7 @@ source whose liveliness token disappears is dropped from all of it at once.
 
 from __future__ import annotations
 
+from collections import deque
 from collections.abc import Iterable
 from typing import Any
 
@@ -19,14 +20,20 @@ from companion.core.types import Evidence
 from companion.core.wire import ObstacleReport
 
 
+EVIDENCE_KEPT = 256
+"""Reports with points kept between two drains: 13 s of a 20 Hz sensor, all its memory while
+the vehicle is on the ground or holding."""
+
+
 class Perception:
     """Ingest, tracker and point evidence; ``now`` always comes in from the caller."""
 
     def __init__(self, ingest: Ingest, tracker: Tracker) -> None:
         self.ingest = ingest
         self.tracker = tracker
-        self.evidence: list[Evidence] = []
-        """Point evidence accepted since the last :meth:`drain_evidence`."""
+        self.evidence: deque[Evidence] = deque(maxlen=EVIDENCE_KEPT)
+        """Point evidence accepted since the last :meth:`drain_evidence` (the newest, bounded:
+        nothing drains it while the companion does not fly the vehicle)."""
         self.superseded = 0
         """Accepted reports not fused because a newer one of their source came in the same batch."""
 
@@ -49,13 +56,16 @@ class Perception:
 
     def drain_evidence(self) -> list[Evidence]:
         """The point evidence that arrived since the last call (the grid remembers it)."""
-        out, self.evidence = self.evidence, []
+        out = list(self.evidence)
+        self.evidence.clear()
         return out
 
     def drop_source(self, source: str) -> None:
         self.ingest.drop_source(source)
         self.tracker.drop_source(source)
-        self.evidence = [e for e in self.evidence if e.source != source]
+        kept = [e for e in self.evidence if e.source != source]
+        self.evidence.clear()
+        self.evidence.extend(kept)
 
     def status(self, now: float) -> dict[str, Any]:
         return self.ingest.status(now) | {
