@@ -37,7 +37,10 @@ from sim.scenario import load, resolve
 
 INSTANCE = 31
 WATCHDOG_S = 5.0
-WARM_UP_S = 120.0
+WARM_UP_S = 300.0
+"""Measured: resident memory settles within the first 4 minutes (182 MB at 2 min, 208 MB at 4,
+flat from then on for the rest of 30 minutes): the allocator's arenas, MAVSDK's and Zenoh's
+buffers reaching their working size on the first legs."""
 
 
 class Watchdog:
