@@ -14,9 +14,11 @@ from companion.core.config import CoreConfig
 from companion.core.ingest import Ingest, IngestConfig, Rejection
 from companion.core.mission import Mission, Mode, step
 from companion.core.perception import EVIDENCE_KEPT
+from companion.core.section import validate
 from companion.core.tracker import Tracker
 from companion.core.types import Telemetry
 from companion.core.wire import DetectedObject, ObstacleReport
+from companion.errors import ConfigError
 from tests.test_mission import CALM
 
 NOW = 1_000.0
@@ -270,3 +272,11 @@ def test_point_evidence_stays_bounded_while_nothing_drains_it() -> None:
         core.step(TickInputs(flying(), [Arrival("lidar", wall.to_json(), t)]), t)
     assert len(core.perception.evidence) == EVIDENCE_KEPT
     assert core.perception.evidence[-1].stamp_s == pytest.approx(t)
+
+
+def test_a_config_error_is_one_line_whatever_the_key_holds() -> None:
+    """Found by the fuzzer: a key with a newline made a two-line error."""
+    with pytest.raises(ConfigError) as raised:
+        validate(CoreConfig, {"vehicle": {"\n": None}}, "fuzz")
+    assert "\n" not in str(raised.value)
+    assert "unknown key 'vehicle.\\n'" in str(raised.value)

@@ -42,4 +42,5 @@ def validate(model: type[Model], data: dict[str, Any], source: str) -> Model:
     try:
         return model.model_validate(data)
     except ValidationError as exc:
-        raise ConfigError(_describe(exc, source)) from None
+        # one line, whatever the keys or values hold (the fuzzer found a key "\n")
+        raise ConfigError(_describe(exc, source).replace("\n", "\\n")) from None
