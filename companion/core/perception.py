@@ -19,7 +19,6 @@ from companion.core.tracker import Tracker
 from companion.core.types import Evidence
 from companion.core.wire import ObstacleReport
 
-
 EVIDENCE_KEPT = 256
 """Reports with points kept between two drains: 13 s of a 20 Hz sensor, all its memory while
 the vehicle is on the ground or holding."""
