@@ -82,13 +82,14 @@ class VehicleLink:
     async def _ours(self) -> Any:
         """The configured autopilot among the systems MAVSDK has heard, or None."""
         assert self._client is not None
-        for system in await self._client.get_systems():
+        found = None
+        for system in await self._client.get_systems():  # all of them: each stranger noted
             sysid = await system.get_system_id()
             if sysid != self.system_id:
                 self.ignored_systems.add(sysid)
-            elif await system.has_autopilot():
-                return system
-        return None
+            elif found is None and await system.has_autopilot():
+                found = system
+        return found
 
     @property
     def telemetry(self) -> Telemetry:
