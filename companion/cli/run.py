@@ -12,9 +12,9 @@ from pathlib import Path
 from typing import Any
 
 from companion.errors import InputError
-from companion.shell.config import documented_defaults, load
+from companion.shell.config import documented_defaults
 from companion.shell.daemon import Daemon, serve
-from companion.shell.preflight import check_machine
+from companion.shell.preflight import load_checked
 
 
 def add_parsers(commands: Any) -> None:
@@ -36,8 +36,7 @@ def check_config(args: argparse.Namespace) -> int:
         return 0
     if args.config is None:
         raise InputError("check-config needs a FILE (or --defaults)")
-    config = load(args.config)
-    check_machine(config)
+    config = load_checked(args.config)
     access = config.zenoh.authenticates
     who = (
         f"access control by {access}: commanders {', '.join(config.command.commanders)}, "
@@ -53,8 +52,7 @@ def check_config(args: argparse.Namespace) -> int:
 
 
 def run_daemon(args: argparse.Namespace) -> int:
-    config = load(args.config)  # a bad value stops start-up here, with one line
-    check_machine(config)
+    config = load_checked(args.config)  # a bad value stops start-up here, with one line
     logging.basicConfig(
         level=args.log_level, stream=sys.stderr, format="%(levelname)s %(name)s: %(message)s"
     )

@@ -52,9 +52,9 @@ class Command:
     goal: tuple[float, float] | None = None
 
 
-def latest_goal(topics: list[str]) -> int:
-    """The index of the last goal among a tick's command topics (-1: none)."""
-    return max((i for i, t in enumerate(topics) if t.endswith("/goal")), default=-1)
+def is_goal(topic: str) -> bool:
+    """Whether a command topic (``gcs/goal``) carries a goal."""
+    return topic.endswith("/goal")
 
 
 def parse(topic: str, payload: bytes, commanders: list[str]) -> Command | str:

@@ -21,7 +21,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from companion.core.command import Command, latest_goal, parse, preempts
+from companion.core.command import Command, is_goal, parse, preempts
 from companion.core.config import CoreConfig
 from companion.core.ingest import Ingest, Pose
 from companion.core.mission import OFFBOARD_MODES, Action, Inputs, Mission, Mode, step
@@ -222,10 +222,10 @@ class Companion:
 
     def _commands(self, arrivals: Sequence[Arrival], now: float) -> tuple[dict[str, Any], ...]:
         """Judge a tick's commands; of its goals only the latest (the others are superseded)."""
-        last = latest_goal([a.name for a in arrivals])
+        last = max((i for i, a in enumerate(arrivals) if is_goal(a.name)), default=-1)
         acks = []
         for i, arrival in enumerate(arrivals):
-            if arrival.name.endswith("/goal") and i != last:
+            if is_goal(arrival.name) and i != last:
                 self.counters["goals_superseded"] += 1
                 continue
             acks.append(self._command(arrival, now))

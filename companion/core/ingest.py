@@ -12,7 +12,7 @@ body-frame report with no vehicle pose at its stamp).
 
 Sequence numbers run per stream: a source may have several (a restarted sensor, or a second
 publisher on the same key), and a report continues the stream just below it, within
-``max_seq_jump``. A number far from every stream opens a new one, flagged (``seq_streams``)
+``max_seq_jump``. A number far from every stream opens a new one, flagged (``new_streams``)
 but accepted: a spoofer's huge ``seq`` can never lock the real sensor out. State is bounded:
 at most ``max_sources`` sources (one silent for ``source_timeout_s`` gives its place up) and
 ``MAX_STREAMS`` streams each; rejections from sources that are not live count under ``*``.
@@ -217,6 +217,8 @@ class Ingest:
             self._count(verdict, now)
             return verdict
         report, stream = verdict
+        if source not in self.sources and len(self.sources) >= self.config.max_sources:
+            self.drop_source(self._least_heard())  # silent long enough: _room_for said so
         health = self.sources.setdefault(source, SourceHealth())
         health.take(report.seq, stream)
         health.received += 1
@@ -225,17 +227,19 @@ class Ingest:
         return report
 
     def _room_for(self, source: str, now: float) -> Rejection | None:
-        """Whether ``source`` may be followed: configured, and a place for it if it is new."""
+        """Whether ``source`` may be followed: configured, and, if it is new, either a free
+        place or a source silent long enough to give its place up (in :meth:`accept`)."""
         c = self.config
         if c.sources and source not in c.sources:
             return Rejection("unknown_source", source, f"not one of {c.sources}")
         if source in self.sources or len(self.sources) < c.max_sources:
             return None
-        silent = min(self.sources, key=lambda s: self.sources[s].last_heard)
-        if now - self.sources[silent].last_heard < c.source_timeout_s:
+        if now - self.sources[self._least_heard()].last_heard < c.source_timeout_s:
             return Rejection("too_many_sources", source, f"{c.max_sources} sources are live")
-        self.drop_source(silent)
         return None
+
+    def _least_heard(self) -> str:
+        return min(self.sources, key=lambda s: self.sources[s].last_heard)
 
     def _judge(
         self, source: str, payload: bytes, now: float

@@ -257,8 +257,7 @@ class Daemon:
     ) -> None:
         """Fly until cancelled, on the ports given (opened by the caller)."""
         c = self.config
-        self.bus = bus
-        self.vehicle = vehicle
+        self.vehicle, self.bus = vehicle, bus
         bus.subscribe(self.keys.obstacles, self.on_obstacles)
         bus.watch_liveliness(self.keys.obstacles, self.on_source)
         bus.subscribe(self.keys.commands, self.on_command)

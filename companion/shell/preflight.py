@@ -9,9 +9,10 @@ from __future__ import annotations
 
 import re
 import socket
+from pathlib import Path
 
 from companion.errors import ConfigError
-from companion.shell.config import MAVLINK_URL, CompanionConfig
+from companion.shell.config import MAVLINK_URL, CompanionConfig, load
 
 LISTENING = re.compile(r"^(tcp|tls)/(?P<host>[^:]+|\[[^\]]+\]):(?P<port>\d+)$")
 
@@ -37,3 +38,11 @@ def check_machine(config: CompanionConfig) -> None:
         raise ConfigError(
             f"mavlink.url: UDP port {m['port']} is in use (another companion or a GCS on it?)"
         )
+
+
+def load_checked(path: Path) -> CompanionConfig:
+    """The config at ``path``, read, validated and checked against this machine: what both
+    ``check-config`` and ``run`` do before anything else."""
+    config = load(path)
+    check_machine(config)
+    return config
