@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import math
 import signal
 import time
 from collections.abc import Callable
@@ -13,10 +14,11 @@ from pathlib import Path
 from companion.core.record import TruthRecord
 from companion.core.wire import DEFAULT_PREFIX, obstacle_key
 from companion.shell.zenoh_session import ZenohConfig, open_session
-from sim.autopilot import AutopilotConfig, AutopilotServer, ports
+from sim.autopilot import AutopilotConfig, Failure
 from sim.recording import truth_record
 from sim.scenario import Scenario, load
 from sim.sensor import Sensor, publish
+from sim.udp_links import GCS_PORT, AutopilotServer, gcs_ports, ports
 from sim.world import World
 
 
@@ -25,6 +27,8 @@ class SimOptions:
     instance: int = 0
     zenoh: ZenohConfig = field(default_factory=ZenohConfig)
     prefix: str = DEFAULT_PREFIX
+    gcs_port: int = GCS_PORT
+    """Where the autopilot's ground-station link sends (QGroundControl's 14550)."""
 
     @property
     def vehicle(self) -> str:
@@ -32,11 +36,19 @@ class SimOptions:
 
 
 def autopilot_config(scenario: Scenario, instance: int) -> AutopilotConfig:
-    """The stub for ``scenario``: boots at its start, takes off to its altitude."""
+    """The stub for ``scenario``: boots at its start, takes off to its altitude, with the
+    scenario's parameters, radio and failures."""
+    spec = scenario.autopilot
     return AutopilotConfig(
         instance=instance,
         start=scenario.vehicle.start,
         takeoff_alt_m=scenario.vehicle.altitude_m,
+        params=dict(spec.params),
+        rc=spec.rc,
+        failures=tuple(
+            Failure(f.kind, f.at_s, f.at_s + (f.duration_s or math.inf), f.level, f.mode)
+            for f in spec.failures
+        ),
         limits=scenario.vehicle.limits(),
     )
 
@@ -56,7 +68,9 @@ class Simulation:
         self.on_truth = on_truth
         self.scenario = scenario
         self.world = world
-        self.server = AutopilotServer(autopilot_config(scenario, options.instance))
+        self.server = AutopilotServer(
+            autopilot_config(scenario, options.instance), options.gcs_port
+        )
         self.sensor = Sensor(world, scenario.sensor)
         self.key = obstacle_key(options.prefix, options.vehicle, self.sensor.source)
         self.started_at = 0.0
@@ -123,11 +137,18 @@ async def run(path: Path, options: SimOptions) -> None:
         loop.add_signal_handler(sig, stop.set)
     async with Simulation(options, scenario, world) as sim:
         bind, peer = ports(options.instance)
+        gcs_bind, gcs_peer = gcs_ports(options.instance, options.gcs_port)
         listen = sim.options.zenoh.listen if sim.options.zenoh.mode != "client" else []
         print(f"scenario {scenario.name}: {path}", flush=True)
         print(
             f"autopilot: MAVLink on udp 127.0.0.1:{bind}, sending to 127.0.0.1:{peer}, "
             f"sysid {1 + options.instance} (MAVSDK: udpin://127.0.0.1:{peer})",
+            flush=True,
+        )
+        print(
+            f"ground station: MAVLink on udp 127.0.0.1:{gcs_bind}, sending to "
+            f"127.0.0.1:{gcs_peer} (QGroundControl, mavproxy.py --master=udpin:127.0.0.1:"
+            f"{gcs_peer})",
             flush=True,
         )
         print(

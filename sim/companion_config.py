@@ -5,8 +5,8 @@ from __future__ import annotations
 from typing import Any
 
 from companion.shell.config import CompanionConfig
-from sim.autopilot import ports
 from sim.scenario import Scenario
+from sim.udp_links import ports
 
 
 def companion_config(

@@ -49,6 +49,8 @@ from sim.world import World
 
 PHYSICS_DT_S = 0.01
 FLIGHT_MODES = {
+    px4.MANUAL: "MANUAL",
+    px4.ALTCTL: "ALTCTL",
     px4.OFFBOARD: "OFFBOARD",
     px4.HOLD: "HOLD",
     px4.TAKEOFF: "TAKEOFF",
@@ -74,6 +76,8 @@ class AutopilotLink:
 
     def __init__(self, stub: px4.Autopilot) -> None:
         self.stub = stub
+        self.fix = Telemetry.unknown()
+        """The last telemetry with a position in it (MAVSDK keeps the last one it heard)."""
 
     def perform(self, request: VehicleAction, now: float) -> ActionResult:
         def command(cmd: int, *params: float) -> int:
@@ -104,17 +108,31 @@ class AutopilotLink:
         self.stub.offboard_setpoint(VehicleSetpoint(sp.position, sp.velocity, sp.yaw), now)
 
     def telemetry(self, now: float) -> Telemetry:
-        s = self.stub.state
-        return Telemetry(
-            position=s.position.copy(),
-            velocity=s.velocity.copy(),
-            yaw=s.yaw,
-            armed=self.stub.armed,
-            flight_mode=FLIGHT_MODES[self.stub.mode],
-            in_air=self.stub.landed_state != mavlink.MAV_LANDED_STATE_ON_GROUND,
-            healthy=True,
+        """What MAVSDK would say now: the position only while the estimate is valid (PX4 stops
+        LOCAL_POSITION_NED without one), the latest warning the autopilot sent."""
+        stub, s = self.stub, self.stub.state
+        if stub.position_valid:
+            self.fix = replace(
+                self.fix,
+                position=s.position.copy(),
+                velocity=s.velocity.copy(),
+                yaw=s.yaw,
+                stamp_s=now,
+            )
+        warnings = [
+            (t, text) for t, level, text in stub.texts if level <= mavlink.MAV_SEVERITY_WARNING
+        ]
+        notice_stamp, notice = warnings[-1] if warnings else (-math.inf, "")
+        return replace(
+            self.fix,
+            armed=stub.armed,
+            flight_mode=FLIGHT_MODES[stub.mode],
+            in_air=stub.landed_state != mavlink.MAV_LANDED_STATE_ON_GROUND,
+            healthy=stub.prearm_ok and stub.position_valid,
             connected=True,
-            stamp_s=now,
+            battery=stub.battery,
+            notice=notice,
+            notice_stamp_s=notice_stamp,
         )
 
 
@@ -161,6 +179,7 @@ def fly(
     reports: list[tuple[float, int, Arrival]] = []  # a heap by arrival time
     samples: list[tuple[float, int, Telemetry]] = []
     seen = Telemetry.unknown()
+    seen_order = -1
     results: list[ActionResult] = []
     last_setpoint: Setpoint | None = None
     navigating_since = math.inf
@@ -197,6 +216,8 @@ def fly(
             elif now == clock.sample:
                 delay = timing.latency(rng, timing.telemetry_latency_s, timing.telemetry_jitter_s)
                 sample = link.telemetry(now)
+                if sample.stamp_s == now:  # a fresh position, stamped on arrival as the daemon does
+                    sample = replace(sample, stamp_s=now + delay)
                 heapq.heappush(samples, (now + delay, next(order), sample))
                 clock.sample = now + timing.telemetry_period_s  # scheduled only with a stream
             elif now == clock.brake:  # the stall guard: a brake instead of the stale setpoint
@@ -206,14 +227,13 @@ def fly(
                 clock.brake = math.inf
             else:
                 while samples and samples[0][0] <= now:
-                    _, _, sample = heapq.heappop(samples)
-                    if sample.stamp_s > seen.stamp_s:  # the newest sample that has arrived
-                        seen = sample
+                    _, sampled, sample = heapq.heappop(samples)
+                    if sampled > seen_order:  # the newest sample that has arrived
+                        seen, seen_order = sample, sampled
                 arrived = []
                 while reports and reports[0][0] <= now:
                     arrived.append(heapq.heappop(reports)[2])
                 telemetry = seen if timing.telemetry_period_s else link.telemetry(now)
-                telemetry = replace(telemetry, stamp_s=now)  # stamped on arrival, as the daemon
                 judge()
                 started = time.perf_counter()
                 out = core.step(TickInputs(telemetry, arrived, results=results), now)

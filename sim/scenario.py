@@ -18,6 +18,7 @@ from companion.core.polygon import ConvexPolygon
 from companion.errors import ConfigError, MapFormatError
 from companion.study.movingai import SCHEME, locate, parse_map
 from companion.tomlfile import read_toml
+from sim.px4_params import PARAMS, check
 from sim.vehicle import Limits
 from sim.world import Box, CellMap, Cylinder, Polygon, Shape, World
 
@@ -101,6 +102,40 @@ class SensorSpec(Spec):
     seed: int = Field(0, ge=0)
 
 
+class FailureSpec(Spec):
+    """A failure of the vehicle during the flight (``sim.autopilot.Failure``)."""
+
+    kind: Literal["gps", "rc", "battery", "arm", "mode"]
+    at_s: float = Field(ge=0, le=3600)
+    """When it starts, on the autopilot's clock (from the simulator's start) [s]."""
+    duration_s: float | None = Field(None, gt=0)
+    """How long it lasts (none: to the end of the flight) [s]."""
+    level: float = Field(0.06, ge=0, le=1)
+    """``battery``: the charge it reads from then on (a fraction)."""
+    mode: Literal["OFFBOARD", "HOLD", "POSCTL", "ALTCTL", "MANUAL", "RTL", "LAND"] = "OFFBOARD"
+    """``mode``: the mode a switch to is refused."""
+
+
+class AutopilotSpec(Spec):
+    """The autopilot stub: PX4 parameters at boot, a radio, failures."""
+
+    params: dict[str, float] = {}
+    rc: bool = False
+    """A radio link with a pilot not touching the sticks (MANUAL_CONTROL at 25 Hz)."""
+    failures: list[FailureSpec] = []
+
+    @field_validator("params")
+    @classmethod
+    def _known(cls, params: dict[str, float]) -> dict[str, float]:
+        for name, value in params.items():
+            if name not in PARAMS:
+                raise ValueError(f"{name} is not a PX4 parameter the stub honours")
+            why = check(name, value)
+            if why:
+                raise ValueError(why)
+        return params
+
+
 class Scenario(Spec):
     name: str = Field(min_length=1, max_length=64)
     time_limit_s: float = Field(gt=0, le=3600)
@@ -109,6 +144,7 @@ class Scenario(Spec):
     obstacles: list[ObstacleSpec] = []
     world: WorldSpec = WorldSpec()
     sensor: SensorSpec = SensorSpec()
+    autopilot: AutopilotSpec = AutopilotSpec()
 
 
 class ScenarioError(ConfigError):

@@ -8,84 +8,12 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
-from sim.autopilot import HOLD, LAND, OFFBOARD, RTL, Autopilot, AutopilotConfig
-
-GCS_SYSID, GCS_COMPID = 245, 190
-POSITION_ONLY = 0x9F8
-VELOCITY_ONLY = 0x9C7
-
-
-class Capture:
-    def __init__(self) -> None:
-        self.packets: list[bytes] = []
-
-    def write(self, packet: bytes) -> None:
-        self.packets.append(packet)
-
-    def messages(self) -> list[object]:
-        parser = mavlink.MAVLink(None)
-        out = [m for p in self.packets for m in (parser.parse_buffer(p) or [])]
-        self.packets.clear()
-        return out
-
-
-class Harness:
-    """An autopilot, a client's MAVLink encoder, and a clock that moves only when told."""
-
-    def __init__(self, **config: object) -> None:
-        self.out = Capture()
-        self.now = 100.0
-        self.ap = Autopilot(AutopilotConfig(**config), self.out, self.now)  # type: ignore[arg-type]
-        self.client = mavlink.MAVLink(None, srcSystem=GCS_SYSID, srcComponent=GCS_COMPID)
-
-    def send(self, message: object) -> None:
-        self.ap.receive(message.pack(self.client), self.now)  # type: ignore[attr-defined]
-
-    def command(self, command: int, *params: float) -> int:
-        p = list(params) + [math.nan] * (7 - len(params))
-        self.send(self.client.command_long_encode(1, 1, command, 0, *p))
-        (ack,) = [m for m in self.out.messages() if m.get_type() == "COMMAND_ACK"]
-        assert ack.command == command
-        assert (ack.target_system, ack.target_component) == (GCS_SYSID, GCS_COMPID)
-        return int(ack.result)
-
-    def setpoint(
-        self,
-        mask: int,
-        n: float = 0.0,
-        e: float = 0.0,
-        d: float = 0.0,
-        vn: float = 0.0,
-        ve: float = 0.0,
-        vd: float = 0.0,
-    ) -> None:
-        self.send(
-            self.client.set_position_target_local_ned_encode(
-                0, 1, 1, mavlink.MAV_FRAME_LOCAL_NED, mask, n, e, d, vn, ve, vd, 0, 0, 0, 0, 0
-            )
-        )
-
-    def run(self, seconds: float, stream: tuple[int, ...] | None = None) -> None:
-        """Advance the clock; with ``stream``, send that setpoint at 20 Hz meanwhile."""
-        end = self.now + seconds
-        for tick in range(round(seconds / 0.01)):  # the real server's loop period
-            self.now = round(self.now + 0.01, 6)
-            if stream is not None and tick % 5 == 0:
-                self.setpoint(*stream)
-            self.ap.advance(self.now)
-        self.now = end
-
-    def airborne(self) -> None:
-        assert self.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1) == 0
-        assert self.command(mavlink.MAV_CMD_NAV_TAKEOFF) == 0
-        self.run(8.0)
-        assert self.ap.mode == HOLD
-
-    def offboard(self, n: float, e: float) -> None:
-        target = (POSITION_ONLY, n, e, -self.ap.params["MIS_TAKEOFF_ALT"])
-        self.run(1.1, stream=target)
-        assert self.command(mavlink.MAV_CMD_DO_SET_MODE, 129, 6, 0) == 0
-        self.run(8.0, stream=target)
+from sim.autopilot import (
+    LAND,
+    OFFBOARD,
+    RTL,
+)
+from tests.stub_harness import POSITION_ONLY, Harness
 
 
 def test_takeoff_climbs_to_the_takeoff_altitude_then_holds() -> None:
@@ -95,7 +23,7 @@ def test_takeoff_climbs_to_the_takeoff_altitude_then_holds() -> None:
 
 
 def test_offboard_loss_falls_back_to_hold_after_com_of_loss_t() -> None:
-    h = Harness(offboard_loss_s=0.7)
+    h = Harness(params={"COM_OF_LOSS_T": 0.7})
     h.airborne()
     h.offboard(5.0, 0.0)
     assert h.ap.mode == OFFBOARD
@@ -106,16 +34,28 @@ def test_offboard_loss_falls_back_to_hold_after_com_of_loss_t() -> None:
     assert 0.7 <= when - last <= 0.7 + 0.02  # to the physics step
 
 
-def test_offboard_needs_a_warm_stream_and_an_armed_vehicle() -> None:
+def test_offboard_needs_a_setpoint_younger_than_com_of_loss_t_and_nothing_more() -> None:
+    """offboardCheck.cpp: one recent setpoint is enough (the canonical MAVSDK pattern), armed
+    or not; no setpoint, or one older than COM_OF_LOSS_T, is refused with a STATUSTEXT."""
+    h = Harness()
+    rejected = int(mavlink.MAV_RESULT_TEMPORARILY_REJECTED)
+    h.airborne()
+    assert h.command(mavlink.MAV_CMD_DO_SET_MODE, 157, 6, 0) == rejected  # no setpoint yet
+    assert "Switching to OFFBOARD is currently not possible" in h.said()
+    h.setpoint(POSITION_ONLY, 0.0, 0.0, -2.5)
+    h.run(1.2)
+    assert h.command(mavlink.MAV_CMD_DO_SET_MODE, 157, 6, 0) == rejected  # older than 1 s
+    h.setpoint(POSITION_ONLY, 0.0, 0.0, -2.5)
+    assert h.command(mavlink.MAV_CMD_DO_SET_MODE, 157, 6, 0) == 0  # one fresh one
+    assert h.ap.mode == OFFBOARD
+
+
+def test_offboard_is_allowed_disarmed_as_px4_allows_it() -> None:
     h = Harness()
     h.setpoint(POSITION_ONLY)
-    rejected = int(mavlink.MAV_RESULT_TEMPORARILY_REJECTED)
-    assert h.command(mavlink.MAV_CMD_DO_SET_MODE, 1, 6, 0) == rejected  # disarmed
-    h.airborne()
-    h.run(0.3, stream=(POSITION_ONLY, 0.0, 0.0, -2.5))
-    assert h.command(mavlink.MAV_CMD_DO_SET_MODE, 129, 6, 0) == rejected  # stream too young
-    h.run(0.8, stream=(POSITION_ONLY, 0.0, 0.0, -2.5))
-    assert h.command(mavlink.MAV_CMD_DO_SET_MODE, 129, 6, 0) == 0
+    assert h.command(mavlink.MAV_CMD_DO_SET_MODE, 1, 6, 0) == 0
+    assert h.ap.mode == OFFBOARD
+    assert not h.ap.armed
 
 
 def test_rtl_climbs_flies_home_and_lands() -> None:

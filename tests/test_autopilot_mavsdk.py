@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 from mavsdk.asyncio.plugins.offboard import OffboardError, PositionNedYaw, VelocityNedYaw
 
-from sim.autopilot import AutopilotConfig, AutopilotServer
+from sim.autopilot import AutopilotConfig
+from sim.udp_links import AutopilotServer
 from tests.aio import condition, drone, first, run
 
 ALTITUDE = 5.0
@@ -43,11 +44,9 @@ def test_a_whole_flight_with_telemetry_that_agrees_with_truth() -> None:
             assert truth.mode_name == (await tel.flight_mode()).name == "HOLD"
             assert truth.state.position[2] < -(ALTITUDE - 0.15)
 
-            # Offboard: refused without a stream, accepted after streaming for the warm-up.
+            # Offboard as the MAVSDK examples start it: one setpoint, then start (PX4's
+            # offboardCheck wants a setpoint younger than COM_OF_LOSS_T, nothing more).
             await off.set_position_ned(PositionNedYaw(1.0, -2.0, -ALTITUDE, 0.0))
-            await condition(lambda: truth.counters["setpoints"] > 0, 5)
-            began = truth.stream_since
-            await condition(lambda: truth.setpoint_time - began >= 1.05, 5)
             await off.start()
             await first(tel.subscribe_flight_mode(), lambda m: m.name == "OFFBOARD", 3)
             assert truth.mode_name == "OFFBOARD"
@@ -103,16 +102,18 @@ def test_a_whole_flight_with_telemetry_that_agrees_with_truth() -> None:
     run(flight(), timeout=90)
 
 
-def test_offboard_is_refused_without_a_recent_setpoint_stream() -> None:
+def test_offboard_is_refused_without_a_setpoint() -> None:
     async def refused() -> None:
         async with AutopilotServer(config(2)) as server, drone(2) as d:
             await take_off(d, server)
-            await d.offboard.set_position_ned(PositionNedYaw(1.0, -2.0, -ALTITUDE, 0.0))
             with pytest.raises(OffboardError) as refusal:
-                await d.offboard.start()  # the stream has run for milliseconds only
-            assert refusal.value.result.name == "COMMAND_DENIED"  # TEMPORARILY_REJECTED surfaces so
-            assert server.autopilot.mode_name == "HOLD"
-            assert server.autopilot.counters["offboard_refused"] >= 1
+                await d.offboard.start()  # MAVSDK's own check: no setpoint was ever set
+            assert refusal.value.result.name == "NO_SETPOINT_SET"
+            ap = server.autopilot
+            rejected = ap.command(176, (157, 6, 0, 0, 0, 0, 0), ap.time)  # DO_SET_MODE OFFBOARD
+            assert rejected == 1  # MAV_RESULT_TEMPORARILY_REJECTED: no offboard signal
+            assert ap.mode_name == "HOLD"
+            assert ap.counters["offboard_refused"] == 1
 
     run(refused(), timeout=60)
 

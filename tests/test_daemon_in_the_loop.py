@@ -11,7 +11,8 @@ import numpy as np
 
 from companion.core.mission import Mode
 from companion.shell.zenoh_session import open_session
-from sim.autopilot import HOLD, ports
+from sim.autopilot import HOLD
+from sim.udp_links import ports
 from tests.aio import condition, run
 from tests.flying import flying, navigating
 from tests.zenoh_helpers import client_config

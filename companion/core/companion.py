@@ -29,7 +29,7 @@ from companion.core.perception import Perception
 from companion.core.pipeline import Pipeline, Tick
 from companion.core.record import TickRecord, tick_record
 from companion.core.tracker import Tracker
-from companion.core.types import Setpoint, Telemetry, TrackEstimate
+from companion.core.types import Setpoint, Telemetry, TrackEstimate, Vector3
 from companion.core.wire import ObstacleReport
 
 POSE_HISTORY = 400
@@ -40,6 +40,12 @@ ACKS_KEPT = 10
 STALL_MEMORY_S = 3.0
 """An OFFBOARD loss this soon after the companion's own stall is blamed on the stall (PX4
 notices a silent offboard stream after ``COM_OF_LOSS_T``, 1 s by default)."""
+NOTICE_MEMORY_S = 3.0
+"""An OFFBOARD loss this soon after an autopilot warning is the autopilot's failsafe."""
+PILOT_MODES = {"MANUAL", "ALTCTL", "POSCTL", "STABILIZED", "ACRO"}
+"""Modes flown by the pilot's sticks: leaving OFFBOARD for one is the pilot's doing."""
+RETRY_S = {Action.ARM: 5.0, Action.START_OFFBOARD: 1.0}
+"""After the autopilot refuses, ask again no sooner than this [s]."""
 
 
 @dataclass(frozen=True)
@@ -167,6 +173,12 @@ class Companion:
         self.offboard_since: float | None = None
         self.in_flight: set[Action] = set()
         """Actions asked of the autopilot whose result has not come back."""
+        self.refused_at: dict[Action, float] = {}
+        """When the autopilot last refused each action."""
+        self.brake_at: Vector3 | None = None
+        """Where the companion stopped flying the vehicle itself: braked to until the autopilot
+        confirms the mode it was asked for (MAVSDK would re-send the last plan setpoint)."""
+        self.notice_stamp = -math.inf
         self.local_goal: tuple[float, float] | None = None
         self.reasons: tuple[str, ...] = ()
         self.last_status = -math.inf
@@ -187,7 +199,7 @@ class Companion:
         self.telemetry = inputs.telemetry
         self.poses.add(inputs.telemetry)
         for result in inputs.results:
-            self._result(result)
+            self._result(result, now)
         for source in inputs.sources_lost:
             self.perception.drop_source(source)
             self.counters["sources_dropped"] += 1
@@ -200,9 +212,14 @@ class Companion:
         setpoint = tick.setpoint if tick is not None else None
         if setpoint is not None:
             actions += self._offboard_request(now)
+        else:
+            setpoint = self._brake(before.mode)
         changes: tuple[str, ...] = ()
+        if inputs.telemetry.notice_stamp_s > self.notice_stamp:
+            self.notice_stamp = inputs.telemetry.notice_stamp_s
+            changes += (f"autopilot says: {inputs.telemetry.notice}",)
         if self.mission.mode != before.mode:
-            changes = (f"{before.mode} -> {self.mission.mode}: {self.mission.reason}",)
+            changes += (f"{before.mode} -> {self.mission.mode}: {self.mission.reason}",)
         return TickOutputs(
             setpoint,
             tuple(actions),
@@ -267,12 +284,24 @@ class Companion:
         self.counters["commands_rejected"] += 1
         return ack | {"accepted": False, "why": why}
 
-    def _result(self, result: ActionResult) -> None:
+    def _result(self, result: ActionResult, now: float) -> None:
         self.in_flight.discard(result.action)
         if result.ok:
             self.counters[f"action_{result.action.value}"] += 1
         else:
             self.counters["action_failed"] += 1
+            self.refused_at[result.action] = now
+
+    def _brake(self, before: Mode) -> Setpoint | None:
+        """A brake where the companion stopped flying, while the autopilot is still in OFFBOARD
+        after the companion left its offboard states (hold, goal reached, position lost)."""
+        tel = self.telemetry
+        if before in OFFBOARD_MODES and self.mission.mode not in OFFBOARD_MODES:
+            self.brake_at = tel.position.copy() if tel.has_position else None
+        if self.brake_at is None or tel.flight_mode != "OFFBOARD" or not tel.connected:
+            self.brake_at = None
+            return None
+        return Setpoint.brake(self.brake_at, tel.yaw)
 
     def _mission_inputs(self, now: float) -> Inputs:
         tel = self.telemetry
@@ -288,6 +317,11 @@ class Companion:
             data_lost=now - self.last_data_stamp > self.config.staleness.hold_after_s,
             command=self._take_pending(),
             stalled=now - self.stalled_at <= STALL_MEMORY_S,
+            position_lost=now - tel.stamp_s > self.config.staleness.position_timeout_s,
+            failsafe=now - tel.notice_stamp_s <= NOTICE_MEMORY_S
+            and tel.flight_mode not in PILOT_MODES,
+            arm_refused=self.refused_at.get(Action.ARM) == now,
+            arm_backoff=now - self.refused_at.get(Action.ARM, -math.inf) < RETRY_S[Action.ARM],
         )
 
     def _take_pending(self) -> str | None:
@@ -313,7 +347,8 @@ class Companion:
             self.offboard_since = None
             return []
         warm = now - self.offboard_since >= self.config.control.offboard_warmup_s
-        if not warm or self.in_flight:
+        refused = self.refused_at.get(Action.START_OFFBOARD, -math.inf)
+        if not warm or self.in_flight or now - refused < RETRY_S[Action.START_OFFBOARD]:
             return []
         self.in_flight.add(Action.START_OFFBOARD)
         return [VehicleAction(Action.START_OFFBOARD)]
@@ -361,6 +396,8 @@ class Companion:
             "local_goal": self.local_goal,
             "position": [round(float(v), 3) for v in tel.position] if tel.has_position else None,
             "flight_mode": tel.flight_mode,
+            "battery": round(tel.battery, 3) if math.isfinite(tel.battery) else None,
+            "autopilot_says": tel.notice or None,
             "obstacle_data_age_s": round(now - self.last_data_stamp, 3)
             if math.isfinite(self.last_data_stamp)
             else None,

@@ -4,10 +4,13 @@
 with ``failsafe_hold`` reachable from every flying state. Start-up never arms by itself unless
 ``auto_arm`` is configured, and never without fresh obstacle data. When the autopilot leaves
 OFFBOARD (the pilot, or its own failsafe) the daemon does not fight it: it holds off
-(``holding``) and re-enters only on a ``resume`` command; the reason says whose doing it was,
-``pilot_override``, or ``companion_stall`` when the companion's own ticks had stopped just
-before (the autopilot's offboard-loss failsafe). Each step returns the new state, the reason
-for a change, and the actions the shell must take.
+(``holding``) and re-enters only on a ``resume`` command; the reason says whose doing it was:
+``pilot_override``, ``autopilot_failsafe`` (it has just warned, and chose a mode the pilot's
+sticks do not fly), or ``companion_stall`` when the companion's own ticks had stopped just
+before (the autopilot's offboard-loss failsafe). A lost position estimate brakes and holds
+(``position_lost``): no flying on old information. A refused arm goes back to ``ready``, and
+``auto_arm`` tries again only after a pause. Each step returns the new state, the reason for a
+change, and the actions the shell must take.
 """
 
 from __future__ import annotations
@@ -59,6 +62,14 @@ class Inputs:
     """``hold``, ``land``, ``resume`` or ``goal`` (a new goal arrived)."""
     stalled: bool = False
     """The companion's own ticks stopped for longer than the stall limit, recently."""
+    position_lost: bool = False
+    """No position has arrived for longer than the position timeout."""
+    failsafe: bool = False
+    """The autopilot warned just now, and is in a mode of its own (not the pilot's sticks)."""
+    arm_refused: bool = False
+    """The autopilot refused to arm this tick..."""
+    arm_backoff: bool = False
+    """...or did so recently: wait before asking again."""
 
 
 @dataclass(frozen=True)
@@ -101,11 +112,19 @@ def step(m: Mission, i: Inputs) -> tuple[Mission, list[Action]]:
     if i.command == "hold" and m.mode in FLYING and m.mode != Mode.LANDING:
         return _to(m, Mode.HOLDING, "hold command", False), [Action.HOLD]
 
+    if m.mode in OFFBOARD_MODES and i.position_lost:
+        return _to(m, Mode.HOLDING, "position_lost", False), [Action.HOLD]
     if m.mode in OFFBOARD_MODES and m.offboard_requested:
         if i.offboard and not m.offboard_active:
             m = replace(m, offboard_active=True)
         elif m.offboard_active and not i.offboard and i.in_air:
-            reason = "companion_stall" if i.stalled else "pilot_override"
+            reason = (
+                "companion_stall"
+                if i.stalled
+                else "autopilot_failsafe"
+                if i.failsafe
+                else "pilot_override"
+            )
             return _to(m, Mode.HOLDING, reason, False), []
 
     if m.mode == Mode.READY:
@@ -114,11 +133,15 @@ def step(m: Mission, i: Inputs) -> tuple[Mission, list[Action]]:
         if m.auto_arm and i.goal_set and i.healthy:
             if i.data_lost:
                 return _to(m, Mode.READY, "waiting for fresh obstacle data before arming"), []
+            if i.arm_backoff:
+                return m, []
             return _to(m, Mode.ARMING, "auto_arm with a goal"), [Action.ARM]
         return m, []
     if m.mode == Mode.ARMING:
         if i.armed:
             return _to(m, Mode.TAKEOFF, "armed"), [Action.TAKEOFF]
+        if i.arm_refused:
+            return _to(m, Mode.READY, "arm_refused"), []
         return m, []
     if m.mode == Mode.TAKEOFF:
         if i.altitude_m >= m.altitude_m - 0.3:

@@ -33,6 +33,9 @@ class StalenessConfig(Section):
     slow_after_s: float = Field(0.5, gt=0, description="older data halves the speed [s]")
     hold_after_s: float = Field(1.0, gt=0, description="older data brakes and holds [s]")
     slow_factor: float = Field(0.5, gt=0, le=1, description="speed kept while stale [-]")
+    position_timeout_s: float = Field(
+        0.5, gt=0, le=10, description="no position for this long brakes and holds [s]"
+    )
 
 
 @dataclass(frozen=True)

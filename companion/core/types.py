@@ -56,6 +56,13 @@ class Telemetry:
     healthy: bool
     connected: bool
     stamp_s: float = -math.inf
+    """When the last position arrived (a lost estimate stops it)."""
+    battery: float = math.nan
+    """The charge left, a fraction; NaN until said."""
+    notice: str = ""
+    """The autopilot's latest warning (a STATUSTEXT at WARNING or worse)..."""
+    notice_stamp_s: float = -math.inf
+    """...and when it arrived."""
 
     @classmethod
     def unknown(cls) -> Telemetry:

@@ -22,7 +22,7 @@ import numpy as np
 from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
 from mavsdk.asyncio.plugins.action import ActionAsync
 from mavsdk.asyncio.plugins.offboard import OffboardAsync, PositionNedYaw, VelocityNedYaw
-from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
+from mavsdk.asyncio.plugins.telemetry import StatusTextType, TelemetryAsync
 
 from companion.core.companion import VehicleAction
 from companion.core.mission import Action
@@ -31,6 +31,8 @@ from companion.errors import LinkError
 
 DISCOVERY_PERIOD_S = 0.1
 """How often the systems MAVSDK has heard are looked through for ours, until it appears."""
+WARNING = StatusTextType.WARNING.value
+"""The STATUSTEXT severity from which the autopilot's words are a notice to act on."""
 WATCH_PERIOD_S = 1.0
 """How often, once flying, the systems heard are looked through for strangers (on status)."""
 
@@ -128,6 +130,13 @@ class VehicleLink:
         def connection(up: bool) -> None:
             update(connected=up)
 
+        def battery(b: Any) -> None:
+            update(battery=b.remaining_percent / 100)
+
+        def notice(text: Any) -> None:
+            if text.type.value >= WARNING:
+                update(notice=text.text[:200], notice_stamp_s=self.clock())
+
         async with asyncio.TaskGroup() as group:
             for stream, apply in (
                 (t.subscribe_position_velocity_ned(), position),
@@ -137,6 +146,8 @@ class VehicleLink:
                 (t.subscribe_in_air(), in_air),
                 (t.subscribe_health(), health),
                 (self.system.is_connected_state(), connection),
+                (t.subscribe_battery(), battery),
+                (t.subscribe_status_text(), notice),
             ):
                 group.create_task(_follow(stream, apply))
             group.create_task(self._watch_others())
