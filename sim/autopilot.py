@@ -244,7 +244,8 @@ class Autopilot:
 
     def _link(self, sink: Sink, intervals: dict[int, float], now: float) -> Link:
         mav = mavlink.MAVLink(sink, srcSystem=self.config.sysid, srcComponent=1)
-        return Link(mav, dict(intervals), intervals, dict.fromkeys(intervals, now))
+        due = {m: now if math.isfinite(i) else math.inf for m, i in intervals.items()}
+        return Link(mav, dict(intervals), intervals, due)
 
     # -- what the outside sees -------------------------------------------------------------
 

@@ -26,6 +26,7 @@ from companion.shell.zenoh_session import ZenohConfig, free_local_port
 from sim.app import SimOptions, Simulation
 from sim.companion_config import companion_config
 from sim.scenario import STARTUP_S, Scenario
+from sim.udp_links import GCS_PORT
 from sim.world import World
 
 
@@ -110,14 +111,16 @@ async def flying(
     instance: int = 0,
     log: FlightLogWriter | None = None,
     on_tick: Callable[[TickRecord], None] | None = None,
+    gcs_port: int = GCS_PORT,
     **sections: Any,
 ) -> AsyncIterator[Flying]:
     """The simulator for ``scenario`` and the daemon flying it, until the block ends.
 
-    ``sections`` override the companion's configuration (``navigator={"cruise_speed_mps": 1}``).
+    ``gcs_port``: where the autopilot's ground-station link sends. ``sections`` override the
+    companion's configuration (``navigator={"cruise_speed_mps": 1}``).
     """
     endpoint = f"tcp/127.0.0.1:{free_local_port()}"
-    options = SimOptions(instance, ZenohConfig(listen=[endpoint]))
+    options = SimOptions(instance, ZenohConfig(listen=[endpoint]), gcs_port=gcs_port)
     thread = SimThread(options, scenario, world, log.truth if log is not None else None)
     with thread as sim:
 

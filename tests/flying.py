@@ -12,17 +12,27 @@ from typing import Any
 from companion.core.mission import Mode
 from sim import flight, realtime
 from sim.realtime import Flying
-from sim.scenario import Scenario, load, resolve
+from sim.scenario import AutopilotSpec, Scenario, load, resolve
 from sim.suite import TARGET_STALL_S
 from sim.summary import Summary, summarize
+from sim.udp_links import GCS_PORT
 from tests.aio import condition
 
 
 @contextlib.asynccontextmanager
-async def flying(name: str, instance: int, **sections: Any) -> AsyncIterator[Flying]:
-    """The simulator for shipped scenario ``name`` and the daemon flying it."""
+async def flying(
+    name: str,
+    instance: int,
+    autopilot: dict[str, Any] | None = None,
+    gcs_port: int = GCS_PORT,
+    **sections: Any,
+) -> AsyncIterator[Flying]:
+    """The simulator for shipped scenario ``name`` (with ``autopilot`` as its ``[autopilot]``
+    section) and the daemon flying it."""
     scenario, world = load(resolve(name))
-    async with realtime.flying(scenario, world, instance, **sections) as f:
+    if autopilot is not None:
+        scenario = scenario.model_copy(update={"autopilot": AutopilotSpec(**autopilot)})
+    async with realtime.flying(scenario, world, instance, gcs_port=gcs_port, **sections) as f:
         yield f
 
 

@@ -8,6 +8,7 @@ import threading
 import time
 
 import numpy as np
+from pymavlink.dialects.v20 import common as mavlink
 
 from companion.core.mission import Mode
 from companion.shell.zenoh_session import open_session
@@ -15,6 +16,7 @@ from sim.autopilot import HOLD
 from sim.udp_links import ports
 from tests.aio import condition, run
 from tests.flying import flying, navigating
+from tests.ground_station import GroundStation
 from tests.zenoh_helpers import client_config
 
 
@@ -163,3 +165,97 @@ def test_a_heartbeat_from_another_system_first_never_takes_the_link() -> None:
                 await condition(lambda: f.daemon.status()["shell"]["ignored_systems"] == [42], 3)
 
     run(rogue_first(), timeout=120)
+
+
+def test_a_pilot_taking_over_in_posctl_stops_the_stream_until_resume() -> None:
+    """A ground station on the GCS link: sticks, POSCTL mid-flight, flies it away, resume."""
+
+    async def takeover() -> None:
+        with GroundStation() as gs:
+            async with flying("u-trap", 40, gcs_port=gs.port) as f:
+                gs.connect(40)
+                await navigating(f, speed=1.0)
+                d, ap, loop = f.daemon, f.truth, asyncio.get_running_loop()
+                gs.sticks = (0, 0, 500, 0)
+                await condition(lambda: ap.rc_present, 3.0)
+                set_mode = mavlink.MAV_CMD_DO_SET_MODE
+                assert await loop.run_in_executor(None, gs.command, set_mode, 217, 3, 0) == 0
+                await condition(lambda: d.core.mission.mode == Mode.HOLDING, 3.0)
+                assert d.core.mission.reason == "pilot_override"
+                took_over, sent = ap.time, d.counters["setpoints"]
+                gs.sticks = (0, 1000, 500, 0)  # full right: the pilot flies it east
+                start = ap.state.position.copy()
+                until = loop.time() + 2.0
+                await condition(lambda: loop.time() >= until, 3.0)
+                assert ap.state.position[1] - start[1] > 2.0
+                gs.sticks = (0, 0, 500, 0)
+                late = [sp for t, sp in list(ap.setpoint_log) if t > took_over + 0.5]
+                assert all(np.allclose(sp.velocity, 0.0) for sp in late)  # MAVSDK re-sends a brake
+                assert d.counters["setpoints"] == sent  # the companion itself sent nothing more
+                assert ap.mode_name == "POSCTL"
+                session = await loop.run_in_executor(
+                    None, open_session, client_config(int(f.endpoint.rsplit(":", 1)[1]))
+                )
+                try:
+                    await condition(
+                        lambda: _put_resume(session, d) or d.core.mission.mode == Mode.NAVIGATING,
+                        10.0,
+                        every=0.2,
+                    )
+                finally:
+                    session.close()
+                await condition(lambda: ap.mode_name == "OFFBOARD", 5.0)
+
+    run(takeover(), timeout=120)
+
+
+def test_a_low_battery_return_is_noticed_and_named() -> None:
+    """SITL's battery drains to critical mid-flight; COM_LOW_BAT_ACT 3 returns the vehicle."""
+    autopilot = {"params": {"COM_LOW_BAT_ACT": 3, "SIM_BAT_DRAIN": 14.0, "SIM_BAT_MIN_PCT": 0}}
+
+    async def battery() -> None:
+        async with flying("u-trap", 41, autopilot=autopilot) as f:
+            d, ap = f.daemon, f.truth
+            await navigating(f, speed=0.5)
+            await condition(lambda: d.core.mission.mode == Mode.HOLDING, 20.0)
+            assert d.core.mission.reason == "autopilot_failsafe"
+            status = d.core.status(d.clock())
+            assert "battery" in status["autopilot_says"]
+            assert status["battery"] < 0.2  # BATTERY_STATUS comes at 0.5 Hz: a little behind
+            await condition(lambda: ap.mode_name in ("RTL", "LAND"), 8.0)
+            starts = d.core.counters["action_start_offboard"]
+            until = ap.time + 2.0
+            await condition(lambda: ap.time >= until, 3.0)
+            assert d.core.counters["action_start_offboard"] == starts  # it did not fight it
+
+    run(battery(), timeout=120)
+
+
+def test_a_lost_position_brakes_and_holds() -> None:
+    """GPS off through MAV_CMD_INJECT_FAILURE from the ground station, as on a PX4 SITL."""
+
+    async def gps() -> None:
+        with GroundStation() as gs:
+            autopilot = {"params": {"SYS_FAILURE_EN": 1}}
+            async with flying("u-trap", 42, autopilot=autopilot, gcs_port=gs.port) as f:
+                gs.connect(42)
+                d, ap, loop = f.daemon, f.truth, asyncio.get_running_loop()
+                await navigating(f, speed=1.0)
+                inject = mavlink.MAV_CMD_INJECT_FAILURE
+                gps_unit, off = mavlink.FAILURE_UNIT_SENSOR_GPS, mavlink.FAILURE_TYPE_OFF
+                assert await loop.run_in_executor(None, gs.command, inject, gps_unit, off) == 0
+                lost = ap.time
+                await condition(lambda: d.core.mission.mode == Mode.HOLDING, 2.0)
+                assert d.core.mission.reason == "position_lost"
+                assert ap.time - lost < 1.0
+                await condition(lambda: ap.mode_name == "LAND", 3.0)  # PX4's own failsafe
+                after = [sp for t, sp in list(ap.setpoint_log) if t > lost + 0.7]
+                assert after  # it braked while the autopilot was still in OFFBOARD
+                assert all(np.allclose(sp.velocity, 0.0) for sp in after)
+                ok = mavlink.FAILURE_TYPE_OK
+                assert await loop.run_in_executor(None, gs.command, inject, gps_unit, ok) == 0
+                until = ap.time + 2.0
+                await condition(lambda: ap.time >= until, 3.0)
+                assert d.core.mission.mode in (Mode.HOLDING, Mode.LANDED)  # never resumed alone
+
+    run(gps(), timeout=120)

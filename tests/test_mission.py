@@ -93,3 +93,45 @@ def test_land_lands_and_ends_landed() -> None:
 def test_the_link_regained_in_flight_holds() -> None:
     m, _ = step(Mission(mode=Mode.WAITING_FOR_LINK), replace(CALM, armed=True, in_air=True))
     assert (m.mode, m.reason) == (Mode.HOLDING, "link regained in flight")
+
+
+def test_a_refused_arm_goes_back_to_ready_and_waits_out_the_backoff() -> None:
+    m, actions = run(Mission(auto_arm=True), CALM, CALM)
+    assert (m.mode, actions) == (Mode.ARMING, [Action.ARM])
+    m, actions = run(m, replace(CALM, arm_refused=True, arm_backoff=True))
+    assert (m.mode, m.reason) == (Mode.READY, "arm_refused")
+    m, actions = run(m, replace(CALM, arm_backoff=True), replace(CALM, arm_backoff=True))
+    assert (m.mode, actions) == (Mode.READY, [])
+    m, actions = run(m, CALM)
+    assert (m.mode, actions) == (Mode.ARMING, [Action.ARM])
+
+
+FLYING_OFFBOARD = replace(CALM, armed=True, in_air=True, offboard=True, altitude_m=5.0)
+
+
+def navigating() -> Mission:
+    m = Mission(mode=Mode.NAVIGATING, offboard_requested=True)
+    return run(m, FLYING_OFFBOARD)[0]
+
+
+def test_a_lost_position_brakes_into_holding_and_asks_the_autopilot_to_hold() -> None:
+    m, actions = run(navigating(), replace(FLYING_OFFBOARD, position_lost=True))
+    assert (m.mode, m.reason, actions) == (Mode.HOLDING, "position_lost", [Action.HOLD])
+    m, actions = run(m, FLYING_OFFBOARD)  # the position is back: still holding
+    assert m.mode == Mode.HOLDING
+
+
+@pytest.mark.parametrize(
+    ("failsafe", "stalled", "reason"),
+    [
+        (False, False, "pilot_override"),
+        (True, False, "autopilot_failsafe"),
+        (True, True, "companion_stall"),
+    ],
+)
+def test_leaving_offboard_is_blamed_on_whoever_did_it(
+    failsafe: bool, stalled: bool, reason: str
+) -> None:
+    left = replace(FLYING_OFFBOARD, offboard=False, failsafe=failsafe, stalled=stalled)
+    m, actions = run(navigating(), left)
+    assert (m.mode, m.reason, actions) == (Mode.HOLDING, reason, [])

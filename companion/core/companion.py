@@ -293,12 +293,17 @@ class Companion:
             self.refused_at[result.action] = now
 
     def _brake(self, before: Mode) -> Setpoint | None:
-        """A brake where the companion stopped flying, while the autopilot is still in OFFBOARD
-        after the companion left its offboard states (hold, goal reached, position lost)."""
+        """A brake where the companion stopped flying: once on leaving its offboard states (the
+        setpoint MAVSDK goes on re-sending is then a brake, not the last plan, whatever mode the
+        autopilot is in), and every tick while the autopilot still reports OFFBOARD (until the
+        HOLD asked for is confirmed, or the autopilot's failsafe takes over)."""
         tel = self.telemetry
-        if before in OFFBOARD_MODES and self.mission.mode not in OFFBOARD_MODES:
+        leaving = before in OFFBOARD_MODES and self.mission.mode not in OFFBOARD_MODES
+        if leaving:
             self.brake_at = tel.position.copy() if tel.has_position else None
-        if self.brake_at is None or tel.flight_mode != "OFFBOARD" or not tel.connected:
+        if self.brake_at is None or not tel.connected:
+            return None
+        if not (leaving or tel.flight_mode == "OFFBOARD"):
             self.brake_at = None
             return None
         return Setpoint.brake(self.brake_at, tel.yaw)
@@ -430,6 +435,7 @@ class Companion:
         return tick_record(
             now - self.record_epoch_s,
             self.mission.mode.value,
+            self.mission.reason,
             tel.position,
             tel.velocity,
             sent,

@@ -49,6 +49,7 @@ class TickRecord(Record):
     kind: Literal["tick"] = "tick"
     t: float
     state: str = Field(description="the mission state (companion/mission.py Mode)")
+    why: str = Field("", description="the reason for the last change of mission state")
     position: Vector3 | None = Field(description="the vehicle as the companion knew it, NED [m]")
     velocity: Vector3 | None = Field(description="null until the autopilot has said")
     setpoint: SetpointRecord | None = Field(description="what was sent; null when none was")
@@ -84,6 +85,7 @@ def _v(values: npt.ArrayLike) -> Any:
 def tick_record(
     t: float,
     state: str,
+    why: str,
     position: npt.ArrayLike,
     velocity: npt.ArrayLike,
     sent: Setpoint | None,
@@ -98,6 +100,7 @@ def tick_record(
     return TickRecord.model_construct(
         t=round(t, 4),
         state=state,
+        why=why,
         position=_v(position),
         velocity=_v(velocity),
         setpoint=SetpointRecord.model_construct(
