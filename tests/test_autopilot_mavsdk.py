@@ -50,7 +50,7 @@ def test_a_whole_flight_with_telemetry_that_agrees_with_truth() -> None:
             await off.start()
             await first(tel.subscribe_flight_mode(), lambda m: m.name == "OFFBOARD", 3)
             assert truth.mode_name == "OFFBOARD"
-            assert (await tel.landed_state()).name == "IN_AIR"
+            await first(tel.subscribe_landed_state(), lambda s: s.name == "IN_AIR", 2)  # 5 Hz
 
             target = np.array([7.0, 2.0, -ALTITUDE])
             await off.set_position_ned(PositionNedYaw(*target, 90.0))

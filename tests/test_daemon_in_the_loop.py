@@ -13,6 +13,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from companion.core.mission import Mode
 from companion.shell.zenoh_session import open_session
 from sim.autopilot import HOLD
+from sim.realtime import Flying
 from sim.udp_links import ports
 from tests.aio import condition, run
 from tests.flying import flying, navigating
@@ -101,25 +102,27 @@ def test_the_pilots_hold_is_respected_until_a_resume_command() -> None:
             await condition(lambda: loop.time() >= until or ap.mode != HOLD, 3.0)
             assert ap.mode == HOLD  # the daemon did not fight it
             assert d.core.counters["action_start_offboard"] == requests
-            session = await loop.run_in_executor(
-                None, open_session, client_config(int(f.endpoint.rsplit(":", 1)[1]))
-            )
-            try:
-                await condition(
-                    lambda: _put_resume(session, d) or d.core.mission.mode == Mode.NAVIGATING,
-                    10.0,
-                    every=0.2,
-                )
-            finally:
-                session.close()
-            await condition(lambda: ap.mode_name == "OFFBOARD", 5.0)
+            await resume(f)
 
     run(pilot(), timeout=120)
 
 
-def _put_resume(session: object, daemon: object) -> bool:
-    session.put(f"{daemon.keys.prefix}/{daemon.keys.vehicle}/cmd/gcs/resume", b"{}")  # type: ignore[attr-defined]
-    return False
+async def resume(f: Flying) -> None:
+    """The operator's ``resume`` over Zenoh, until the daemon navigates and the autopilot is in
+    OFFBOARD again."""
+    d, loop = f.daemon, asyncio.get_running_loop()
+    port = int(f.endpoint.rsplit(":", 1)[1])
+    session = await loop.run_in_executor(None, open_session, client_config(port))
+    key = f"{d.keys.prefix}/{d.keys.vehicle}/cmd/gcs/resume"
+    try:
+        await condition(
+            lambda: session.put(key, b"{}") or d.core.mission.mode == Mode.NAVIGATING,
+            10.0,
+            every=0.2,
+        )
+    finally:
+        session.close()
+    await condition(lambda: f.truth.mode_name == "OFFBOARD", 5.0)
 
 
 class RogueAutopilot:
@@ -193,18 +196,7 @@ def test_a_pilot_taking_over_in_posctl_stops_the_stream_until_resume() -> None:
                 assert all(np.allclose(sp.velocity, 0.0) for sp in late)  # MAVSDK re-sends a brake
                 assert d.counters["setpoints"] == sent  # the companion itself sent nothing more
                 assert ap.mode_name == "POSCTL"
-                session = await loop.run_in_executor(
-                    None, open_session, client_config(int(f.endpoint.rsplit(":", 1)[1]))
-                )
-                try:
-                    await condition(
-                        lambda: _put_resume(session, d) or d.core.mission.mode == Mode.NAVIGATING,
-                        10.0,
-                        every=0.2,
-                    )
-                finally:
-                    session.close()
-                await condition(lambda: ap.mode_name == "OFFBOARD", 5.0)
+                await resume(f)
 
     run(takeover(), timeout=120)
 
