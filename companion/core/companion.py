@@ -301,9 +301,11 @@ class Companion:
         leaving = before in OFFBOARD_MODES and self.mission.mode not in OFFBOARD_MODES
         if leaving:
             self.brake_at = tel.position.copy() if tel.has_position else None
-        if self.brake_at is None or not tel.connected:
-            return None
-        if not (leaving or tel.flight_mode == "OFFBOARD"):
+        if (
+            self.brake_at is None
+            or not tel.connected
+            or not (leaving or tel.flight_mode == "OFFBOARD")
+        ):
             self.brake_at = None
             return None
         return Setpoint.brake(self.brake_at, tel.yaw)
