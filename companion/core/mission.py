@@ -112,8 +112,6 @@ def step(m: Mission, i: Inputs) -> tuple[Mission, list[Action]]:
     if i.command == "hold" and m.mode in FLYING and m.mode != Mode.LANDING:
         return _to(m, Mode.HOLDING, "hold command", False), [Action.HOLD]
 
-    if m.mode in OFFBOARD_MODES and i.position_lost:
-        return _to(m, Mode.HOLDING, "position_lost", False), [Action.HOLD]
     if m.mode in OFFBOARD_MODES and m.offboard_requested:
         if i.offboard and not m.offboard_active:
             m = replace(m, offboard_active=True)
@@ -126,6 +124,8 @@ def step(m: Mission, i: Inputs) -> tuple[Mission, list[Action]]:
                 else "pilot_override"
             )
             return _to(m, Mode.HOLDING, reason, False), []
+    if m.mode in OFFBOARD_MODES and i.position_lost:
+        return _to(m, Mode.HOLDING, "position_lost", False), [Action.HOLD]
 
     if m.mode == Mode.READY:
         if i.in_air and i.goal_set and i.command in ("resume", "goal"):
