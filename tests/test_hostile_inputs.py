@@ -31,9 +31,10 @@ def report(source: str = "lidar", seq: int = 0, stamp: float = NOW, objects: int
     return ObstacleReport(source=source, seq=seq, stamp_s=stamp, objects=found).to_json()
 
 
-def flying() -> Telemetry:
+def flying(at: float = 0.0) -> Telemetry:
+    """In the air in OFFBOARD, its position arrived ``at``."""
     return Telemetry(
-        np.array([0.0, 0.0, -5.0]), np.zeros(3), 0.0, True, "OFFBOARD", True, True, True, 0.0
+        np.array([0.0, 0.0, -5.0]), np.zeros(3), 0.0, True, "OFFBOARD", True, True, True, at
     )
 
 
@@ -257,8 +258,8 @@ def test_offboard_lost_while_ticking_is_the_pilot() -> None:
     core = navigating()
     core.mission = dataclasses.replace(core.mission, offboard_requested=True, offboard_active=True)
     for k in range(100):
-        core.step(TickInputs(flying()), 0.05 * k)
-    held = Telemetry(**{**flying().__dict__, "flight_mode": "POSCTL"})
+        core.step(TickInputs(flying(0.05 * k)), 0.05 * k)  # positions keep arriving
+    held = Telemetry(**{**flying(5.0).__dict__, "flight_mode": "POSCTL"})
     core.step(TickInputs(held), 5.0)
     assert core.mission.reason == "pilot_override"
 
