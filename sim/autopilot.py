@@ -151,8 +151,6 @@ class AutopilotConfig:
             "MAV_SYS_ID": self.sysid,
         }
         for name, value in self.params.items():
-            if name not in px4_params.PARAMS:
-                raise ValueError(f"unknown PX4 parameter {name!r}")
             why = px4_params.check(name, value)
             if why:
                 raise ValueError(why)
@@ -178,9 +176,6 @@ class Sticks:
     roll: float = 0.0
     throttle: float = 0.0
     yaw: float = 0.0
-
-    def centred(self) -> bool:
-        return max(abs(self.pitch), abs(self.roll), abs(self.throttle)) < STICK_DEADZONE
 
 
 @dataclass
@@ -645,9 +640,8 @@ class Autopilot:
     def _failsafe(self, condition: str, mode: int, reason: str, now: float) -> None:
         """Act on ``condition`` once: HOLD for COM_FAIL_ACT_T, then ``mode`` (PX4's failsafe
         framework gives the user that long to notice)."""
-        if condition in self.latched:
+        if not self._first(condition):
             return
-        self.latched.add(condition)
         self.counters[f"failsafe_{condition}"] += 1
         delay = self.params["COM_FAIL_ACT_T"]
         self._say(mavlink.MAV_SEVERITY_CRITICAL, f"Failsafe: {reason}, {MODE_NAMES[mode]}"[:50])
@@ -656,6 +650,13 @@ class Autopilot:
             self.pending = PendingFailsafe(mode, reason, now + delay)
         else:
             self._set_mode(mode, now, f"failsafe: {reason}")
+
+    def _first(self, condition: str) -> bool:
+        """True the first time ``condition`` is seen since it last cleared (it then latches)."""
+        if condition in self.latched:
+            return False
+        self.latched.add(condition)
+        return True
 
     def _clear(self, condition: str) -> None:
         self.latched.discard(condition)
@@ -710,11 +711,9 @@ class Autopilot:
         elif self.battery < self.params["BAT_CRIT_THR"]:
             if act in (2, 3):
                 self._failsafe("battery_critical", LAND if act == 2 else RTL, "battery critical", t)
-            elif "battery_critical" not in self.latched:
-                self.latched.add("battery_critical")
+            elif self._first("battery_critical"):
                 self._say(mavlink.MAV_SEVERITY_CRITICAL, "Critical battery level!")
-        elif self.battery < self.params["BAT_LOW_THR"] and "battery_low" not in self.latched:
-            self.latched.add("battery_low")
+        elif self.battery < self.params["BAT_LOW_THR"] and self._first("battery_low"):
             self._say(mavlink.MAV_SEVERITY_WARNING, "Low battery level")
 
     def _watch_geofence(self, t: float) -> None:
@@ -726,17 +725,16 @@ class Autopilot:
         if not outside:
             self._clear("geofence")
             return
+        if not self._first("geofence"):
+            return
         action = {2: HOLD, 3: RTL, 5: LAND}.get(int(self.params["GF_ACTION"]))
         if action is None:
-            if "geofence" not in self.latched and self.params["GF_ACTION"] == 1:
+            if self.params["GF_ACTION"] == 1:
                 self._say(mavlink.MAV_SEVERITY_CRITICAL, "Geofence exceeded")
-            self.latched.add("geofence")
             return
-        if "geofence" not in self.latched:
-            self.latched.add("geofence")
-            self.counters["failsafe_geofence"] += 1
-            self._say(mavlink.MAV_SEVERITY_CRITICAL, f"Geofence exceeded: {MODE_NAMES[action]}")
-            self._set_mode(action, t, "failsafe: geofence")
+        self.counters["failsafe_geofence"] += 1
+        self._say(mavlink.MAV_SEVERITY_CRITICAL, f"Geofence exceeded: {MODE_NAMES[action]}")
+        self._set_mode(action, t, "failsafe: geofence")
 
     def _target(self, now: float) -> Setpoint:
         """What the vehicle follows in the current mode."""

@@ -78,8 +78,11 @@ def from_wire(name: str, wire: float) -> float:
 
 
 def check(name: str, value: float) -> str | None:
-    """Why ``value`` cannot be set (PX4 refuses what is out of its range), or None."""
-    p = PARAMS[name]
+    """Why ``name`` cannot be set to ``value`` (not a parameter here, not a number, outside
+    PX4's documented range), or None."""
+    p = PARAMS.get(name)
+    if p is None:
+        return f"{name} is not a PX4 parameter the stub honours"
     if not math.isfinite(value):
         return f"{name}: {value} is not a number"
     if not p.low <= value <= p.high:

@@ -18,7 +18,7 @@ from companion.core.polygon import ConvexPolygon
 from companion.errors import ConfigError, MapFormatError
 from companion.study.movingai import SCHEME, locate, parse_map
 from companion.tomlfile import read_toml
-from sim.px4_params import PARAMS, check
+from sim.px4_params import check
 from sim.vehicle import Limits
 from sim.world import Box, CellMap, Cylinder, Polygon, Shape, World
 
@@ -128,8 +128,6 @@ class AutopilotSpec(Spec):
     @classmethod
     def _known(cls, params: dict[str, float]) -> dict[str, float]:
         for name, value in params.items():
-            if name not in PARAMS:
-                raise ValueError(f"{name} is not a PX4 parameter the stub honours")
             why = check(name, value)
             if why:
                 raise ValueError(why)

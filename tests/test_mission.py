@@ -98,9 +98,9 @@ def test_the_link_regained_in_flight_holds() -> None:
 def test_a_refused_arm_goes_back_to_ready_and_waits_out_the_backoff() -> None:
     m, actions = run(Mission(auto_arm=True), CALM, CALM)
     assert (m.mode, actions) == (Mode.ARMING, [Action.ARM])
-    m, actions = run(m, replace(CALM, arm_refused=True, arm_backoff=True))
+    m, actions = run(m, replace(CALM, arm_refused=True))
     assert (m.mode, m.reason) == (Mode.READY, "arm_refused")
-    m, actions = run(m, replace(CALM, arm_backoff=True), replace(CALM, arm_backoff=True))
+    m, actions = run(m, replace(CALM, arm_refused=True), replace(CALM, arm_refused=True))
     assert (m.mode, actions) == (Mode.READY, [])
     m, actions = run(m, CALM)
     assert (m.mode, actions) == (Mode.ARMING, [Action.ARM])

@@ -327,8 +327,7 @@ class Companion:
             position_lost=now - tel.stamp_s > self.config.staleness.position_timeout_s,
             failsafe=now - tel.notice_stamp_s <= NOTICE_MEMORY_S
             and tel.flight_mode not in PILOT_MODES,
-            arm_refused=self.refused_at.get(Action.ARM) == now,
-            arm_backoff=now - self.refused_at.get(Action.ARM, -math.inf) < RETRY_S[Action.ARM],
+            arm_refused=now - self.refused_at.get(Action.ARM, -math.inf) < RETRY_S[Action.ARM],
         )
 
     def _take_pending(self) -> str | None:

@@ -67,9 +67,8 @@ class Inputs:
     failsafe: bool = False
     """The autopilot warned just now, and is in a mode of its own (not the pilot's sticks)."""
     arm_refused: bool = False
-    """The autopilot refused to arm this tick..."""
-    arm_backoff: bool = False
-    """...or did so recently: wait before asking again."""
+    """The autopilot refused to arm, recently: wait before asking again (``arming`` is only
+    entered once it is not, so while arming it means this arming was refused)."""
 
 
 @dataclass(frozen=True)
@@ -133,7 +132,7 @@ def step(m: Mission, i: Inputs) -> tuple[Mission, list[Action]]:
         if m.auto_arm and i.goal_set and i.healthy:
             if i.data_lost:
                 return _to(m, Mode.READY, "waiting for fresh obstacle data before arming"), []
-            if i.arm_backoff:
+            if i.arm_refused:
                 return m, []
             return _to(m, Mode.ARMING, "auto_arm with a goal"), [Action.ARM]
         return m, []
