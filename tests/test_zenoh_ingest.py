@@ -20,6 +20,10 @@ from tests.aio import condition, run
 from tests.zenoh_helpers import client_config, router_config, session
 
 KEYS = Keys("fleet", "drone0")
+BLOCK = zenoh.CongestionControl.BLOCK
+"""Test puts wait for room instead of being dropped: under load Zenoh's default (DROP) may
+discard a report, most readily a fragmented 300 KB one, and these tests are about what ingest
+does with every report, not about what a busy link loses."""
 
 
 def good(source: str, seq: int, n: float = 5.0) -> bytes:
@@ -55,7 +59,7 @@ class Putter:
 
         async def loop() -> None:
             while True:
-                zs.put(key, make(self.sent))
+                zs.put(key, make(self.sent), congestion_control=BLOCK)
                 self.sent += 1
                 await asyncio.sleep(period)
 
@@ -118,11 +122,12 @@ def test_every_kind_of_bad_input_is_rejected_while_good_reports_flow() -> None:
                 )
                 await condition(lambda: "good" in ingest.sources, 10)
                 bad_key = KEYS.obstacles_from("bad")
-                sensors.put(bad_key, good("bad", 1000))  # accepted: sets the last seq
+                accepted = good("bad", 1000)  # sets the last seq
+                sensors.put(bad_key, accepted, congestion_control=BLOCK)
                 await condition(lambda: "bad" in ingest.sources, 5)
                 payloads = bad_payloads("bad")
                 for reason, payload in payloads.items():
-                    sensors.put(bad_key, payload)
+                    sensors.put(bad_key, payload, congestion_control=BLOCK)
                     await condition(lambda r=reason: ingest.rejected[(r, "bad")] == 1, 5)
                 before = ingest.sources["good"].received
                 await condition(lambda: ingest.sources["good"].received >= before + 10, 5)
@@ -155,7 +160,7 @@ def test_a_source_whose_liveliness_token_goes_is_dropped_at_once() -> None:
                 key = KEYS.obstacles_from("radar")
                 token = sensor.liveliness().declare_token(key)
                 for seq in range(3):
-                    sensor.put(key, good("radar", seq))
+                    sensor.put(key, good("radar", seq), congestion_control=BLOCK)
                 await condition(lambda: len(perception.tracker.tracks) == 1, 10)
                 token.undeclare()
                 await condition(lambda: not perception.tracker.tracks, 2)
