@@ -4,6 +4,7 @@ daemon shell's own logic. The real adapters keep their integration tests on loop
 from __future__ import annotations
 
 import asyncio
+import json
 import re
 import threading
 import time
@@ -118,10 +119,11 @@ class FakeBus:
     def announce(self, key: str) -> None:
         self.announced.append(key)
 
-    def publish(self, key: str, payload: bytes) -> None:
+    def publish(self, key: str, payload: bytes, schema: str) -> None:
+        assert json.loads(payload)["schema"] == schema
         self.published.append((key, payload))
 
-    def answer(self, key: str, reply: Callable[[], bytes]) -> None:
+    def answer(self, key: str, reply: Callable[[], bytes], schema: str) -> None:
         self.answers[key] = reply
 
     # -- the test's side ------------------------------------------------------------------

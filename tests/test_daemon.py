@@ -6,6 +6,7 @@ import asyncio
 import contextlib
 import json
 import logging
+import math
 import threading
 import time
 from collections.abc import AsyncIterator
@@ -16,6 +17,7 @@ import pytest
 
 from companion.core.mission import Action, Mode
 from companion.core.types import Setpoint
+from companion.core.wire import DetectedObject, ObstacleReport
 from companion.errors import LinkError
 from companion.shell.config import CompanionConfig
 from companion.shell.daemon import Daemon
@@ -213,6 +215,41 @@ def test_status_and_tracks_are_published_with_the_shells_figures() -> None:
             assert any(k == "fleet/drone0/tracks" for k, _ in f.bus.published)
             reply = json.loads(f.bus.answers["fleet/drone0/status"]())
             assert reply["state"] == "navigating"
+
+    run(main(), timeout=10)
+
+
+def test_state_and_tracks_are_stamped_framed_and_name_their_schema() -> None:
+    async def main() -> None:
+        async with flight() as f:
+            await navigating(f)
+            seen = DetectedObject(position_m=(8.0, 0.5), size_m=(1.0, 1.0))
+            for seq in range(3):
+                radar = ObstacleReport(
+                    source="radar", seq=seq, stamp_s=time.time(), objects=(seen,)
+                )
+                f.bus.put("fleet/drone0/obstacles/radar", radar.to_json())
+
+            def last(topic: str) -> dict[str, Any]:
+                key = f"fleet/drone0/{topic}"
+                return json.loads(next(p for k, p in reversed(f.bus.published) if k == key))
+
+            await condition(lambda: last("state")["state"] == "navigating", 1.0)
+            state = last("state")
+            assert state["schema"] == "companion.state/1"
+            assert state["frame"] == "local_ned"
+            assert state["setpoint"] is not None
+            assert len(state["position_m"]) == 3
+            assert math.isfinite(state["stamp_s"])
+            await condition(lambda: last("tracks")["tracks"], 2.0)
+            tracks = last("tracks")
+            assert tracks["schema"] == "companion.tracks/1"
+            (track,) = tracks["tracks"]
+            assert track["position_m"] == pytest.approx((8.0, 0.5), abs=0.2)
+            assert track["sources"] == ["radar"]
+            (a, b), (c, d) = track["covariance_m2"]
+            assert min(a, d) > 0
+            assert b == c
 
     run(main(), timeout=10)
 

@@ -207,9 +207,8 @@ def test_status_is_answered_as_a_query() -> None:
         with session(router_config(port)), session(client_config(port)) as other:
             link, perception = await companion(port)
             try:
-                link.answer(
-                    KEYS.status, lambda: json.dumps(perception.status(time.time())).encode()
-                )
+                body = lambda: json.dumps(perception.status(time.time())).encode()  # noqa: E731
+                link.answer(KEYS.status, body, "companion.status/1")
                 loop = asyncio.get_running_loop()
                 replies: list[zenoh.Reply] = []
 
@@ -225,6 +224,7 @@ def test_status_is_answered_as_a_query() -> None:
                     while not await asked():
                         pass
                 assert json.loads(replies[0].ok.payload.to_bytes())["tracks"] == 0
+                assert str(replies[0].ok.encoding) == "application/json;companion.status/1"
             finally:
                 await link.close()
 

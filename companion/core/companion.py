@@ -14,7 +14,6 @@ rolling grid, the navigator and the governor. No clock reads, no I/O, no asyncio
 from __future__ import annotations
 
 import bisect
-import json
 import math
 from collections import Counter, deque
 from collections.abc import Sequence
@@ -27,7 +26,7 @@ from companion.core.ingest import Ingest, Pose
 from companion.core.mission import OFFBOARD_MODES, Action, Inputs, Mission, Mode, step
 from companion.core.perception import Perception
 from companion.core.pipeline import Pipeline, Tick
-from companion.core.record import TickRecord, tick_record
+from companion.core.record import TickRecord, millimetres, tick_record
 from companion.core.tracker import Tracker
 from companion.core.types import Setpoint, Telemetry, TrackEstimate, Vector3
 from companion.core.wire import ObstacleReport
@@ -86,15 +85,26 @@ class TickInputs:
     results: Sequence[ActionResult] = ()
 
 
+OUTPUT_VERSION = 1
+"""Version of the JSON outputs' schemas (docs/wire.md); raised when a field changes meaning."""
+
+
+def output_schema(topic: str) -> str:
+    """The schema name an output carries, in its body and in its Zenoh encoding."""
+    return f"companion.{topic}/{OUTPUT_VERSION}"
+
+
 @dataclass(frozen=True)
 class Publication:
-    """A message for the network: the last part of its key and its JSON body."""
+    """A message for the network: the last part of its key and its JSON body (which names its
+    schema, :func:`output_schema`)."""
 
     topic: str
-    body: Any
+    body: dict[str, Any]
 
-    def payload(self) -> bytes:
-        return json.dumps(self.body).encode()
+    @property
+    def schema(self) -> str:
+        return output_schema(self.topic)
 
 
 @dataclass(frozen=True)
@@ -182,6 +192,7 @@ class Companion:
         self.local_goal: tuple[float, float] | None = None
         self.reasons: tuple[str, ...] = ()
         self.last_status = -math.inf
+        self.last_state = -math.inf
         self.last_step = math.inf
         self.stalled_at = -math.inf
         """When the last gap between two steps longer than ``control.stall_s`` ended."""
@@ -223,7 +234,7 @@ class Companion:
         return TickOutputs(
             setpoint,
             tuple(actions),
-            self._publications(now),
+            self._publications(now, setpoint),
             self._record(now, tick, setpoint),
             changes,
             acks,
@@ -394,13 +405,14 @@ class Companion:
         """The companion's state for a person or a ground station (JSON-ready)."""
         tel = self.telemetry
         return {
+            "schema": output_schema("status"),
             "vehicle": self.config.vehicle.id,
             "state": self.mission.mode.value,
             "reason": self.mission.reason,
             "reasons": list(self.reasons),
             "goal": self.goal,
             "local_goal": self.local_goal,
-            "position": [round(float(v), 3) for v in tel.position] if tel.has_position else None,
+            "position": millimetres(tel.position) if tel.has_position else None,
             "flight_mode": tel.flight_mode,
             "battery": round(tel.battery, 3) if math.isfinite(tel.battery) else None,
             "autopilot_says": tel.notice or None,
@@ -412,21 +424,65 @@ class Companion:
             "commands": list(self.acks)[-5:],
         }
 
-    def _publications(self, now: float) -> tuple[Publication, ...]:
-        if now - self.last_status < self.config.control.status_period_s:
-            return ()
-        self.last_status = now
-        tracks = [
-            {
-                "id": t.id,
-                "position_m": t.position_m,
-                "velocity_mps": t.velocity_mps,
-                "size_m": t.size_m,
-                "confirmed": t.confirmed,
-            }
-            for t in self.tracks(now)
-        ]
-        return (Publication("status", self.status(now)), Publication("tracks", tracks))
+    def state(self, now: float, setpoint: Setpoint | None) -> dict[str, Any]:
+        """Where the vehicle is and what the companion does with it, stamped (local NED)."""
+        tel = self.telemetry
+        return {
+            "schema": output_schema("state"),
+            "stamp_s": round(now, 3),
+            "frame": "local_ned",
+            "vehicle": self.config.vehicle.id,
+            "state": self.mission.mode.value,
+            "reason": self.mission.reason,
+            "position_m": millimetres(tel.position) if tel.has_position else None,
+            "velocity_mps": millimetres(tel.velocity) if tel.has_position else None,
+            "yaw_rad": round(tel.yaw, 4),
+            "setpoint": None
+            if setpoint is None
+            else {
+                "position_m": millimetres(setpoint.position),
+                "velocity_mps": millimetres(setpoint.velocity),
+                "yaw_rad": round(setpoint.yaw, 4),
+            },
+            "goal": self.goal,
+            "local_goal": self.local_goal,
+        }
+
+    def tracks_message(self, now: float) -> dict[str, Any]:
+        """The fused tracks predicted to ``now``, with their position covariance (local NED)."""
+        return {
+            "schema": output_schema("tracks"),
+            "stamp_s": round(now, 3),
+            "frame": "local_ned",
+            "tracks": [
+                {
+                    "id": t.id,
+                    "position_m": millimetres(t.position_m),
+                    "velocity_mps": millimetres(t.velocity_mps),
+                    "covariance_m2": [millimetres(row[:2]) for row in t.covariance[:2]],
+                    "size_m": t.size_m,
+                    "shape": t.shape,
+                    "confirmed": t.confirmed,
+                    "sources": list(t.sources),
+                }
+                for t in self.tracks(now)
+            ],
+        }
+
+    def _publications(self, now: float, setpoint: Setpoint | None) -> tuple[Publication, ...]:
+        """State and tracks every ``state_period_s``, status every ``status_period_s``."""
+        control = self.config.control
+        out: tuple[Publication, ...] = ()
+        if now - self.last_state >= control.state_period_s:
+            self.last_state = now
+            out += (
+                Publication("state", self.state(now, setpoint)),
+                Publication("tracks", self.tracks_message(now)),
+            )
+        if now - self.last_status >= control.status_period_s:
+            self.last_status = now
+            out += (Publication("status", self.status(now)),)
+        return out
 
     def _record(self, now: float, tick: Tick | None, sent: Setpoint | None) -> TickRecord | None:
         if self.record_epoch_s is None:

@@ -43,6 +43,7 @@ class ControlSection(Section):
         0.25, gt=0, description="a tick this late is a stall: a brake setpoint goes out [s]"
     )
     status_period_s: float = Field(1.0, gt=0, description="status published every [s]")
+    state_period_s: float = Field(0.1, gt=0, description="state and tracks published every [s]")
     offboard_warmup_s: float = Field(
         1.2, ge=0, le=10, description="setpoints stream this long before OFFBOARD is asked [s]"
     )

@@ -76,7 +76,7 @@ BODY: TypeAdapter[TickRecord | TruthRecord] = TypeAdapter(
 )
 
 
-def _v(values: npt.ArrayLike) -> Any:
+def millimetres(values: npt.ArrayLike) -> Any:
     """Rounded to the millimetre; None unless every value is finite (telemetry not yet in)."""
     array = np.asarray(values, dtype=np.float64)
     return tuple(round(float(v), 3) for v in array) if np.all(np.isfinite(array)) else None
@@ -101,17 +101,19 @@ def tick_record(
         t=round(t, 4),
         state=state,
         why=why,
-        position=_v(position),
-        velocity=_v(velocity),
+        position=millimetres(position),
+        velocity=millimetres(velocity),
         setpoint=SetpointRecord.model_construct(
-            position=_v(sent.position), velocity=_v(sent.velocity), yaw=round(sent.yaw, 4)
+            position=millimetres(sent.position),
+            velocity=millimetres(sent.velocity),
+            yaw=round(sent.yaw, 4),
         )
         if sent is not None
         else None,
-        local_goal=_v(decision.local_goal) if decision and decision.local_goal else None,
+        local_goal=millimetres(decision.local_goal) if decision and decision.local_goal else None,
         reasons=tick.reasons if tick is not None else (),
-        virtual=tuple(_v(grid.to_world(c)) for c in decision.virtual) if decision else (),
-        tracks=tuple(_v((*k.position_m, max(k.size_m))) for k in tracks if k.confirmed),
+        virtual=tuple(millimetres(grid.to_world(c)) for c in decision.virtual) if decision else (),
+        tracks=tuple(millimetres((*k.position_m, max(k.size_m))) for k in tracks if k.confirmed),
         tick_ms=round(tick_ms, 3),
         reached=bool(decision and decision.reached),
     )

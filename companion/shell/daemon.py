@@ -35,6 +35,7 @@ from companion.core.companion import (
     TickInputs,
     TickOutputs,
     VehicleAction,
+    output_schema,
 )
 from companion.core.mission import OFFBOARD_MODES, Action, Mode
 from companion.core.record import TickRecord
@@ -174,7 +175,8 @@ class Daemon:
                 body = publication.body
                 if publication.topic == "status":
                     body = body | self._shell_status()
-                self.bus.publish(self.keys.topic(publication.topic), json.dumps(body).encode())
+                key = self.keys.topic(publication.topic)
+                self.bus.publish(key, json.dumps(body).encode(), publication.schema)
         return out
 
     async def _perform(self, vehicle: VehiclePort, request: VehicleAction) -> None:
@@ -252,6 +254,9 @@ class Daemon:
 
     # -- the whole ------------------------------------------------------------------------
 
+    def _status_payload(self) -> bytes:
+        return json.dumps(self.status()).encode()
+
     async def run(
         self, vehicle: VehiclePort, bus: BusPort, ready: asyncio.Event | None = None
     ) -> None:
@@ -261,7 +266,7 @@ class Daemon:
         bus.subscribe(self.keys.obstacles, self.on_obstacles)
         bus.watch_liveliness(self.keys.obstacles, self.on_source)
         bus.subscribe(self.keys.commands, self.on_command)
-        bus.answer(self.keys.status, lambda: json.dumps(self.status()).encode())
+        bus.answer(self.keys.status, self._status_payload, output_schema("status"))
         while not await vehicle.wait_for_autopilot(c.mavlink.connect_timeout_s):
             log.warning("no autopilot on %s yet; still waiting", c.mavlink.url)
         bus.announce(self.keys.alive)

@@ -74,6 +74,11 @@ class Keys:
         return key.rsplit("/", 1)[-1]
 
 
+def json_encoding(schema: str) -> zenoh.Encoding:
+    """``application/json;companion.status/1``: the payload's format and its schema."""
+    return zenoh.Encoding.APPLICATION_JSON.with_schema(schema)
+
+
 class Inbox:
     """A bounded hand-off from zenoh's threads to the event loop, woken once per burst."""
 
@@ -168,19 +173,23 @@ class ZenohLink:
         """Declare a liveliness token: others see this process alive while it lives."""
         self._declared.append(self.session.liveliness().declare_token(key))
 
-    def publish(self, key: str, payload: bytes) -> None:
+    def publish(self, key: str, payload: bytes, schema: str) -> None:
+        """Put JSON on ``key``, its encoding ``application/json;<schema>`` for tools to read."""
         publisher = self._publishers.get(key)
         if publisher is None:
-            publisher = self._publishers[key] = self.session.declare_publisher(key)
+            publisher = self.session.declare_publisher(key, encoding=json_encoding(schema))
+            self._publishers[key] = publisher
             self._declared.append(publisher)
         publisher.put(payload)
 
-    def answer(self, key: str, reply: Callable[[], bytes]) -> None:
-        """A queryable on ``key``; ``reply()`` runs on the loop and its bytes are the answer."""
+    def answer(self, key: str, reply: Callable[[], bytes], schema: str) -> None:
+        """A queryable on ``key``; ``reply()`` runs on the loop and its bytes (JSON following
+        ``schema``) are the answer."""
+        encoding = json_encoding(schema)
 
         def respond(query: zenoh.Query) -> None:
             with query:  # finalised (the querier told it is complete) on leaving
-                query.reply(key, reply())
+                query.reply(key, reply(), encoding=encoding)
 
         def on_query(query: zenoh.Query) -> None:
             try:
