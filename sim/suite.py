@@ -8,6 +8,7 @@ real-time flights one after another (their timing is the point).
 from __future__ import annotations
 
 import csv
+import math
 import multiprocessing
 import statistics
 from collections.abc import Callable, Iterator
@@ -21,6 +22,8 @@ matplotlib.use("Agg")  # headless
 
 import matplotlib.pyplot as plt
 
+from companion.core.record import TickRecord
+from companion.shell.flight_log import FlightLog
 from sim.flight import DEFAULT_TIMING, Mode, fly
 from sim.generate import generated
 from sim.scenario import SHIPPED, Scenario, load
@@ -59,9 +62,32 @@ def entries(folder: Path | None = None, seeds: int = 0) -> list[Entry]:
     return found + [Entry(generated(seed), Path("/")) for seed in range(seeds)]
 
 
-def _fly(entry: Entry, mode: Mode, logs: Path, instance: int, timing: str) -> Summary:
+def _fly(
+    entry: Entry,
+    mode: Mode,
+    logs: Path,
+    instance: int,
+    timing: str,
+    on_tick: Callable[[FlightLog, TickRecord], None] | None = None,
+) -> Summary:
     path = logs / f"{entry.scenario.name}.jsonl"
-    return summarize(fly(entry.scenario, entry.base, mode, path, instance, timing=timing))
+    flown = fly(entry.scenario, entry.base, mode, path, instance, on_tick=on_tick, timing=timing)
+    return summarize(flown)
+
+
+def _live(
+    entry: Entry, done: int, total: int, progress: Callable[[int, int, str], None]
+) -> Callable[[FlightLog, TickRecord], None]:
+    """The running flight's line for ``progress``: its time and distance to the goal (a
+    real-time flight lasts up to its time limit, too long to be silent)."""
+    goal = entry.scenario.goal.position
+
+    def tick(log: FlightLog, r: TickRecord) -> None:
+        where = log.truth[-1].position if log.truth else r.position
+        to_goal = f"{math.hypot(where[0] - goal[0], where[1] - goal[1]):.1f} m" if where else "-"
+        progress(done, total, f"{entry.scenario.name}: {r.t:.0f} s, {to_goal} to the goal")
+
+    return tick
 
 
 def run(
@@ -83,7 +109,11 @@ def run(
         return results
 
     if mode == "realtime" or jobs <= 1:
-        return report(_fly(e, mode, logs, i, timing) for i, e in enumerate(suite))
+
+        def live(i: int, e: Entry) -> Callable[[FlightLog, TickRecord], None] | None:
+            return _live(e, i, len(suite), progress) if progress and mode == "realtime" else None
+
+        return report(_fly(e, mode, logs, i, timing, live(i, e)) for i, e in enumerate(suite))
     # spawn: a fresh interpreter per worker, nothing inherited from this one's threads
     with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
         n = len(suite)

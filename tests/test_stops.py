@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 import zenoh
 
+from companion import __version__
 from companion.shell.config import as_toml
 from companion.shell.zenoh_session import ZenohConfig, free_local_port, open_session
 from sim.app import SimOptions
@@ -95,7 +96,12 @@ def test_sigterm_mid_flight_brakes_and_holds_before_exiting(tmp_path: Path) -> N
             await asyncio.get_running_loop().run_in_executor(None, s.process.wait, 15)
             _, log = s.process.communicate(timeout=5)
             assert s.process.returncode == 0, log[-2000:]
+            lines = log.splitlines()
+            assert f"companion {__version__} starting: vehicle drone21, config" in lines[0]
+            assert any("state takeoff -> navigating: takeoff altitude reached" in x for x in lines)
             assert "stopping: braked and holding" in log
+            assert "stopped in navigating: " in lines[-1]  # with the counters
+            assert "setpoints" in lines[-1]
             assert s.autopilot.mode_name == "HOLD"
             await condition(lambda: s.speed() < 0.05, 5.0)
             drift = math.dist(stopped_at, s.autopilot.state.position[:2])

@@ -7,20 +7,29 @@ import asyncio
 import contextlib
 import logging
 import signal
-import sys
 from pathlib import Path
 from typing import Any
 
+from companion import __version__
 from companion.errors import InputError
-from companion.shell.config import documented_defaults
+from companion.shell import logs
+from companion.shell.config import CompanionConfig, documented_defaults
 from companion.shell.daemon import Daemon, serve
 from companion.shell.preflight import load_checked
+
+log = logging.getLogger("companion")
 
 
 def add_parsers(commands: Any) -> None:
     run = commands.add_parser("run", help="run the companion daemon (what systemd starts)")
     run.add_argument("--config", type=Path, required=True, help="e.g. configs/companion.toml")
     run.add_argument("--log-level", default="INFO", choices=["DEBUG", "INFO", "WARNING"])
+    run.add_argument(
+        "--log-format",
+        default="auto",
+        choices=["auto", "json", "text"],
+        help="auto: JSON lines under systemd's journal, text on a terminal",
+    )
     run.set_defaults(run=run_daemon)
     check = commands.add_parser("check-config", help="validate a config file without starting")
     check.add_argument("config", type=Path, nargs="?")
@@ -51,11 +60,21 @@ def check_config(args: argparse.Namespace) -> int:
     return 0
 
 
+def startup_line(config: CompanionConfig, path: Path) -> str:
+    """What a person checks first: which build flies which vehicle, where, from which file."""
+    z = config.zenoh
+    return (
+        f"companion {__version__} starting: vehicle {config.vehicle.id}, config {path}, "
+        f"autopilot {config.mavlink.url} system {config.mavlink.system_id}, "
+        f"zenoh {z.mode} listen {z.listen or '-'} connect {z.connect or '-'} "
+        f"({z.authenticates or 'no authentication'}), control {config.control.rate_hz:g} Hz"
+    )
+
+
 def run_daemon(args: argparse.Namespace) -> int:
     config = load_checked(args.config)  # a bad value stops start-up here, with one line
-    logging.basicConfig(
-        level=args.log_level, stream=sys.stderr, format="%(levelname)s %(name)s: %(message)s"
-    )
+    logs.configure(args.log_level, args.log_format)
+    log.info("%s", startup_line(config, args.config))
 
     async def main() -> None:
         task = asyncio.create_task(serve(Daemon(config)))

@@ -230,7 +230,7 @@ class Companion:
             self.notice_stamp = inputs.telemetry.notice_stamp_s
             changes += (f"autopilot says: {inputs.telemetry.notice}",)
         if self.mission.mode != before.mode:
-            changes += (f"{before.mode} -> {self.mission.mode}: {self.mission.reason}",)
+            changes += (f"state {before.mode} -> {self.mission.mode}: {self.mission.reason}",)
         return TickOutputs(
             setpoint,
             tuple(actions),

@@ -147,7 +147,7 @@ class Daemon:
         now = self.clock()
         out = self.core.step(inputs, now)
         for change in out.changes:
-            log.info("state %s", change)
+            log.info("%s", change)
         for ack in out.acks:
             if ack["accepted"]:
                 if self.accepted.allow((ack["by"], ack["command"]), now):
@@ -232,7 +232,7 @@ class Daemon:
     # -- status ---------------------------------------------------------------------------
 
     def _shell_status(self) -> dict[str, Any]:
-        dropped = self.bus.dropped if self.bus is not None else 0
+        dropped = self.bus_dropped()
         return {
             "loop": self.stats.summary()
             | {"overruns": self.stats.overruns, "stalls": self.stats.stalls},
@@ -289,6 +289,18 @@ class Daemon:
             self._stop_guard.set()
             guard.join(timeout=1.0)
             await self.stop_safely(vehicle)
+            log.info("stopped in %s: %s", self.core.mission.mode.value, self.tally())
+
+    def tally(self) -> str:
+        """The counters worth a line on shutdown: the core's, the shell's, the loop's."""
+        loop = self.stats.summary()
+        figures = {**self.core.counters, **self.counters, "stalls": self.stats.stalls}
+        figures |= {"overruns": self.stats.overruns, "dropped_samples": self.bus_dropped()}
+        ticks = f"tick p50 {loop.get('p50_ms')} ms, p99 {loop.get('p99_ms')} ms"
+        return ", ".join(f"{k} {v}" for k, v in figures.items() if v) + f"; {ticks}"
+
+    def bus_dropped(self) -> int:
+        return self.bus.dropped if self.bus is not None else 0
 
     async def stop_safely(self, vehicle: VehiclePort) -> None:
         """On the way out (SIGTERM, systemd stop) while the companion flies the vehicle: brake,
