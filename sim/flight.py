@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Literal, TextIO
 
 from companion.core.record import TickRecord
+from companion.core.scene import Scene
 from companion.shell.flight_log import FlightLog, FlightLogWriter
 from sim import lockstep, realtime
 from sim.companion_config import companion_config
@@ -32,12 +33,13 @@ def fly(
     speed: float | None = None,
     on_tick: Callable[[FlightLog, TickRecord], None] | None = None,
     timing: str = DEFAULT_TIMING,
+    on_scene: Callable[[Scene], None] | None = None,
 ) -> FlightLog:
     """Fly ``scenario`` (its map path relative to ``base``); the log also goes to ``log_path``.
 
     ``speed`` paces a lockstep run at that multiple of real time, ``timing`` names its timing
     profile (``sim/timing.py``); ``instance`` picks the real-time simulator's MAVLink ports.
-    ``on_tick`` sees the log so far and each new tick.
+    ``on_tick`` sees the log so far and each new tick; ``on_scene`` each tick's scene.
     """
     world = build_world(scenario, base)
     resolution = companion_config(scenario).grid.resolution_m  # what lockstep and realtime fly
@@ -46,8 +48,10 @@ def fly(
         tick = (lambda r: on_tick(log.log, r)) if on_tick is not None else None
         if mode == "lockstep":
             profile = PROFILES[timing]
-            return lockstep.fly(scenario, world, log, speed=speed, on_tick=tick, timing=profile)
-        return asyncio.run(realtime.fly(scenario, world, log, instance, tick))
+            return lockstep.fly(
+                scenario, world, log, speed=speed, on_tick=tick, timing=profile, on_scene=on_scene
+            )
+        return asyncio.run(realtime.fly(scenario, world, log, instance, tick, on_scene))
 
 
 class FlightProgress:

@@ -33,6 +33,7 @@ from companion.core.companion import (
 )
 from companion.core.mission import OFFBOARD_MODES, Action, Mode
 from companion.core.record import TickRecord
+from companion.core.scene import Scene
 from companion.core.types import Setpoint, Telemetry
 from companion.shell.config import CompanionConfig
 from companion.shell.flight_log import FlightLog, FlightLogWriter
@@ -157,13 +158,16 @@ def fly(
     on_tick: Callable[[TickRecord], None] | None = None,
     timing: Timing = PROFILES["ideal"],
     seed: int | None = None,
+    on_scene: Callable[[Scene], None] | None = None,
 ) -> FlightLog:
     """Fly ``scenario`` from the ground to its goal, or until its time limit after take-off,
     with ``timing``'s jitter, latency and losses drawn from ``seed`` (default: the scenario's
-    sensor seed): the same seed, the same flight."""
+    sensor seed): the same seed, the same flight. ``on_scene`` sees each tick's scene after its
+    setpoint, as the daemon's scene sinks do."""
     c = config or companion_config(scenario)
     rng = np.random.default_rng(scenario.sensor.seed if seed is None else seed)
     core = Companion(c, record_epoch_s=0.0)
+    core.scenes = on_scene is not None
     quiet = replace(autopilot_config(scenario, 0), streams=False)
     stub = px4.Autopilot(quiet, _Discard(), now=0.0)
     link = AutopilotLink(stub)
@@ -242,6 +246,8 @@ def fly(
                     link.stream(out.setpoint, now)
                 last_setpoint = out.setpoint
                 elapsed_ms = (time.perf_counter() - started) * 1e3
+                if on_scene is not None and out.scene is not None:
+                    on_scene(out.scene)
                 assert out.record is not None
                 record = out.record.model_copy(update={"tick_ms": round(elapsed_ms, 3)})
                 log.tick(record)

@@ -19,6 +19,7 @@ from typing import Any
 
 from companion.core.mission import Mode
 from companion.core.record import TickRecord, TruthRecord
+from companion.core.scene import Scene
 from companion.errors import SimulationError
 from companion.shell.daemon import Daemon, serve
 from companion.shell.flight_log import FlightLog, FlightLogWriter
@@ -112,6 +113,7 @@ async def flying(
     log: FlightLogWriter | None = None,
     on_tick: Callable[[TickRecord], None] | None = None,
     gcs_port: int = GCS_PORT,
+    on_scene: Callable[[Scene], None] | None = None,
     **sections: Any,
 ) -> AsyncIterator[Flying]:
     """The simulator for ``scenario`` and the daemon flying it, until the block ends.
@@ -132,6 +134,8 @@ async def flying(
 
         config = companion_config(scenario, instance, endpoint, **sections)
         daemon = Daemon(config, record if log or on_tick else None, epoch=sim.started_wall)
+        if on_scene is not None:
+            daemon.show_scenes(on_scene)
         ready = asyncio.Event()
         run = asyncio.create_task(serve(daemon, ready), name="daemon")
         try:
@@ -153,6 +157,7 @@ async def fly(
     log: FlightLogWriter,
     instance: int = 0,
     on_tick: Callable[[TickRecord], None] | None = None,
+    on_scene: Callable[[Scene], None] | None = None,
 ) -> FlightLog:
     """Fly ``scenario`` to its goal, or until its time limit after take-off; return the log."""
     finished = asyncio.Event()
@@ -167,7 +172,7 @@ async def fly(
         if on_tick is not None:
             on_tick(r)
 
-    async with flying(scenario, world, instance, log, watch):
+    async with flying(scenario, world, instance, log, watch, on_scene=on_scene):
         with contextlib.suppress(TimeoutError):
             async with asyncio.timeout(STARTUP_S + scenario.time_limit_s):
                 await finished.wait()

@@ -25,6 +25,9 @@ def add_parsers(commands: Any) -> None:
     run.add_argument("--config", type=Path, required=True, help="e.g. configs/companion.toml")
     run.add_argument("--log-level", default="INFO", choices=["DEBUG", "INFO", "WARNING"])
     run.add_argument(
+        "--view", action="store_true", help="serve the live view ([view] enabled = true)"
+    )
+    run.add_argument(
         "--log-format",
         default="auto",
         choices=["auto", "json", "text"],
@@ -72,7 +75,7 @@ def startup_line(config: CompanionConfig, path: Path) -> str:
 
 
 def run_daemon(args: argparse.Namespace) -> int:
-    config = load_checked(args.config)  # a bad value stops start-up here, with one line
+    config = load_checked(args.config, args.view)  # a bad value stops start-up, in one line
     logs.configure(args.log_level, args.log_format)
     log.info("%s", startup_line(config, args.config))
 

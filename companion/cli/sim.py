@@ -65,6 +65,14 @@ def add_parsers(commands: Any) -> None:
         metavar="I",
         help="real time: the simulator's MAVLink ports 14580+I -> 14540+I (default 0)",
     )
+    sim.add_argument(
+        "--view",
+        nargs="?",
+        const=8765,
+        type=int,
+        metavar="PORT",
+        help="serve the live view on ws://127.0.0.1:PORT (default 8765; 0: any free port)",
+    )
     sim.set_defaults(run=run_sim)
 
     suite = commands.add_parser(
@@ -149,14 +157,26 @@ def run_sim(args: argparse.Namespace) -> int:
     log_path = (args.log or OUT / f"{name}.jsonl").resolve()
     mode: Mode = "lockstep" if args.lockstep else "realtime"
     print(f"flying {name} ({mode}); Ctrl-C stops it", file=sys.stderr, flush=True)
+    view = _open_view(args.view)
     progress = flight.FlightProgress(scenario)
     signal.signal(signal.SIGTERM, _interrupt)  # a stop request ends the flight like Ctrl-C
     try:
         log = flight.fly(
-            scenario, path.parent, mode, log_path, args.instance, args.speed, progress, args.timing
+            scenario,
+            path.parent,
+            mode,
+            log_path,
+            args.instance,
+            args.speed,
+            progress,
+            args.timing,
+            view.show if view is not None else None,
         )
     except KeyboardInterrupt:
         log = None
+    finally:
+        if view is not None:
+            view.close()
     progress.done()
     interrupted = log is None
     if log is None:
@@ -173,6 +193,26 @@ def run_sim(args: argparse.Namespace) -> int:
     if interrupted:
         return 130
     return 0 if summary.reached and summary.safe else 1
+
+
+def _open_view(port: int | None) -> Any:
+    """The live view on ``port`` (None: no view), announced in one line."""
+    if port is None:
+        return None
+    if not 0 <= port <= 65535:
+        raise InputError(f"--view {port}: give a port 1-65535, or 0 for any free one")
+    from companion.shell.live_view import LiveView
+
+    try:
+        view = LiveView(port)
+    except RuntimeError as exc:  # foxglove's FoxgloveError: "Failed to bind port: ..."
+        raise InputError(f"--view {port}: cannot serve the live view: {exc}") from None
+    print(
+        f"live view: {view.url} (in Foxglove: Open connection, Foxglove WebSocket)",
+        file=sys.stderr,
+        flush=True,
+    )
+    return view
 
 
 def _interrupt(signum: int, frame: object) -> None:

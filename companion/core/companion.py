@@ -27,6 +27,7 @@ from companion.core.mission import OFFBOARD_MODES, Action, Inputs, Mission, Mode
 from companion.core.perception import Perception
 from companion.core.pipeline import Pipeline, Tick
 from companion.core.record import TickRecord, millimetres, tick_record
+from companion.core.scene import Scene, Window
 from companion.core.tracker import Tracker
 from companion.core.types import Setpoint, Telemetry, TrackEstimate, Vector3
 from companion.core.wire import ObstacleReport
@@ -119,6 +120,8 @@ class TickOutputs:
     """A line for each change of mission state, for a person."""
     acks: tuple[dict[str, Any], ...] = ()
     """This tick's command acknowledgements (who sent what, accepted or why not)."""
+    scene: Scene | None = None
+    """What the tick saw and planned, for a view or a log, when the shell asked for scenes."""
 
 
 @dataclass
@@ -198,6 +201,8 @@ class Companion:
         """When the last gap between two steps longer than ``control.stall_s`` ended."""
         self.tick_tracks: list[TrackEstimate] = []
         """The tracks this tick's plan saw (for its record)."""
+        self.scenes = False
+        """Whether each tick's outputs carry its :class:`Scene` (a view or a log is open)."""
 
     # -- one tick ---------------------------------------------------------------------------
 
@@ -238,6 +243,7 @@ class Companion:
             self._record(now, tick, setpoint),
             changes,
             acks,
+            self._scene(now, tick, setpoint) if self.scenes else None,
         )
 
     def _take_reports(self, reports: Sequence[Arrival], now: float) -> None:
@@ -397,6 +403,36 @@ class Companion:
         return result
 
     # -- what goes out ----------------------------------------------------------------------
+
+    def _scene(self, now: float, tick: Tick | None, sent: Setpoint | None) -> Scene:
+        tel = self.telemetry
+        decision = tick.decision if tick is not None else None
+        grid = self.pipeline.grid
+        window = (
+            Window(
+                tick.origin,
+                grid.resolution,
+                tick.occupancy,
+                decision.potential if decision is not None else None,
+                grid.virtual(now),
+            )
+            if tick is not None
+            else None
+        )
+        return Scene(
+            now,
+            self.mission.mode.value,
+            millimetres(tel.position) if tel.has_position else None,
+            tel.yaw,
+            self.config.vehicle.radius_m,
+            sent,
+            self.goal,
+            decision.local_goal if decision is not None else None,
+            decision.path if decision is not None else (),
+            self.tick_tracks if tick is not None else self.tracks(now),
+            tick.reasons if tick is not None else (),
+            window,
+        )
 
     def tracks(self, now: float) -> list[TrackEstimate]:
         return self.perception.tracker.estimates(now)

@@ -75,6 +75,8 @@ class Decision:
     reasons: tuple[str, ...]
     virtual: tuple[Cell, ...] = ()
     reached: bool = False
+    potential: npt.NDArray[np.float64] | None = None
+    """The field the descent went down, ``[y, x]`` on the window (for a view, not a copy)."""
 
 
 @dataclass
@@ -162,6 +164,7 @@ class Navigator:
             tuple(grid.to_world(cell) for cell in path),
             tuple(reasons),
             tuple(result.virtual_obstacles),
+            potential=result.field,
         )
 
     @staticmethod

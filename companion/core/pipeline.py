@@ -44,6 +44,8 @@ class Tick:
     reasons: tuple[str, ...]
     decision: Decision | None
     occupancy: npt.NDArray[np.bool_]
+    origin: tuple[int, int] = (0, 0)
+    """World cell of ``occupancy[0, 0]`` (the window rolls after the tick)."""
 
 
 @dataclass
@@ -124,7 +126,8 @@ class Pipeline:
             candidate, position, self.last_velocity, free, self.governor, self.dt, self.geofence
         )
         self.last_velocity = governed.setpoint.velocity
-        return Tick(governed.setpoint, (*reasons, *governed.reasons), decision, occupancy)
+        reasons += governed.reasons
+        return Tick(governed.setpoint, tuple(reasons), decision, occupancy, self.grid.origin)
 
 
 def free_distance_of(

@@ -57,11 +57,22 @@ class MavlinkSection(Section):
         return url
 
 
+class ViewSection(Section):
+    """The live view: a Foxglove WebSocket on 127.0.0.1 (docs/live-view.md)."""
+
+    enabled: bool = Field(False, description="serve the live view (also: companion run --view)")
+    port: int = Field(8765, ge=0, le=65535, description="its port on 127.0.0.1 (0: any free)")
+    grid_period_s: float = Field(
+        0.5, gt=0, le=60, description="occupancy and potential grids sent every [s]"
+    )
+
+
 class CompanionConfig(CoreConfig):
     """The daemon's file: the core's sections and the links to the autopilot and the network."""
 
     mavlink: MavlinkSection = MavlinkSection()
     zenoh: ZenohConfig = ZenohConfig()
+    view: ViewSection = ViewSection()
 
     @model_validator(mode="after")
     def _sensors_named_when_authenticated(self) -> CompanionConfig:
@@ -177,4 +188,5 @@ SECTION_ORDER = (
     "planner",
     "mission",
     "command",
+    "view",
 )

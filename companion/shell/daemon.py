@@ -39,6 +39,7 @@ from companion.core.companion import (
 )
 from companion.core.mission import OFFBOARD_MODES, Action, Mode
 from companion.core.record import TickRecord
+from companion.core.scene import Scene
 from companion.core.throttle import Throttle
 from companion.core.types import Setpoint
 from companion.errors import LinkError
@@ -123,6 +124,13 @@ class Daemon:
         self._guard_lock = threading.Lock()
         self._stop_guard = threading.Event()
         self._group: asyncio.TaskGroup | None = None
+        self.scene_sinks: list[Callable[[Scene], None]] = []
+
+    def show_scenes(self, sink: Callable[[Scene], None]) -> None:
+        """Hand every tick's :class:`Scene` to ``sink`` (a live view, a log), after its setpoint
+        has gone out."""
+        self.scene_sinks.append(sink)
+        self.core.scenes = True
 
     # -- inputs, on the loop --------------------------------------------------------------
 
@@ -177,6 +185,9 @@ class Daemon:
                     body = body | self._shell_status()
                 key = self.keys.topic(publication.topic)
                 self.bus.publish(key, json.dumps(body).encode(), publication.schema)
+        if out.scene is not None:
+            for sink in self.scene_sinks:
+                sink(out.scene)
         return out
 
     async def _perform(self, vehicle: VehiclePort, request: VehicleAction) -> None:
@@ -327,9 +338,18 @@ async def serve(daemon: Daemon, ready: asyncio.Event | None = None) -> None:
     from companion.shell.zenoh_link import ZenohLink
 
     c = daemon.config
+    view = None
+    if c.view.enabled:
+        from companion.shell.live_view import LiveView  # foxglove loads only for a view
+
+        view = LiveView(c.view.port, c.view.grid_period_s)
+        daemon.show_scenes(view.show)
+        log.info("live view: %s (Foxglove: Open connection, Foxglove WebSocket)", view.url)
     bus = await ZenohLink.open(c.zenoh, daemon.keys, daemon.clock, c.access_policy())
     try:
         async with VehicleLink(c.mavlink.url, daemon.clock, c.mavlink.system_id) as vehicle:
             await daemon.run(vehicle, bus, ready)
     finally:
         await bus.close()
+        if view is not None:
+            view.close()

@@ -38,11 +38,20 @@ def check_machine(config: CompanionConfig) -> None:
         raise ConfigError(
             f"mavlink.url: UDP port {m['port']} is in use (another companion or a GCS on it?)"
         )
+    v = config.view
+    if v.enabled and v.port and not _free(socket.SOCK_STREAM, "127.0.0.1", v.port):
+        raise ConfigError(
+            f"view.port: {v.port} is in use on 127.0.0.1 (another live view? port = 0 takes any)"
+        )
 
 
-def load_checked(path: Path) -> CompanionConfig:
+def load_checked(path: Path, view: bool = False) -> CompanionConfig:
     """The config at ``path``, read, validated and checked against this machine: what both
-    ``check-config`` and ``run`` do before anything else."""
+    ``check-config`` and ``run`` do before anything else. ``view`` turns the live view on."""
     config = load(path)
+    if view:
+        config = config.model_copy(
+            update={"view": config.view.model_copy(update={"enabled": True})}
+        )
     check_machine(config)
     return config

@@ -52,7 +52,7 @@ class ZenohConfig(Section):
     users_file: Path | None = Field(None, description="router: 'user:password' lines it accepts")
     readers: list[str] = Field(
         default_factory=list,
-        description="identities that may read status and tracks, beyond commanders and sensors",
+        description="who else may read status, state and tracks (commanders and sensors may)",
     )
     relays: list[str] = Field(
         default_factory=list,

@@ -1,0 +1,70 @@
+"""The live view: ``companion sim --view`` serves Foxglove's protocol on loopback, and a client
+speaking it sees every channel and decodes the grids and the scene."""
+
+from __future__ import annotations
+
+import asyncio
+import re
+import signal
+import sys
+from pathlib import Path
+
+import pytest
+
+from companion.shell.live_view import TOPICS
+from tests.aio import run
+from tests.foxglove_client import connect
+
+SCHEMAS = {
+    "/companion/occupancy": "foxglove.Grid",
+    "/companion/potential": "foxglove.Grid",
+    "/companion/scene": "foxglove.SceneUpdate",
+    "/companion/pose": "foxglove.PoseInFrame",
+    "/companion/setpoint": "foxglove.PoseInFrame",
+    "/companion/log": "foxglove.Log",
+}
+
+
+def test_a_foxglove_client_sees_the_channels_and_decodes_a_grid_and_a_scene(
+    tmp_path: Path,
+) -> None:
+    async def watch() -> None:
+        sim = await asyncio.create_subprocess_exec(
+            *[sys.executable, "-m", "companion", "sim", "--lockstep", "--speed", "2"],
+            *["--view", "0", "--log", str(tmp_path / "f.jsonl"), "--plot", str(tmp_path / "f.png")],
+            stderr=asyncio.subprocess.PIPE,
+            cwd=tmp_path,
+        )
+        try:
+            assert sim.stderr is not None
+            url = None
+            async with asyncio.timeout(30):
+                while url is None:
+                    line = (await sim.stderr.readline()).decode()
+                    assert line, "companion sim ended before it served the view"
+                    found = re.search(r"live view: (ws://127\.0\.0\.1:\d+)", line)
+                    url = found.group(1) if found else None
+            async with connect(url) as client:
+                channels = await client.advertised(set(TOPICS))
+                assert {t: c["schemaName"] for t, c in channels.items()} == SCHEMAS
+                await client.subscribe("/companion/occupancy", "/companion/scene")
+                _, grid = await client.message("/companion/occupancy", 20)
+                assert grid.frame_id == "map"
+                assert grid.cell_size.x == pytest.approx(0.25)
+                assert grid.column_count * grid.cell_stride == grid.row_stride
+                rows = len(grid.data) // grid.row_stride
+                assert rows == grid.column_count  # the square window
+                assert set(grid.data) <= {0, 100}
+                assert 100 in set(grid.data)  # the trap's walls
+                while True:  # the first scenes may come before take-off
+                    _, scene = await client.message("/companion/scene")
+                    ids = {e.id for e in scene.entities}
+                    if "vehicle" in ids and any(e.id == "plan" and e.lines for e in scene.entities):
+                        break
+                assert {"vehicle", "plan", "virtual"} <= ids
+        finally:
+            if sim.returncode is None:
+                sim.send_signal(signal.SIGTERM)
+            await sim.wait()
+
+    run(watch(), timeout=90)
