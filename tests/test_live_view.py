@@ -9,9 +9,10 @@ import signal
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
-from companion.shell.live_view import TOPICS
+from companion.shell.live_view import TOPICS, ellipse
 from tests.aio import run
 from tests.foxglove_client import connect
 
@@ -68,3 +69,13 @@ def test_a_foxglove_client_sees_the_channels_and_decodes_a_grid_and_a_scene(
             await sim.wait()
 
     run(watch(), timeout=90)
+
+
+@pytest.mark.parametrize("cov", [[[0.04, 0.0], [0.0, 0.01]], [[0.02, 0.015], [0.015, 0.03]]])
+def test_a_tracks_ellipse_has_the_covariances_2_sigma_axes(cov: list[list[float]]) -> None:
+    matrix = np.array(cov)
+    values, vectors = np.linalg.eigh(matrix)
+    major, minor, angle = ellipse(matrix)
+    assert (major, minor) == pytest.approx((4 * np.sqrt(values[1]), 4 * np.sqrt(values[0])))
+    north, east = vectors[:, 1]  # the major axis, [n, e]
+    assert abs(np.cos(angle) * east + np.sin(angle) * north) == pytest.approx(1.0)  # ENU x, y

@@ -5,10 +5,11 @@ Channels (frame ``map``, ENU as REP-103 and Foxglove's 3D panel want: x east, y 
 our NED is converted here and nowhere else):
 
 - ``/companion/occupancy``, ``/companion/potential``: ``foxglove.Grid`` of the rolling window
-  (occupied 0/100; the potential field the descent went down), every ``grid_period_s``;
-- ``/companion/scene``: ``foxglove.SceneUpdate``: the vehicle's disc, its goal and local goal, the
-  planned path, the tracks (footprint, and the 2-sigma ellipse of their position), the
-  remembered virtual obstacles;
+  (occupied 0/100; the potential field the descent went down), each every ``grid_period_s``,
+  taking turns;
+- ``/companion/scene``: ``foxglove.SceneUpdate``, every ``scene_period_s``: the vehicle's disc,
+  its goal and local goal, the planned path, the tracks (footprint, and the 2-sigma ellipse of
+  their position), the remembered virtual obstacles;
 - ``/companion/pose`` and ``/companion/setpoint``: ``foxglove.PoseInFrame``;
 - ``/companion/log``: ``foxglove.Log``: the mission state and the tick's reason codes when they
   change.
@@ -88,6 +89,8 @@ def heading(yaw_ned: float) -> Quaternion:
 
 
 IDENTITY = Quaternion(x=0.0, y=0.0, z=0.0, w=1.0)
+LIFETIME = Duration(sec=1, nsec=0)
+"""A track not shown again within it (gone from the tracker) leaves the view."""
 
 
 def grid_message(
@@ -131,22 +134,28 @@ def _disc(
     )
 
 
+def ellipse(covariance: npt.NDArray[np.float64]) -> tuple[float, float, float]:
+    """Diameters (major, minor) of the 2-sigma ellipse of a 2 x 2 ``[n, e]`` covariance, and its
+    major axis as an ENU angle from east (closed form for a symmetric 2 x 2)."""
+    a, b, d = float(covariance[0, 0]), float(covariance[0, 1]), float(covariance[1, 1])
+    mean, spread = (a + d) / 2, math.hypot((a - d) / 2, b)
+    major, minor = (4.0 * math.sqrt(max(v, 0.0)) for v in (mean + spread, mean - spread))
+    north_from_north = 0.5 * math.atan2(2 * b, a - d)  # the major axis, from north towards east
+    return major, minor, math.pi / 2 - north_from_north
+
+
 def _track_entities(t: float, tracks: Sequence[TrackEstimate]) -> list[SceneEntity]:
-    """Each track's footprint, and the ellipse holding its position with ~86 % probability
-    (2 sigma along the covariance's principal axes)."""
+    """Each track's footprint, and the 2-sigma ellipse of its position (~86 %)."""
     entities = []
     for k in tracks:
         n, e = k.position_m
-        values, vectors = np.linalg.eigh(np.asarray(k.covariance)[:2, :2])
-        axes = 2.0 * 2.0 * np.sqrt(np.maximum(values, 0.0))  # diameters of the 2-sigma ellipse
-        # the major axis (north, east) as an ENU angle from east
-        angle = math.atan2(vectors[0, 1], vectors[1, 1])
-        ellipse = SpherePrimitive(
+        major, minor, angle = ellipse(k.covariance)
+        spread = SpherePrimitive(
             pose=Pose(
                 position=enu(n, e),
                 orientation=Quaternion(x=0.0, y=0.0, z=math.sin(angle / 2), w=math.cos(angle / 2)),
             ),
-            size=Vector3(x=float(axes[1]), y=float(axes[0]), z=0.05),
+            size=Vector3(x=major, y=minor, z=0.05),
             color=UNCERTAINTY,
         )
         footprint = _disc(n, e, max(k.size_m), 1.0, TRACK if k.confirmed else TENTATIVE)
@@ -155,9 +164,9 @@ def _track_entities(t: float, tracks: Sequence[TrackEstimate]) -> list[SceneEnti
                 timestamp=stamp(t),
                 frame_id=FRAME,
                 id=f"track/{k.id}",
-                lifetime=Duration(sec=0, nsec=300_000_000),
+                lifetime=LIFETIME,
                 cylinders=[footprint],
-                spheres=[ellipse],
+                spheres=[spread],
             )
         )
     return entities
@@ -214,8 +223,13 @@ class SceneChannels:
     """The scene's channels on one Foxglove context: every sink of the context (a WebSocket
     server, an MCAP writer) gets them."""
 
-    def __init__(self, context: foxglove.Context, grid_period_s: float = 0.5) -> None:
+    def __init__(
+        self, context: foxglove.Context, grid_period_s: float = 0.5, scene_period_s: float = 0.1
+    ) -> None:
         self.grid_period_s = grid_period_s
+        self.scene_period_s = scene_period_s
+        self.last_scene = -math.inf
+        self.next_grid = 0
         self.occupancy = GridChannel("/companion/occupancy", context=context)
         self.potential = GridChannel("/companion/potential", context=context)
         self.scene = SceneUpdateChannel("/companion/scene", context=context)
@@ -229,17 +243,19 @@ class SceneChannels:
         t = scene.t
         at = int(t * 1e9)
         w = scene.window
-        if w is not None and t - self.last_grid >= self.grid_period_s:
-            self.last_grid = t
-            if self.occupancy.has_sinks():
+        if w is not None and t - self.last_grid >= self.grid_period_s / 2:
+            self.last_grid = t  # the two grids take turns: never both in one tick
+            self.next_grid ^= 1
+            if self.next_grid and self.occupancy.has_sinks():
                 occupied = w.occupancy.astype(np.uint8) * 100
                 kind = PackedElementFieldNumericType.Uint8
                 self.occupancy.log(grid_message(t, w, occupied, kind), log_time=at)
-            if w.potential is not None and self.potential.has_sinks():
+            if not self.next_grid and w.potential is not None and self.potential.has_sinks():
                 field = w.potential.astype(np.float32)
                 kind = PackedElementFieldNumericType.Float32
                 self.potential.log(grid_message(t, w, field, kind), log_time=at)
-        if self.scene.has_sinks():
+        if t - self.last_scene >= self.scene_period_s and self.scene.has_sinks():
+            self.last_scene = t
             self.scene.log(scene_update(scene), log_time=at)
         if scene.position is not None and self.pose.has_sinks():
             n, e, d = scene.position
