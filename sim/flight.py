@@ -48,10 +48,25 @@ def fly(
         tick = (lambda r: on_tick(log.log, r)) if on_tick is not None else None
         if mode == "lockstep":
             profile = PROFILES[timing]
+            scenes = both(log.scene_sink(log.epoch_s), on_scene)
             return lockstep.fly(
-                scenario, world, log, speed=speed, on_tick=tick, timing=profile, on_scene=on_scene
+                scenario, world, log, speed=speed, on_tick=tick, timing=profile, on_scene=scenes
             )
         return asyncio.run(realtime.fly(scenario, world, log, instance, tick, on_scene))
+
+
+def both(
+    first: Callable[[Scene], None] | None, second: Callable[[Scene], None] | None
+) -> Callable[[Scene], None] | None:
+    """One scene sink that hands each scene to ``first`` and ``second`` (either may be None)."""
+    if first is None or second is None:
+        return first or second
+
+    def show(scene: Scene) -> None:
+        first(scene)
+        second(scene)
+
+    return show
 
 
 class FlightProgress:

@@ -134,6 +134,11 @@ async def flying(
 
         config = companion_config(scenario, instance, endpoint, **sections)
         daemon = Daemon(config, record if log or on_tick else None, epoch=sim.started_wall)
+        if log is not None:
+            log.epoch_s = sim.started_wall  # ticks and truth count from the simulator's start
+            logged = log.scene_sink(0.0)  # scenes carry the daemon's clock: UNIX time
+            if logged is not None:
+                daemon.show_scenes(logged)
         if on_scene is not None:
             daemon.show_scenes(on_scene)
         ready = asyncio.Event()

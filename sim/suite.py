@@ -70,7 +70,7 @@ def _fly(
     timing: str,
     on_tick: Callable[[FlightLog, TickRecord], None] | None = None,
 ) -> Summary:
-    path = logs / f"{entry.scenario.name}.jsonl"
+    path = logs / f"{entry.scenario.name}.mcap"
     flown = fly(entry.scenario, entry.base, mode, path, instance, on_tick=on_tick, timing=timing)
     return summarize(flown)
 
@@ -98,7 +98,7 @@ def run(
     progress: Callable[[int, int, str], None] | None = None,
     timing: str = DEFAULT_TIMING,
 ) -> list[Summary]:
-    """Fly every entry; each flight's log goes to ``logs/<name>.jsonl``."""
+    """Fly every entry; each flight's log goes to ``logs/<name>.mcap``."""
     results: list[Summary] = []
 
     def report(flown: Iterator[Summary]) -> list[Summary]:

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 from pydantic import BaseModel
 
+from companion.errors import FlightLogError
 from companion.shell.flight_log import FlightLog
 from sim.optimal import optimal_length
 from sim.scenario import Scenario, build_world
@@ -58,6 +59,10 @@ class Summary(BaseModel):
 
 
 def scenario_of(log: FlightLog) -> Scenario:
+    if log.header.scenario is None:
+        raise FlightLogError(
+            f"a {log.header.mode} log has no scenario to judge it against: open it in Foxglove"
+        )
     return Scenario.model_validate(log.header.scenario)
 
 

@@ -32,7 +32,7 @@ def test_a_foxglove_client_sees_the_channels_and_decodes_a_grid_and_a_scene(
     async def watch() -> None:
         sim = await asyncio.create_subprocess_exec(
             *[sys.executable, "-m", "companion", "sim", "--lockstep", "--speed", "2"],
-            *["--view", "0", "--log", str(tmp_path / "f.jsonl"), "--plot", str(tmp_path / "f.png")],
+            *["--view", "0", "--log", str(tmp_path / "f.mcap"), "--plot", str(tmp_path / "f.png")],
             stderr=asyncio.subprocess.PIPE,
             cwd=tmp_path,
         )

@@ -14,9 +14,12 @@ from pathlib import Path
 from typing import Any
 
 import pytest
+from mcap.reader import make_reader
+from mcap.writer import Writer
 
 from companion.errors import FlightLogError
-from companion.shell.flight_log import read
+from companion.shell.flight_log import HEADER_TOPIC, TICK_TOPIC, read
+from companion.shell.live_view import TOPICS
 from sim.scenario import SHIPPED, load
 from sim.suite import TARGET_STALL_S
 from sim.summary import Summary
@@ -123,10 +126,22 @@ def test_plot_redraws_a_saved_flight_log_with_the_same_summary(tmp_path: Path) -
     replayed = summary_of(
         companion("plot", flown["log"], "--out", str(out), "--json", cwd=tmp_path)
     )
-    assert out.read_bytes().startswith(PNG)
+    assert out.read_bytes() == Path(flown["plot"]).read_bytes()  # the same picture
     assert {k: v for k, v in replayed.items() if k != "plot"} == {
         k: v for k, v in flown.items() if k not in ("plot", "log")
     }
+    with Path(flown["log"]).open("rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        assert summary is not None
+        assert summary.statistics is not None
+        counts = summary.statistics.channel_message_counts
+        by_topic = {c.topic: counts.get(i, 0) for i, c in summary.channels.items()}
+        assert set(by_topic) == {HEADER_TOPIC, TICK_TOPIC, "/sim/truth", *TOPICS}
+        assert all(by_topic.values())  # every channel has messages
+        log = read(Path(flown["log"]))
+        assert by_topic[TICK_TOPIC] == len(log.ticks)  # one decision trace per tick
+        assert by_topic["/companion/pose"] == len([t for t in log.ticks if t.position])
 
 
 def test_suite_flies_a_folder_and_seeds_and_writes_table_csv_and_picture(tmp_path: Path) -> None:
@@ -151,7 +166,7 @@ def test_suite_flies_a_folder_and_seeds_and_writes_table_csv_and_picture(tmp_pat
     assert rows[0].startswith("scenario,reached,collisions")
     assert len(rows) == 4
     assert (tmp_path / "o" / "suite.png").read_bytes().startswith(PNG)
-    assert len(list((tmp_path / "o" / "logs").glob("*.jsonl"))) == 3
+    assert len(list((tmp_path / "o" / "logs").glob("*.mcap"))) == 3
 
 
 @pytest.mark.parametrize(
@@ -171,19 +186,34 @@ def test_bad_input_is_one_line_and_exit_2(args: list[str], says: str, tmp_path: 
     assert result.stderr.count("\n") == 1, result.stderr
 
 
-def test_a_file_that_is_not_a_flight_log_names_the_line(tmp_path: Path) -> None:
+def test_a_file_that_is_not_a_flight_log_names_the_record(tmp_path: Path) -> None:
     flown = summary_of(
         companion("sim", "--lockstep", "--scenario", "paper-example", "--json", cwd=tmp_path)
     )
-    lines = Path(flown["log"]).read_text().splitlines()
-    broken = tmp_path / "broken.jsonl"
-    broken.write_text("\n".join([*lines[:3], '{"kind": "tick", "t": "soon"}', *lines[3:]]))
-    with pytest.raises(FlightLogError, match=r"broken.jsonl:4: "):
+    good = Path(flown["log"])
+    log = read(good)
+    broken = tmp_path / "broken.mcap"
+    with broken.open("wb") as f:  # the header, three good ticks, then a bad one
+        writer = Writer(f)
+        writer.start()
+        schema = writer.register_schema("any", "jsonschema", b"{}")
+        header = writer.register_channel(HEADER_TOPIC, "json", schema)
+        ticks = writer.register_channel(TICK_TOPIC, "json", schema)
+        writer.add_message(header, 0, log.header.model_dump_json().encode(), 0)
+        for i, record in enumerate(log.ticks[:3], 1):
+            writer.add_message(ticks, i, record.model_dump_json().encode(), i)
+        writer.add_message(ticks, 4, b'{"kind": "tick", "t": "soon"}', 4)
+        writer.finish()
+    with pytest.raises(FlightLogError, match=r"broken.mcap: /companion/tick message 4: t: "):
         read(broken)
-    empty = tmp_path / "empty.jsonl"
-    empty.write_text("")
-    with pytest.raises(FlightLogError, match="empty"):
-        read(empty)
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(good.read_bytes()[: good.stat().st_size // 2])
+    with pytest.raises(FlightLogError, match="not a complete MCAP flight log"):
+        read(cut)
+    old = tmp_path / "old.jsonl"
+    old.write_text(log.header.model_dump_json() + "\n")
+    with pytest.raises(FlightLogError, match="not a complete MCAP flight log"):
+        read(old)
 
 
 def test_a_simulator_port_in_use_is_one_line_naming_the_way_out(tmp_path: Path) -> None:

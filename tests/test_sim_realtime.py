@@ -27,7 +27,7 @@ def test_shipped_scenario_flies_in_real_time_and_agrees_with_lockstep(
 ) -> None:
     path = SHIPPED / f"{name}.toml"
     scenario, _ = load(path)
-    log_path = tmp_path / "flight.jsonl"
+    log_path = tmp_path / "flight.mcap"
     real = summarize(flight.fly(scenario, path.parent, "realtime", log_path, instance))
     assert_flown_well(real)
     assert_agrees_with_lockstep(real, scenario, path.parent)

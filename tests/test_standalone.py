@@ -92,7 +92,7 @@ def test_a_clone_flies_the_suite_with_seeded_map_flights(clone: Path) -> None:
     out = clone / "suite-out"
     done = companion(clone, "suite", "--lockstep", "--seeds", "3", "--out", str(out))
     assert done.returncode == 0, done.stdout + done.stderr
-    flown = {p.stem for p in (out / "logs").glob("*.jsonl")}
+    flown = {p.stem for p in (out / "logs").glob("*.mcap")}
     assert {"movingai-room", "forest-s0", "trap-s2"} <= flown
     assert any(name.endswith("-s1") and not name.startswith("forest") for name in flown)
     assert "targets met" in done.stdout

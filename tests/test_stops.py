@@ -20,6 +20,7 @@ import zenoh
 
 from companion import __version__
 from companion.shell.config import as_toml
+from companion.shell.flight_log import read
 from companion.shell.zenoh_session import ZenohConfig, free_local_port, open_session
 from sim.app import SimOptions
 from sim.companion_config import companion_config
@@ -54,10 +55,12 @@ def simulator(instance: int, endpoint: str) -> Iterator[Any]:
 
 
 def companion_run(tmp_path: Path, instance: int, endpoint: str) -> subprocess.Popen[str]:
-    """``companion run`` in its own process, configured for simulator ``instance``."""
+    """``companion run`` in its own process, configured for simulator ``instance``, its flight
+    logs in ``tmp_path/flights``."""
     scenario, _ = load(resolve("forest"))
     config = tmp_path / "companion.toml"
-    config.write_text(as_toml(companion_config(scenario, instance, endpoint)))
+    logs = {"enabled": True, "folder": str(tmp_path / "flights")}
+    config.write_text(as_toml(companion_config(scenario, instance, endpoint, log=logs)))
     return subprocess.Popen(
         [sys.executable, "-m", "companion", "run", "--config", str(config)],
         stderr=subprocess.PIPE,
@@ -102,6 +105,10 @@ def test_sigterm_mid_flight_brakes_and_holds_before_exiting(tmp_path: Path) -> N
             assert "stopping: braked and holding" in log
             assert "stopped in navigating: " in lines[-1]  # with the counters
             assert "setpoints" in lines[-1]
+            (flight,) = (tmp_path / "flights").glob("flight-*.mcap")
+            logged = read(flight)
+            assert logged.header.mode == "service"
+            assert any(t.state == "navigating" for t in logged.ticks)
             assert s.autopilot.mode_name == "HOLD"
             await condition(lambda: s.speed() < 0.05, 5.0)
             drift = math.dist(stopped_at, s.autopilot.state.position[:2])

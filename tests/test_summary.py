@@ -98,7 +98,7 @@ def test_the_grid_form_of_clearance_equals_the_point_form() -> None:
 
 
 def test_a_written_log_reads_back_equal(tmp_path: Path) -> None:
-    path = tmp_path / "f.jsonl"
+    path = tmp_path / "f.mcap"
     with FlightLogWriter(header_for(SCENARIO, Path("/"), "lockstep", 0.25), path) as w:
         w.tick(tick(0.0))
         w.truth(truth(0.01, 0.0, 3.0))

@@ -16,6 +16,7 @@ from companion.shell import logs
 from companion.shell.config import CompanionConfig, documented_defaults
 from companion.shell.daemon import Daemon, serve
 from companion.shell.preflight import load_checked
+from companion.shell.service_log import ServiceLog
 
 log = logging.getLogger("companion")
 
@@ -79,13 +80,26 @@ def run_daemon(args: argparse.Namespace) -> int:
     logs.configure(args.log_level, args.log_format)
     log.info("%s", startup_line(config, args.config))
 
+    flights = (
+        ServiceLog(config.log, config.vehicle.id, config.grid.resolution_m)
+        if config.log.enabled
+        else None
+    )
+    daemon = Daemon(config, flights.tick, flights.epoch_s) if flights else Daemon(config)
+    if flights is not None:
+        daemon.show_scenes(flights.scene)
+
     async def main() -> None:
-        task = asyncio.create_task(serve(Daemon(config)))
+        task = asyncio.create_task(serve(daemon))
         loop = asyncio.get_running_loop()
         for sig in (signal.SIGINT, signal.SIGTERM):
             loop.add_signal_handler(sig, task.cancel)
         with contextlib.suppress(asyncio.CancelledError):
             await task
 
-    asyncio.run(main())
+    try:
+        asyncio.run(main())
+    finally:
+        if flights is not None:
+            flights.close()
     return 0

@@ -43,7 +43,7 @@ def add_parsers(commands: Any) -> None:
         "--plot", type=Path, metavar="FILE.png", help="the picture (default sim-out/NAME.png)"
     )
     sim.add_argument(
-        "--log", type=Path, metavar="FILE", help="the flight log (default sim-out/NAME.jsonl)"
+        "--log", type=Path, metavar="FILE", help="the flight log (default sim-out/NAME.mcap)"
     )
     sim.add_argument(
         "--lockstep",
@@ -89,7 +89,7 @@ def add_parsers(commands: Any) -> None:
     suite.set_defaults(run=run_suite)
 
     plot = commands.add_parser("plot", help="draw a flight log (from companion sim) as a PNG")
-    plot.add_argument("log", type=Path, help="a flight log, e.g. sim-out/u-trap.jsonl")
+    plot.add_argument("log", type=Path, help="a flight log, e.g. sim-out/u-trap.mcap")
     plot.add_argument("--out", type=Path, metavar="FILE.png", help="default: beside the log")
     plot.add_argument("--json", action="store_true", help="print the log's summary as JSON")
     plot.set_defaults(run=run_plot)
@@ -154,7 +154,7 @@ def run_sim(args: argparse.Namespace) -> int:
     scenario, _ = load(path)  # a bad file is one line, before anything starts
     name = scenario.name
     plot = (args.plot or OUT / f"{name}.png").resolve()
-    log_path = (args.log or OUT / f"{name}.jsonl").resolve()
+    log_path = (args.log or OUT / f"{name}.mcap").resolve()
     mode: Mode = "lockstep" if args.lockstep else "realtime"
     print(f"flying {name} ({mode}); Ctrl-C stops it", file=sys.stderr, flush=True)
     view = _open_view(args.view)

@@ -32,11 +32,15 @@ class Record(BaseModel):
 class Header(Record):
     kind: Literal["header"] = "header"
     format: Literal["companion.flightlog/1"] = FORMAT
-    mode: Literal["realtime", "lockstep"]
+    mode: Literal["realtime", "lockstep", "service"]
+    """``service``: ``companion run`` flying a real vehicle (no scenario, no truth)."""
     timing: str | None = Field(None, description="lockstep's timing profile (sim/timing.py)")
     created: str = Field(description="ISO 8601, UTC")
     resolution_m: float = Field(gt=0, description="the planning grid's cell size")
-    scenario: dict[str, Any] = Field(description="the scenario flown, its map path absolute")
+    scenario: dict[str, Any] | None = Field(
+        None, description="the scenario flown, its map path absolute; null for a real flight"
+    )
+    vehicle: str | None = Field(None, description="the vehicle's id, for a real flight")
 
 
 class SetpointRecord(Record):

@@ -67,12 +67,29 @@ class ViewSection(Section):
     )
 
 
+class LogSection(Section):
+    """Flight logs of `companion run`: an MCAP per run (docs/flight-log.md), rotated."""
+
+    enabled: bool = Field(False, description="write flight logs")
+    folder: Path = Field(
+        Path("flights"),
+        description="where; a relative folder is under systemd's StateDirectory when run by it",
+    )
+    max_file_mb: float = Field(
+        200.0, gt=0, le=100_000, description="a log this large is closed and the next begun [MB]"
+    )
+    max_total_mb: float = Field(
+        2000.0, gt=0, le=1_000_000, description="the oldest logs go beyond this in all [MB]"
+    )
+
+
 class CompanionConfig(CoreConfig):
     """The daemon's file: the core's sections and the links to the autopilot and the network."""
 
     mavlink: MavlinkSection = MavlinkSection()
     zenoh: ZenohConfig = ZenohConfig()
     view: ViewSection = ViewSection()
+    log: LogSection = LogSection()
 
     @model_validator(mode="after")
     def _sensors_named_when_authenticated(self) -> CompanionConfig:
@@ -189,4 +206,5 @@ SECTION_ORDER = (
     "mission",
     "command",
     "view",
+    "log",
 )

@@ -172,8 +172,8 @@ def _track_entities(t: float, tracks: Sequence[TrackEstimate]) -> list[SceneEnti
     return entities
 
 
-def scene_update(scene: Scene) -> SceneUpdate:
-    t = scene.t
+def scene_update(scene: Scene, t: float) -> SceneUpdate:
+    """The scene's entities, stamped ``t`` (UNIX time)."""
     entities = _track_entities(t, scene.tracks)
     if scene.position is not None:
         n, e, d = scene.position
@@ -230,6 +230,8 @@ class SceneChannels:
         self.scene_period_s = scene_period_s
         self.last_scene = -math.inf
         self.next_grid = 0
+        self.offset_s = 0.0
+        """Added to a scene's ``t`` to make it UNIX time (lockstep's clock starts at 0)."""
         self.occupancy = GridChannel("/companion/occupancy", context=context)
         self.potential = GridChannel("/companion/potential", context=context)
         self.scene = SceneUpdateChannel("/companion/scene", context=context)
@@ -240,7 +242,7 @@ class SceneChannels:
         self.said: tuple[str, tuple[str, ...]] = ("", ())
 
     def show(self, scene: Scene) -> None:
-        t = scene.t
+        t = scene.t + self.offset_s
         at = int(t * 1e9)
         w = scene.window
         if w is not None and t - self.last_grid >= self.grid_period_s / 2:
@@ -256,7 +258,7 @@ class SceneChannels:
                 self.potential.log(grid_message(t, w, field, kind), log_time=at)
         if t - self.last_scene >= self.scene_period_s and self.scene.has_sinks():
             self.last_scene = t
-            self.scene.log(scene_update(scene), log_time=at)
+            self.scene.log(scene_update(scene, t), log_time=at)
         if scene.position is not None and self.pose.has_sinks():
             n, e, d = scene.position
             pose = Pose(position=enu(n, e, d), orientation=heading(scene.yaw))
