@@ -17,11 +17,11 @@ from typing import Any
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-from google.protobuf import descriptor_pb2, descriptor_pool, message_factory  # noqa: E402
-from matplotlib.patches import Ellipse, Rectangle  # noqa: E402
-from mcap.reader import make_reader  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+from matplotlib.patches import Ellipse, Rectangle
+from mcap.reader import make_reader
 
 TOPICS = ("/companion/occupancy", "/companion/potential", "/companion/scene")
 
