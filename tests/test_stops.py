@@ -7,6 +7,7 @@ import asyncio
 import contextlib
 import json
 import math
+import re
 import signal
 import subprocess
 import sys
@@ -60,7 +61,8 @@ def companion_run(tmp_path: Path, instance: int, endpoint: str) -> subprocess.Po
     scenario, _ = load(resolve("forest"))
     config = tmp_path / "companion.toml"
     logs = {"enabled": True, "folder": str(tmp_path / "flights")}
-    config.write_text(as_toml(companion_config(scenario, instance, endpoint, log=logs)))
+    view = {"enabled": True, "port": 0}
+    config.write_text(as_toml(companion_config(scenario, instance, endpoint, log=logs, view=view)))
     return subprocess.Popen(
         [sys.executable, "-m", "companion", "run", "--config", str(config)],
         stderr=subprocess.PIPE,
@@ -102,6 +104,7 @@ def test_sigterm_mid_flight_brakes_and_holds_before_exiting(tmp_path: Path) -> N
             lines = log.splitlines()
             assert f"companion {__version__} starting: vehicle drone21, config" in lines[0]
             assert any("state takeoff -> navigating: takeoff altitude reached" in x for x in lines)
+            assert any(re.search(r"live view: ws://127\.0\.0\.1:\d+ ", x) for x in lines)
             assert "stopping: braked and holding" in log
             assert "stopped in navigating: " in lines[-1]  # with the counters
             assert "setpoints" in lines[-1]

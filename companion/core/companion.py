@@ -429,6 +429,7 @@ class Companion:
             self.goal,
             decision.local_goal if decision is not None else None,
             decision.path if decision is not None else (),
+            decision.carrot if decision is not None else None,
             self.tick_tracks if tick is not None else self.tracks(now),
             tick.reasons if tick is not None else (),
             window,

@@ -77,6 +77,8 @@ class Decision:
     reached: bool = False
     potential: npt.NDArray[np.float64] | None = None
     """The field the descent went down, ``[y, x]`` on the window (for a view, not a copy)."""
+    carrot: tuple[float, float] | None = None
+    """The point on the path the vehicle heads for, [north, east]."""
 
 
 @dataclass
@@ -165,6 +167,7 @@ class Navigator:
             tuple(reasons),
             tuple(result.virtual_obstacles),
             potential=result.field,
+            carrot=carrot,
         )
 
     @staticmethod

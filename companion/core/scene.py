@@ -46,6 +46,8 @@ class Scene:
     local_goal: tuple[float, float] | None
     path: tuple[tuple[float, float], ...]
     """The planned cells' centres, [north, east]."""
+    carrot: tuple[float, float] | None
+    """The point on the path the vehicle heads for."""
     tracks: Sequence[TrackEstimate]
     reasons: tuple[str, ...]
     window: Window | None

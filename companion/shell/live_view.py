@@ -8,8 +8,8 @@ our NED is converted here and nowhere else):
   (occupied 0/100; the potential field the descent went down), each every ``grid_period_s``,
   taking turns;
 - ``/companion/scene``: ``foxglove.SceneUpdate``, every ``scene_period_s``: the vehicle's disc,
-  its goal and local goal, the planned path, the tracks (footprint, and the 2-sigma ellipse of
-  their position), the remembered virtual obstacles;
+  its goal, local goal and carrot, the planned path, the tracks (footprint, and the 2-sigma
+  ellipse of their position), the remembered virtual obstacles;
 - ``/companion/pose`` and ``/companion/setpoint``: ``foxglove.PoseInFrame``;
 - ``/companion/log``: ``foxglove.Log``: the mission state and the tick's reason codes when they
   change.
@@ -186,6 +186,8 @@ def scene_update(scene: Scene, t: float) -> SceneUpdate:
         marks.append(_disc(*scene.goal, 0.8, 0.1, GOAL))
     if scene.local_goal is not None:
         marks.append(_disc(*scene.local_goal, 0.5, 0.1, LOCAL_GOAL))
+    if scene.carrot is not None:
+        marks.append(_disc(*scene.carrot, 0.3, 0.15, PATH))
     lines = []
     if len(scene.path) > 1:
         points = [Point3(x=e, y=n, z=0.05) for n, e in scene.path]
