@@ -61,3 +61,5 @@ def configure(level: str, form: Format = "auto") -> None:
         else logging.Formatter("%(asctime)s %(levelname)s %(name)s: %(message)s", "%H:%M:%S")
     )
     logging.basicConfig(level=level, handlers=[handler], force=True)
+    # the live view's server says "Shutdown complete" and each client's coming and going
+    logging.getLogger("foxglove").setLevel(max(logging.WARNING, logging.getLevelName(level)))
