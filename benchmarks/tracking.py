@@ -186,7 +186,7 @@ async def ingest_latency(
     latencies: list[float] = []
 
     def deliver(items: list[tuple[str, bytes, float]]) -> None:
-        perception.take([(Keys.last(k), p, at) for k, p, at in items], time.time())
+        perception.take([(Keys.last(k), p, at) for k, p, at, _ in items], time.time())
         done = time.time()  # the newest report of the batch is in the tracker now
         fused = max((t.last_update for t in perception.tracker.tracks), default=done)
         latencies.append((done - fused) * 1e3)

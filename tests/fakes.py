@@ -131,7 +131,7 @@ class FakeBus:
     def put(self, key: str, payload: bytes) -> None:
         for pattern, deliver in self.subscriptions:
             if pattern.match(key):
-                deliver([(key, payload, time.time())])
+                deliver([(key, payload, time.time(), None)])
 
     def liveliness(self, key: str, alive: bool) -> None:
         for pattern, changed in self.watchers:

@@ -14,7 +14,7 @@ def test_a_burst_from_another_thread_arrives_in_one_batch_with_the_oldest_droppe
         batches: list[list[Item]] = []
         inbox = Inbox(asyncio.get_running_loop(), 3, batches.append)
         pushed = threading.Thread(
-            target=lambda: [inbox.push((f"k/{i}", b"x", float(i))) for i in range(5)]
+            target=lambda: [inbox.push((f"k/{i}", b"x", float(i), None)) for i in range(5)]
         )
         pushed.start()  # the loop is not drained until this coroutine yields
         pushed.join()
@@ -30,5 +30,5 @@ def test_a_push_after_the_loop_closed_is_ignored() -> None:
     loop = asyncio.new_event_loop()
     inbox = Inbox(loop, 4, lambda batch: None)
     loop.close()
-    inbox.push(("k", b"x", 0.0))  # must not raise on zenoh's thread
+    inbox.push(("k", b"x", 0.0, None))  # must not raise on zenoh's thread
     assert inbox.dropped == 0

@@ -37,7 +37,7 @@ async def companion(port: int) -> tuple[ZenohLink, Perception]:
     perception = Perception(Ingest(), Tracker())
 
     def deliver(items: list[tuple[str, bytes, float]]) -> None:
-        perception.take([(Keys.last(k), p, at) for k, p, at in items], time.time())
+        perception.take([(Keys.last(k), p, at) for k, p, at, _ in items], time.time())
 
     link.subscribe(KEYS.obstacles, deliver)
 

@@ -24,7 +24,7 @@ from companion.core.command import Command, is_goal, parse, preempts
 from companion.core.config import CoreConfig
 from companion.core.ingest import Ingest, Pose
 from companion.core.mission import OFFBOARD_MODES, Action, Inputs, Mission, Mode, step
-from companion.core.perception import Perception
+from companion.core.perception import Perception, Received
 from companion.core.pipeline import Pipeline, Tick
 from companion.core.record import TickRecord, millimetres, tick_record
 from companion.core.scene import Scene, Window
@@ -56,6 +56,9 @@ class Arrival:
     name: str
     payload: bytes
     at_s: float
+    key: str = ""
+    """The full key, for a ROS 2 message (its type and hash are in it)."""
+    attachment: bytes | None = None
 
 
 @dataclass(frozen=True)
@@ -162,7 +165,7 @@ class Companion:
         c = self.config = config
         self.record_epoch_s = record_epoch_s
         self.poses = PoseHistory()
-        self.perception = Perception(Ingest(c.ingest, self.poses.at), Tracker(c.tracker))
+        self.perception = Perception(Ingest(c.ingest, self.poses.at, c.ros), Tracker(c.tracker))
         self.pipeline = Pipeline.build(
             c.grid,
             c.navigator,
@@ -249,7 +252,9 @@ class Companion:
     def _take_reports(self, reports: Sequence[Arrival], now: float) -> None:
         if not reports:
             return
-        verdicts = self.perception.take([(r.name, r.payload, r.at_s) for r in reports], now)
+        verdicts = self.perception.take(
+            [Received(r.name, r.payload, r.at_s, r.key, r.attachment) for r in reports], now
+        )
         for v in verdicts:
             if isinstance(v, ObstacleReport):
                 self.last_data_stamp = max(self.last_data_stamp, v.stamp_s)

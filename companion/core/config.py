@@ -15,6 +15,7 @@ from companion.core.ingest import IngestConfig
 from companion.core.navigator import NavigatorConfig
 from companion.core.pipeline import StalenessConfig
 from companion.core.rolling_grid import GridConfig
+from companion.core.ros import RosSection
 from companion.core.section import Section
 from companion.core.tracker import TrackerConfig
 from companion.core.types import Geofence
@@ -85,6 +86,7 @@ class CoreConfig(Section):
     staleness: StalenessConfig = StalenessConfig()
     geofence: GeofenceSection = GeofenceSection()
     ingest: IngestConfig = IngestConfig()
+    ros: RosSection = RosSection()
     tracker: TrackerConfig = TrackerConfig()
     planner: PlannerConfig = PlannerConfig(descent=NAVIGATION_BUDGETS)
     mission: MissionSection = MissionSection()

@@ -34,6 +34,8 @@ from typing import Any
 
 from pydantic import Field, ValidationError
 
+from companion.core import ros
+from companion.core.ros import RosSection, RosSensor
 from companion.core.section import Section
 from companion.core.throttle import Throttle
 from companion.core.wire import DetectedObject, ObstacleReport
@@ -54,6 +56,10 @@ REASONS = (
     "future",
     "seq_regress",
     "no_pose",
+    "cdr",
+    "wrong_type",
+    "type_hash",
+    "unknown_frame",
 )
 
 MAX_STREAMS = 4
@@ -69,6 +75,9 @@ class IngestConfig(Section):
     """Limits on what a report may contain; beyond them it is rejected."""
 
     max_payload_bytes: int = Field(262_144, gt=0, description="largest accepted payload [bytes]")
+    max_ros_payload_bytes: int = Field(
+        8_388_608, gt=0, description="largest accepted ROS 2 message (a point cloud) [bytes]"
+    )
     max_objects: int = Field(256, ge=0, description="most objects one report may carry")
     max_points: int = Field(4096, ge=0, description="most surface points one report may carry")
     sources: list[str] = Field(
@@ -203,16 +212,34 @@ class Ingest:
         self,
         config: IngestConfig | None = None,
         pose_at: Callable[[float], Pose | None] = lambda t: None,
+        ros: RosSection | None = None,
     ) -> None:
         self.config = config or IngestConfig()
         self.pose_at = pose_at
+        self.ros = ros or RosSection()
+        self.ros_sensors = {s.name: s for s in self.ros.sensors}
         self.sources: dict[str, SourceHealth] = {}
         self.rejected: Counter[tuple[str, str]] = Counter()
+        self.dropped_returns: Counter[str] = Counter()
+        """Per ROS source: ranges and cloud points without a return (REP-117), dropped."""
+        self.arrivals: Counter[str] = Counter()
         self.log_throttle = Throttle(self.config.log_interval_s)
 
-    def accept(self, source: str, payload: bytes, now: float) -> ObstacleReport | Rejection:
-        """The report in the local frame, or why it was rejected (counted and logged)."""
-        verdict = self._judge(source, payload, now)
+    def accept(
+        self,
+        source: str,
+        payload: bytes,
+        now: float,
+        key: str = "",
+        attachment: bytes | None = None,
+    ) -> ObstacleReport | Rejection:
+        """The report in the local frame, or why it was rejected (counted and logged). A ROS 2
+        sensor's message also needs the ``key`` it came on and its ``attachment``."""
+        sensor = self.ros_sensors.get(source) if key else None
+        if sensor is not None:
+            verdict = self._judge_ros(sensor, key, payload, attachment, now)
+        else:
+            verdict = self._judge(source, payload, now)
         if isinstance(verdict, Rejection):
             self._count(verdict, now)
             return verdict
@@ -230,7 +257,7 @@ class Ingest:
         """Whether ``source`` may be followed: configured, and, if it is new, either a free
         place or a source silent long enough to give its place up (in :meth:`accept`)."""
         c = self.config
-        if c.sources and source not in c.sources:
+        if c.sources and source not in c.sources and source not in self.ros_sensors:
             return Rejection("unknown_source", source, f"not one of {c.sources}")
         if source in self.sources or len(self.sources) < c.max_sources:
             return None
@@ -269,6 +296,47 @@ class Ingest:
             return Rejection("schema", source, f"{where}: {first['msg']}"[:160])
         if report.source != source:
             return Rejection("source_mismatch", source, f"report says source {report.source!r}")
+        return self._checked(report, now)
+
+    def _judge_ros(
+        self,
+        sensor: RosSensor,
+        key: str,
+        payload: bytes,
+        attachment: bytes | None,
+        now: float,
+    ) -> tuple[ObstacleReport, int | None] | Rejection:
+        """A ROS 2 message (``companion/core/ros.py``), then the checks every report gets. Its
+        ``seq`` is rmw_zenoh's sequence number, or the count of messages from the bridge."""
+        source = sensor.name
+        if len(payload) > self.config.max_ros_payload_bytes:
+            limit = self.config.max_ros_payload_bytes
+            return Rejection("too_large", source, f"{len(payload)} bytes > {limit}")
+        room = self._room_for(source, now)
+        if room is not None:
+            return room
+        self.arrivals[source] += 1
+        seq = ros.sequence_number(attachment) if sensor.keys == "rmw_zenoh" else None
+        decoded = ros.decode(
+            self.ros,
+            sensor,
+            key,
+            payload,
+            self.arrivals[source] if seq is None or seq < 0 else seq,
+            self.pose_at,
+            self.config.max_points,
+        )
+        if isinstance(decoded, ros.Refused):
+            return Rejection(decoded.reason, source, decoded.detail)
+        self.dropped_returns[source] += decoded.dropped_returns
+        return self._checked(decoded.report, now)
+
+    def _checked(
+        self, report: ObstacleReport, now: float
+    ) -> tuple[ObstacleReport, int | None] | Rejection:
+        """What every report must pass, whatever its wire format: plausible, fresh, in sequence,
+        in the local frame."""
+        c, source = self.config, report.source
         implausible = self._implausible(report)
         if implausible:
             return Rejection("implausible", source, implausible)
@@ -345,6 +413,11 @@ class Ingest:
                     "loss_rate": round(h.loss_rate, 4),
                     "new_streams": h.new_streams,
                 }
+                | (
+                    {"dropped_returns": self.dropped_returns[name]}
+                    if name in self.ros_sensors
+                    else {}
+                )
                 for name, h in sorted(self.sources.items())
             },
         }

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from collections import deque
 from collections.abc import Iterable
-from typing import Any
+from typing import Any, NamedTuple
 
 from companion.core.ingest import Ingest, Rejection
 from companion.core.tracker import Tracker
@@ -22,6 +22,17 @@ from companion.core.wire import ObstacleReport
 EVIDENCE_KEPT = 256
 """Reports with points kept between two drains: 13 s of a 20 Hz sensor, all its memory while
 the vehicle is on the ground or holding."""
+
+
+class Received(NamedTuple):
+    """A message for ingest: its source, bytes and arrival; a ROS 2 message also its key and
+    its attachment (rmw_zenoh's sequence number)."""
+
+    source: str
+    payload: bytes
+    at: float
+    key: str = ""
+    attachment: bytes | None = None
 
 
 class Perception:
@@ -37,11 +48,15 @@ class Perception:
         """Accepted reports not fused because a newer one of their source came in the same batch."""
 
     def take(
-        self, items: Iterable[tuple[str, bytes, float]], now: float
+        self, items: Iterable[tuple[str, bytes, float] | Received], now: float
     ) -> list[ObstacleReport | Rejection]:
-        """Judge ``(source, payload, arrival)`` triples, each at its own arrival time, and step
-        the tracker to ``now`` with the accepted ones; return every verdict."""
-        verdicts = [self.ingest.accept(source, payload, at) for source, payload, at in items]
+        """Judge ``(source, payload, arrival)`` triples (or :class:`Received`, for a ROS 2
+        message's key and attachment), each at its own arrival time, and step the tracker to
+        ``now`` with the accepted ones; return every verdict."""
+        received = [Received(*item) for item in items]
+        verdicts = [
+            self.ingest.accept(r.source, r.payload, r.at, r.key, r.attachment) for r in received
+        ]
         newest: dict[str, ObstacleReport] = {}
         for v in verdicts:
             if isinstance(v, ObstacleReport):

@@ -109,6 +109,7 @@ class CompanionConfig(CoreConfig):
             tuple(self.ingest.sources),
             tuple(z.readers),
             tuple(z.relays),
+            tuple((s.name, self.ros.key(s)) for s in self.ros.sensors),
         )
 
 
@@ -158,6 +159,9 @@ def _toml_value(value: Any) -> str:
         return json.dumps(str(value))
     if isinstance(value, list | tuple):
         return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    if isinstance(value, Section):  # an inline table: [ros] sensors = [{name = ..., ...}]
+        fields = value.model_dump(exclude_defaults=True)
+        return "{" + ", ".join(f"{k} = {_toml_value(v)}" for k, v in fields.items()) + "}"
     return repr(value)
 
 
@@ -201,6 +205,7 @@ SECTION_ORDER = (
     "staleness",
     "geofence",
     "ingest",
+    "ros",
     "tracker",
     "planner",
     "mission",

@@ -135,10 +135,18 @@ class Daemon:
     # -- inputs, on the loop --------------------------------------------------------------
 
     def on_obstacles(self, items: list[Item]) -> None:
-        self.reports.extend(Arrival(Keys.last(k), p, at) for k, p, at in items)
+        self.reports.extend(Arrival(Keys.last(k), p, at) for k, p, at, _ in items)
+
+    def on_ros(self, sensor: str) -> Callable[[list[Item]], None]:
+        """Deliveries for ROS 2 sensor ``sensor``: judged with their key and attachment."""
+
+        def deliver(items: list[Item]) -> None:
+            self.reports.extend(Arrival(sensor, p, at, k, extra) for k, p, at, extra in items)
+
+        return deliver
 
     def on_command(self, items: list[Item]) -> None:
-        self.commands.extend(Arrival(self.keys.command_topic(k), p, at) for k, p, at in items)
+        self.commands.extend(Arrival(self.keys.command_topic(k), p, at) for k, p, at, _ in items)
 
     def on_source(self, key: str, alive: bool) -> None:
         if not alive:
@@ -275,6 +283,8 @@ class Daemon:
         c = self.config
         self.vehicle, self.bus = vehicle, bus
         bus.subscribe(self.keys.obstacles, self.on_obstacles)
+        for sensor in c.ros.sensors:
+            bus.subscribe(c.ros.key(sensor), self.on_ros(sensor.name))
         bus.watch_liveliness(self.keys.obstacles, self.on_source)
         bus.subscribe(self.keys.commands, self.on_command)
         bus.answer(self.keys.status, self._status_payload, output_schema("status"))

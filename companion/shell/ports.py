@@ -13,8 +13,9 @@ from typing import Protocol
 from companion.core.companion import VehicleAction
 from companion.core.types import Setpoint, Telemetry
 
-Item = tuple[str, bytes, float]
-"""``(key, payload, arrival)``: arrival on the daemon's clock, taken where the sample came in."""
+Item = tuple[str, bytes, float, bytes | None]
+"""``(key, payload, arrival, attachment)``: arrival on the daemon's clock, taken where the sample
+came in; the attachment, if the sender put one (rmw_zenoh does)."""
 
 
 class VehiclePort(Protocol):

@@ -153,7 +153,9 @@ class ZenohLink:
         inbox = Inbox(self.loop, limit, deliver)
 
         def on_sample(sample: zenoh.Sample) -> None:
-            inbox.push((str(sample.key_expr), sample.payload.to_bytes(), self.clock()))
+            attachment = sample.attachment
+            extra = attachment.to_bytes() if attachment is not None else None
+            inbox.push((str(sample.key_expr), sample.payload.to_bytes(), self.clock(), extra))
 
         self._declared.append(self.session.declare_subscriber(key, on_sample))
         self.inboxes.append(inbox)

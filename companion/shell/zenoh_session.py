@@ -163,12 +163,17 @@ class AccessPolicy:
     sensors: tuple[str, ...]
     readers: tuple[str, ...] = ()
     relays: tuple[str, ...] = ()
+    ros: tuple[tuple[str, str], ...] = ()
+    """``(sensor, key)``: ROS 2 topics outside the vehicle's keys, each put by its sensor."""
 
     def rules(self, match_by: str) -> dict[str, Any]:
         """Zenoh's ``access_control`` section, default deny; ``match_by`` ``cert`` or ``user``."""
         v = self.vehicle_key
         attribute = "cert_common_names" if match_by == "cert" else "usernames"
-        everyone = sorted({*self.commanders, *self.sensors, *self.readers, *self.relays})
+        ros_names = [name for name, _ in self.ros]
+        everyone = sorted(
+            {*self.commanders, *self.sensors, *self.readers, *self.relays, *ros_names}
+        )
 
         def rule(rule_id: str, flow: str, messages: list[str], keys: list[str]) -> dict[str, Any]:
             return {
@@ -202,7 +207,7 @@ class AccessPolicy:
                     "declare_queryable",
                     "declare_liveliness_subscriber",
                 ],
-                [f"{v}/**"],
+                [f"{v}/**", *(key for _, key in self.ros)],
             ),
         ]
         subjects = [{"id": f"id-{name}", attribute: [name]} for name in everyone]
@@ -211,6 +216,7 @@ class AccessPolicy:
             relay = name in self.relays
             keys = [f"{v}/cmd/{c}/*" for c in self.commanders if relay or c == name]
             keys += [f"{v}/obstacles/{s}" for s in self.sensors if relay or s == name]
+            keys += [key for sensor, key in self.ros if relay or sensor == name]
             if keys:
                 rules.append(rule(f"put-{name}", "ingress", ["put", "liveliness_token"], keys))
                 policies.append({"rules": [f"put-{name}"], "subjects": [f"id-{name}"]})
