@@ -17,7 +17,7 @@ from companion.shell.zenoh_session import ZenohConfig, open_session
 from sim.autopilot import AutopilotConfig, Failure
 from sim.recording import truth_record
 from sim.scenario import Scenario, load
-from sim.sensor import Sensor, publish
+from sim.sensor import SOURCE, Emission, emitter, publish
 from sim.udp_links import GCS_PORT, AutopilotServer, gcs_ports, ports
 from sim.world import World
 
@@ -71,8 +71,8 @@ class Simulation:
         self.server = AutopilotServer(
             autopilot_config(scenario, options.instance), options.gcs_port
         )
-        self.sensor = Sensor(world, scenario.sensor)
-        self.key = obstacle_key(options.prefix, options.vehicle, self.sensor.source)
+        self.key = obstacle_key(options.prefix, options.vehicle, SOURCE)
+        self.emit = emitter(world, scenario.sensor, options.vehicle, self.key)
         self.started_at = 0.0
         """The loop time the world's clock started (moving obstacles move from here)."""
         self.started_wall = 0.0
@@ -88,6 +88,14 @@ class Simulation:
         self._stack.callback(publisher.undeclare)
         token = self.session.liveliness().declare_token(self.key)  # the source is alive
         self._stack.callback(token.undeclare)
+        session = self.session
+
+        def put(scan: Emission) -> None:
+            if scan.ros:  # where a ROS 2 node's publisher puts it
+                session.put(scan.key, scan.payload, attachment=scan.attachment)
+            else:
+                publisher.put(scan.payload)
+
         started = self.started_at = loop.time()
         self.started_wall = time.time()
         autopilot = self.server.autopilot
@@ -97,7 +105,14 @@ class Simulation:
             return (float(n), float(e)), autopilot.state.yaw
 
         self.sensor_task = asyncio.create_task(
-            publish(self.sensor, publisher.put, pose, lambda: loop.time() - started, time.time),
+            publish(
+                self.emit,
+                self.scenario.sensor,
+                put,
+                pose,
+                lambda: loop.time() - started,
+                time.time,
+            ),
             name="sensor",
         )
         self._stack.push_async_callback(_cancel, self.sensor_task)

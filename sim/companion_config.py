@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 from companion.shell.config import CompanionConfig
+from sim.ros_sensor import companion_sensor
 from sim.scenario import Scenario
 from sim.udp_links import ports
 
@@ -31,6 +32,9 @@ def companion_config(
         "navigator": {"cruise_speed_mps": min(2.0, v.max_speed_mps)},
         "mission": {"goal": list(scenario.goal.position)},
     }
+    if scenario.sensor.ros is not None:  # the simulated lidar, as a ROS 2 user configures one
+        lidar = companion_sensor(scenario.sensor, f"drone{instance}")
+        data["ros"] = {"sensors": [lidar.model_dump()]}
     for name, values in sections.items():
         data[name] = data.get(name, {}) | values
     return CompanionConfig.model_validate(data)

@@ -42,7 +42,7 @@ from sim.app import autopilot_config
 from sim.companion_config import companion_config
 from sim.recording import truth_records
 from sim.scenario import STARTUP_S, Scenario
-from sim.sensor import Sensor
+from sim.sensor import emitter
 from sim.timing import PROFILES, Timing
 from sim.vehicle import Setpoint as VehicleSetpoint
 from sim.vehicle import State as VehicleState
@@ -171,7 +171,7 @@ def fly(
     quiet = replace(autopilot_config(scenario, 0), streams=False)
     stub = px4.Autopilot(quiet, _Discard(), now=0.0)
     link = AutopilotLink(stub)
-    sensor = Sensor(world, scenario.sensor)
+    emit = emitter(world, scenario.sensor, c.vehicle.id, "")
     scan_period = 1.0 / scenario.sensor.rate_hz
     tick_period = 1.0 / c.control.rate_hz
     clock = Clock(
@@ -206,7 +206,7 @@ def fly(
         while (now := min(clock.scan, clock.sample, clock.tick, clock.brake)) < horizon:
             if now == clock.scan:
                 n, e, _ = stub.state.position
-                report = sensor.scan((float(n), float(e)), stub.state.yaw, now, now)
+                scan = emit((float(n), float(e)), stub.state.yaw, now, now)
                 clock.scan += scan_period * (1 + rng.uniform(-1, 1) * timing.sensor_jitter)
                 if rng.random() < timing.report_loss:
                     continue
@@ -215,7 +215,13 @@ def fly(
                 )
                 if rng.random() < timing.report_reorder:
                     delay += scan_period
-                arrival = Arrival(report.source, report.to_json(), now + delay)
+                arrival = Arrival(
+                    scan.source,
+                    scan.payload,
+                    now + delay,
+                    scan.key if scan.ros else "",
+                    scan.attachment,
+                )
                 heapq.heappush(reports, (arrival.at_s, next(order), arrival))
             elif now == clock.sample:
                 delay = timing.latency(rng, timing.telemetry_latency_s, timing.telemetry_jitter_s)

@@ -100,6 +100,12 @@ class SensorSpec(Spec):
     fov_deg: float = Field(360.0, gt=0, le=360)
     max_points: int = Field(400, ge=0, le=100_000)
     seed: int = Field(0, ge=0)
+    ros: Literal["laser_scan", "point_cloud"] | None = None
+    """Publish as a ROS 2 lidar instead (``sim/ros_sensor.py``): a LaserScan, or a PointCloud2."""
+    ros_keys: Literal["rmw_zenoh", "bridge"] = "rmw_zenoh"
+    """On rmw_zenoh's keys (with its attachment) or zenoh-bridge-ros2dds's."""
+    rays: int = Field(360, ge=8, le=4096)
+    """The ROS lidar's rays in a turn."""
 
 
 class FailureSpec(Spec):

@@ -13,6 +13,7 @@ from __future__ import annotations
 import asyncio
 import math
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -21,12 +22,14 @@ from sim.scenario import SensorSpec
 from sim.world import Cylinder, Polygon, Shape, World
 
 FALSE_ALARM_SIZE_M = 0.5
+SOURCE = "sim-sensor"
+"""The JSON sensor's source name (its key's last part)."""
 
 
 class Sensor:
     """One sensor's seeded state: ``scan`` is pure but for the generator and the counter."""
 
-    def __init__(self, world: World, spec: SensorSpec, source: str = "sim-sensor") -> None:
+    def __init__(self, world: World, spec: SensorSpec, source: str = SOURCE) -> None:
         self.world = world
         self.spec = spec
         self.source = source
@@ -114,24 +117,54 @@ class Sensor:
         return report
 
 
+@dataclass(frozen=True)
+class Emission:
+    """One scan as it goes on the wire: the source, its key, its bytes, an attachment; ``ros``
+    when it is a ROS 2 message (the companion judges it with its key and attachment)."""
+
+    source: str
+    key: str
+    payload: bytes
+    attachment: bytes | None = None
+    ros: bool = False
+
+
+Emit = Callable[[tuple[float, float], float, float, float], Emission]
+"""``emit(position, yaw, t, stamp)``: one scan from ``position`` at world time ``t``."""
+
+
+def emitter(world: World, spec: SensorSpec, vehicle: str, key: str) -> Emit:
+    """The scenario's sensor: JSON reports on ``key``, or a ROS 2 lidar (``spec.ros``)."""
+    if spec.ros is not None:
+        from sim.ros_sensor import RosLidar  # rosbags loads only for a ROS scenario
+
+        return RosLidar(world, spec, vehicle).emit
+    sensor = Sensor(world, spec)
+
+    def emit(position: tuple[float, float], yaw: float, t: float, stamp: float) -> Emission:
+        return Emission(sensor.source, key, sensor.scan(position, yaw, t, stamp).to_json())
+
+    return emit
+
+
 Pose = Callable[[], tuple[tuple[float, float], float]]
 """Returns the vehicle's ``([north, east], yaw)`` now."""
 
 
 async def publish(
-    sensor: Sensor,
-    put: Callable[[bytes], None],
+    emit: Emit,
+    spec: SensorSpec,
+    put: Callable[[Emission], None],
     pose: Pose,
     world_time: Callable[[], float],
     stamp: Callable[[], float],
 ) -> None:
-    """Scan at the sensor's rate and hand each report to ``put`` after the configured latency."""
+    """Scan at the sensor's rate and hand each scan to ``put`` after the configured latency."""
     loop = asyncio.get_running_loop()
-    period = 1.0 / sensor.spec.rate_hz
+    period = 1.0 / spec.rate_hz
     next_scan = loop.time()
     while True:
         position, yaw = pose()
-        report = sensor.scan(position, yaw, world_time(), stamp())
-        loop.call_later(sensor.spec.latency_s, put, report.to_json())
+        loop.call_later(spec.latency_s, put, emit(position, yaw, world_time(), stamp()))
         next_scan += period
         await asyncio.sleep(max(0.0, next_scan - loop.time()))
