@@ -32,6 +32,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
 from pydantic import Field, ValidationError
 
 from companion.core import ros
@@ -372,8 +373,10 @@ class Ingest:
                         f"covariance {o.covariance_m2} is not symmetric positive semi-definite "
                         f"with variances up to {largest:g} m^2"
                     )
-        for p in report.points_m:
-            if max(abs(p[0]), abs(p[1])) > c.max_coordinate_m:
+        if report.points_m:  # thousands from a cloud: in one numpy pass
+            far = np.abs(np.asarray(report.points_m, dtype=np.float64)).max(axis=1)
+            if far.max() > c.max_coordinate_m:
+                p = report.points_m[int(far.argmax())]
                 return f"point {p} is beyond {c.max_coordinate_m} m"
         return None
 

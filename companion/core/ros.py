@@ -97,7 +97,7 @@ class RosSensor(Section):
     )
     min_height_m: float = Field(-1.0, description="cloud points lower than this on the body go [m]")
     max_height_m: float = Field(1.0, description="and higher than this [m]")
-    thin_m: float = Field(0.2, gt=0, description="one cloud point kept per cell this wide [m]")
+    thin_m: float = Field(0.25, gt=0, description="one cloud point kept per cell this wide [m]")
 
 
 class RosSection(Section):
@@ -197,9 +197,12 @@ def _thin(points: npt.NDArray[np.float64], cell: float) -> npt.NDArray[np.float6
     """One point per ``cell``-wide square (the first of each), in a stable order."""
     if len(points) == 0:
         return points
-    keys = np.floor(points / cell).astype(np.int64)
-    _, first = np.unique(keys, axis=0, return_index=True)
-    return points[np.sort(first)]
+    cells = np.floor(points / cell).astype(np.int64)
+    cells -= cells.min(axis=0)
+    flat = cells[:, 0] * (int(cells[:, 1].max()) + 1) + cells[:, 1]  # one integer per cell
+    _, first = np.unique(flat, return_index=True)
+    kept: npt.NDArray[np.float64] = points[np.sort(first)]
+    return kept
 
 
 @dataclass(frozen=True)
