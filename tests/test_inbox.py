@@ -19,7 +19,7 @@ def test_a_burst_from_another_thread_arrives_in_one_batch_with_the_oldest_droppe
         pushed.start()  # the loop is not drained until this coroutine yields
         pushed.join()
         await condition(lambda: bool(batches), 2)
-        assert [key for key, _, _ in batches[0]] == ["k/2", "k/3", "k/4"]
+        assert [key for key, *_ in batches[0]] == ["k/2", "k/3", "k/4"]
         assert inbox.dropped == 2
         assert len(batches) == 1
 

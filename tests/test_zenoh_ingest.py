@@ -10,7 +10,7 @@ from collections.abc import Callable
 import pytest
 import zenoh
 
-from companion.core.ingest import REASONS, Ingest
+from companion.core.ingest import REASONS, ROS_REASONS, Ingest
 from companion.core.perception import Perception
 from companion.core.tracker import Tracker
 from companion.core.wire import DetectedObject, ObstacleReport
@@ -132,12 +132,14 @@ def test_every_kind_of_bad_input_is_rejected_while_good_reports_flow() -> None:
                 before = ingest.sources["good"].received
                 await condition(lambda: ingest.sources["good"].received >= before + 10, 5)
                 flowing.task.cancel()
-                # no_pose, unknown_source and too_many_sources need other configs: see
-                # test_companion.py and test_hostile_inputs.py
+                # no_pose, unknown_source and too_many_sources need other configs (see
+                # test_companion.py and test_hostile_inputs.py), and the ROS 2 reasons ROS
+                # messages (test_ros_ingest.py)
                 assert set(payloads) == set(REASONS) - {
                     "no_pose",
                     "unknown_source",
                     "too_many_sources",
+                    *ROS_REASONS,
                 }
                 assert not any(src == "good" for _, src in ingest.rejected)
                 status = perception.status(time.time())

@@ -43,6 +43,8 @@ from companion.core.wire import DetectedObject, ObstacleReport
 
 log = logging.getLogger(__name__)
 
+ROS_REASONS = ("cdr", "wrong_type", "type_hash", "unknown_frame")
+"""What only a ROS 2 message can be refused for (``companion/core/ros.py``)."""
 REASONS = (
     "too_large",
     "invalid_json",
@@ -57,10 +59,7 @@ REASONS = (
     "future",
     "seq_regress",
     "no_pose",
-    "cdr",
-    "wrong_type",
-    "type_hash",
-    "unknown_frame",
+    *ROS_REASONS,
 )
 
 MAX_STREAMS = 4
