@@ -236,6 +236,10 @@ class Autopilot:
         """(time, mode, why) for every mode change."""
         self.texts: deque[tuple[float, int, str]] = deque(maxlen=100)
         """(time, severity, text) for every STATUSTEXT sent."""
+        self.companion_texts: deque[tuple[float, int, str]] = deque(maxlen=100)
+        """(time, severity, text) for every STATUSTEXT another component sent us."""
+        self.obstacle_distance: Any = None
+        """The last OBSTACLE_DISTANCE a companion sent (PX4's collision prevention input)."""
 
     def _link(self, sink: Sink, intervals: dict[int, float], now: float) -> Link:
         mav = mavlink.MAVLink(sink, srcSystem=self.config.sysid, srcComponent=1)
@@ -320,12 +324,41 @@ class Autopilot:
             "TIMESYNC": self._timesync,
             "MISSION_REQUEST_LIST": self._mission_list,
             "FILE_TRANSFER_PROTOCOL": self._ftp,
+            "OBSTACLE_DISTANCE": self._obstacle_distance,
+            "STATUSTEXT": self._relay_text,
         }.get(kind)
         if handler is None:
             self.counters["unexpected"] += 1
             self.unexpected_types[kind] += 1
             return
         handler(message, now)
+
+    def _obstacle_distance(self, m: Any, now: float) -> None:
+        """A companion's obstacle map: kept, and sent on to the ground station as PX4 streams
+        its ``obstacle_distance`` topic (QGroundControl draws it)."""
+        self.obstacle_distance = m
+        for link in self._other_links():
+            link.mav.obstacle_distance_send(
+                m.time_usec,
+                m.sensor_type,
+                m.distances,
+                m.increment,
+                m.min_distance,
+                m.max_distance,
+                m.increment_f,
+                m.angle_offset,
+                m.frame,
+            )
+
+    def _relay_text(self, m: Any, now: float) -> None:
+        """Another component's STATUSTEXT, sent on to the other links (never back: the
+        companion would hear its own words as the autopilot's)."""
+        self.companion_texts.append((now, int(m.severity), m.text))
+        for link in self._other_links():
+            link.mav.statustext_send(m.severity, m.text.encode()[:50])
+
+    def _other_links(self) -> list[Link]:
+        return [link for link in self.links.values() if link is not self.reply]
 
     def _ping(self, m: Any, now: float) -> None:
         if m.target_system == 0:  # a request; a reply names its target

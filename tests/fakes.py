@@ -41,6 +41,7 @@ class FakeVehicle:
         self.sent: list[Setpoint] = []
         self.first_sent_at = float("inf")
         self.braked: list[Setpoint] = []
+        self.messages: list[tuple[str, dict[str, object]]] = []
         self.refuse: set[Action] = set()
         self.ignored_systems: set[int] = set()
         self.explode: set[Action] = set()
@@ -88,6 +89,9 @@ class FakeVehicle:
 
     def send_now(self, setpoint: Setpoint) -> None:
         self.braked.append(setpoint)
+
+    async def send_message(self, name: str, fields: dict[str, object]) -> None:
+        self.messages.append((name, fields))
 
 
 def _pattern(key_expr: str) -> re.Pattern[str]:

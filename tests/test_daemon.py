@@ -349,3 +349,19 @@ def test_one_hostile_report_or_goal_is_refused_and_the_flight_goes_on() -> None:
             assert f.mode == Mode.NAVIGATING
 
     run(main(), timeout=10)
+
+
+def test_state_changes_and_the_obstacles_go_to_the_autopilot_as_mavlink() -> None:
+    async def main() -> None:
+        async with flight() as f:
+            await navigating(f)
+            await condition(
+                lambda: any(n == "OBSTACLE_DISTANCE" for n, _ in f.vehicle.messages), 1.0
+            )
+            texts = [m["text"] for n, m in f.vehicle.messages if n == "STATUSTEXT"]
+            assert any(t.startswith("companion: state takeoff -> navigating") for t in texts)
+            assert all(len(str(t)) <= 50 for t in texts)
+            (_, distances), *_ = [m for m in f.vehicle.messages if m[0] == "OBSTACLE_DISTANCE"]
+            assert len(distances["distances"]) == 72  # type: ignore[arg-type]
+
+    run(main(), timeout=10)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import socket
+import statistics
 import threading
 import time
 
@@ -11,6 +12,7 @@ import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
 from companion.core.mission import Mode
+from companion.core.proximity import nearest_m
 from companion.shell.zenoh_session import open_session
 from sim.autopilot import HOLD
 from sim.realtime import Flying
@@ -251,3 +253,34 @@ def test_a_lost_position_brakes_and_holds() -> None:
                 assert d.core.mission.mode in (Mode.HOLDING, Mode.LANDED)  # never resumed alone
 
     run(gps(), timeout=120)
+
+
+def test_the_ground_station_sees_the_companions_obstacles_and_state_changes() -> None:
+    """OBSTACLE_DISTANCE (72 sectors from the planning window) and STATUSTEXT go to the
+    autopilot through MAVSDK, which sends them on to the ground station as PX4 does."""
+
+    async def watch() -> None:
+        with GroundStation() as gs:
+            async with flying("forest", 52, gcs_port=gs.port) as f:
+                gs.connect(52)
+                await navigating(f, speed=1.0)
+                loop = asyncio.get_running_loop()
+                errors = []
+                for _ in range(10):
+                    message = await loop.run_in_executor(
+                        None, gs.wait, lambda m: m.get_type() == "OBSTACLE_DISTANCE"
+                    )
+                    n, e, _ = f.truth.state.position
+                    truth = f.world.clearance((float(n), float(e)), 0.0)  # nothing moves
+                    seen = nearest_m(list(message.distances), message.max_distance)
+                    if truth < message.max_distance / 100 - 1.0:
+                        errors.append(seen - truth)
+                texts = [m.text for m in list(gs.heard) if m.get_type() == "STATUSTEXT"]
+        cell = 0.25  # the planning window's resolution
+        assert len(errors) >= 5
+        assert max(errors) <= cell, errors  # never farther than a cell beyond the truth
+        assert statistics.median(abs(x) for x in errors) <= cell, errors
+        # nearer than the truth by up to the tracks' 2-sigma inflation: conservative
+        assert "companion: state takeoff -> navigating: takeoff al" in texts  # 50 chars
+
+    run(watch(), timeout=90)

@@ -42,6 +42,10 @@ class MavlinkSection(Section):
         1, ge=1, le=255, description="the autopilot's MAVLink system id: no other is flown"
     )
     connect_timeout_s: float = Field(10.0, gt=0, description="wait for the autopilot [s]")
+    obstacle_distance_hz: float = Field(
+        5.0, ge=0, le=50, description="OBSTACLE_DISTANCE sent this often, 0 never [Hz]"
+    )
+    statustext: bool = Field(True, description="STATUSTEXT on state changes and refusals")
 
     @field_validator("url")
     @classmethod

@@ -38,6 +38,7 @@ from companion.core.companion import (
     output_schema,
 )
 from companion.core.mission import OFFBOARD_MODES, Action, Mode
+from companion.core.proximity import obstacle_distance_fields
 from companion.core.record import TickRecord
 from companion.core.scene import Scene
 from companion.core.throttle import Throttle
@@ -48,6 +49,12 @@ from companion.shell.ports import BusPort, Item, VehiclePort
 from companion.shell.zenoh_link import Keys
 
 log = logging.getLogger(__name__)
+
+STATUSTEXT_INTERVAL_S = 1.0
+STATUSTEXT_CHARS = 50
+"""What one STATUSTEXT holds."""
+INFO, WARNING = 6, 4
+"""MAV_SEVERITY_INFO, MAV_SEVERITY_WARNING."""
 
 ACCEPTED_LOG_INTERVAL_S = 0.5
 """An authorised sender repeating one command is logged at most this often."""
@@ -125,12 +132,58 @@ class Daemon:
         self._stop_guard = threading.Event()
         self._group: asyncio.TaskGroup | None = None
         self.scene_sinks: list[Callable[[Scene], None]] = []
+        self.last_obstacle_distance = -math.inf
+        self.said = Throttle(STATUSTEXT_INTERVAL_S)
+        if config.mavlink.obstacle_distance_hz > 0:
+            self.show_scenes(self._obstacle_distance)
 
     def show_scenes(self, sink: Callable[[Scene], None]) -> None:
         """Hand every tick's :class:`Scene` to ``sink`` (a live view, a log), after its setpoint
         has gone out."""
         self.scene_sinks.append(sink)
         self.core.scenes = True
+
+    # -- the MAVLink component: what the autopilot and the ground station see ---------------
+
+    def _mavlink(self, name: str, fields: dict[str, object]) -> None:
+        """Send on the side: a message that does not go out is counted, never waited for."""
+        vehicle, group = self.vehicle, self._group
+        if vehicle is None or group is None:
+            return
+
+        async def send() -> None:
+            try:
+                await vehicle.send_message(name, fields)
+            except LinkError as exc:
+                self.counters["mavlink_failed"] += 1
+                log.debug("%s: %s", name, exc)
+
+        group.create_task(send(), name=name.lower())
+
+    def _statustext(self, text: str, severity: int) -> None:
+        """``companion: <text>`` to the autopilot, which shows it on the ground station; at
+        most one a second per kind (the first 40 characters)."""
+        if self.config.mavlink.statustext and self.said.allow(text[:40], self.clock()):
+            line = f"companion: {text}"[:STATUSTEXT_CHARS]
+            self._mavlink(
+                "STATUSTEXT", {"severity": severity, "text": line, "id": 0, "chunk_seq": 0}
+            )
+
+    def _obstacle_distance(self, scene: Scene) -> None:
+        period = 1.0 / self.config.mavlink.obstacle_distance_hz
+        if (
+            scene.window is None
+            or scene.position is None
+            or scene.t - self.last_obstacle_distance < period
+        ):
+            return
+        self.last_obstacle_distance = scene.t
+        inflation = self.config.vehicle.radius_m + self.config.grid.safety_margin_m
+        at = (scene.position[0], scene.position[1])
+        self._mavlink(
+            "OBSTACLE_DISTANCE",
+            obstacle_distance_fields(scene.window, at, inflation, int(scene.t * 1e6)),
+        )
 
     # -- inputs, on the loop --------------------------------------------------------------
 
@@ -164,12 +217,14 @@ class Daemon:
         out = self.core.step(inputs, now)
         for change in out.changes:
             log.info("%s", change)
+            self._statustext(change, WARNING if "failsafe" in change else INFO)
         for ack in out.acks:
             if ack["accepted"]:
                 if self.accepted.allow((ack["by"], ack["command"]), now):
                     log.info("command %s from %s accepted", ack["command"], ack["by"])
             elif self.refusals.allow(ack["why"][:40], now):
                 log.warning("command %s refused: %s", ack["command"], ack["why"])
+                self._statustext(f"refused {ack['command']}: {ack['why']}", WARNING)
         for request in out.actions:
             assert self._group is not None
             self._group.create_task(self._perform(vehicle, request), name=request.action.value)

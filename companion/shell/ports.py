@@ -47,6 +47,10 @@ class VehiclePort(Protocol):
         """The same, blocking, from any thread (the stall guard's, when the loop is stuck)."""
         ...
 
+    async def send_message(self, name: str, fields: dict[str, object]) -> None:
+        """Any MAVLink message to the autopilot (``OBSTACLE_DISTANCE``, ``STATUSTEXT``)."""
+        ...
+
 
 class BusPort(Protocol):
     """The network. Deliveries and answers run on the daemon's loop."""

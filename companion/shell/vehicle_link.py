@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import json
 import math
 import time
 from collections.abc import AsyncIterator, Awaitable, Callable
@@ -21,6 +22,7 @@ import mavsdk
 import numpy as np
 from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
 from mavsdk.asyncio.plugins.action import ActionAsync
+from mavsdk.asyncio.plugins.mavlink_direct import MavlinkDirectAsync, MavlinkMessage
 from mavsdk.asyncio.plugins.offboard import OffboardAsync, PositionNedYaw, VelocityNedYaw
 from mavsdk.asyncio.plugins.telemetry import StatusTextType, TelemetryAsync
 
@@ -78,6 +80,7 @@ class VehicleLink:
         self.telemetry_plugin = TelemetryAsync(system)
         self.action = ActionAsync(system)
         self.offboard = OffboardAsync(system)  # kept for the whole flight (docs/mavsdk4.md)
+        self.direct = MavlinkDirectAsync(system)
         self._update(connected=True)
         return True
 
@@ -190,6 +193,11 @@ class VehicleLink:
         await self._call(
             "setpoint", lambda: self.offboard.set_position_velocity_ned(position, velocity)
         )
+
+    async def send_message(self, name: str, fields: dict[str, object]) -> None:
+        """Through MAVSDK's ``mavlink_direct``, from the companion's own ids."""
+        message = MavlinkMessage(name, 0, 0, 0, 0, json.dumps(fields))
+        await self._call(name.lower(), lambda: self.direct.send_message(message))
 
     def send_now(self, sp: Setpoint) -> None:
         """The same, blocking, from any thread (the stall guard's, when the loop is stuck). It
