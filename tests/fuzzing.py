@@ -7,7 +7,8 @@ well as raw bytes, which is where the findings of issue 17 were; it shrinks what
 
 Targets: the obstacle-report parser (ingest), the command parser and the whole core stepped
 with both (every setpoint finite and inside the governor's limits), and the config parser
-(TOML bytes and data). Each must answer with a value or its own one-line error, never raise.
+(TOML bytes and data), and the ROS 2 decoder (CDR scans and clouds with bytes changed, cut
+or added). Each must answer with a value or its own one-line error, never raise.
 
 ``pytest tests/test_fuzz.py`` runs it for ``COMPANION_FUZZ_SECONDS`` (default 60, shared by
 the targets); ``python -m tests.fuzzing --seconds 600`` runs it longer and prints the figures.
@@ -32,11 +33,13 @@ from companion.core.companion import Arrival, Companion, TickInputs
 from companion.core.config import CoreConfig
 from companion.core.ingest import Ingest, Rejection
 from companion.core.mission import Mode
+from companion.core.ros import LASER_SCAN, POINT_CLOUD, RosSection
 from companion.core.section import validate
 from companion.core.types import Telemetry
 from companion.core.wire import ObstacleReport
 from companion.errors import ConfigError
 from companion.shell.config import CompanionConfig
+from sim.ros_messages import laser_scan, point_cloud, rmw_zenoh_key
 
 NOW = 1_000.0
 SOURCE = "lidar"
@@ -150,6 +153,48 @@ def check_core(steps: list[tuple[list[bytes], list[tuple[str, bytes]]]]) -> None
         assert_safe(core, core.step(inputs, now).setpoint)
 
 
+ROS = RosSection.model_validate(
+    {
+        "sensors": [
+            {"name": "scan", "topic": "/scan", "type": LASER_SCAN, "frame_id": "laser"},
+            {"name": "cloud", "topic": "/points", "type": POINT_CLOUD, "keys": "bridge",
+             "frame_id": "laser"},
+        ]
+    }
+)  # fmt: skip
+SCAN_KEY = rmw_zenoh_key("/scan", LASER_SCAN)
+
+
+@st.composite
+def ros_messages(draw: st.DrawFn) -> tuple[str, bytes, str, bytes | None]:
+    """A valid scan or cloud, then bytes changed, cut or added; a random attachment."""
+    if draw(st.booleans()):
+        ranges = draw(st.lists(st.floats(width=32), min_size=1, max_size=40))
+        source, key = "scan", SCAN_KEY
+        payload = bytearray(laser_scan(np.array(ranges, dtype=np.float64), NOW))
+    else:
+        n = draw(st.integers(0, 30))
+        source, key = "cloud", "points"
+        payload = bytearray(point_cloud(np.full((n, 3), 1.0), NOW, "laser"))
+    for at, value in draw(
+        st.lists(st.tuples(st.integers(0, 400), st.integers(0, 255)), max_size=6)
+    ):
+        if at < len(payload):
+            payload[at] = value
+    cut = draw(st.integers(0, len(payload)))
+    payload = payload[:cut] + draw(st.binary(max_size=16))
+    extra = draw(st.one_of(st.none(), st.binary(max_size=40)))
+    return source, bytes(payload), key, extra
+
+
+def check_ros(message: tuple[str, bytes, str, bytes | None]) -> None:
+    source, payload, key, extra = message
+    verdict = Ingest(pose_at=lambda t: (0.0, 0.0, 0.0), ros=ROS).accept(
+        source, payload, NOW, key, extra
+    )
+    assert isinstance(verdict, ObstacleReport | Rejection)
+
+
 config_values = st.dictionaries(
     st.sampled_from(["vehicle", "control", "grid", "mavlink", "zenoh", "mission", "ingest", "x"]),
     st.dictionaries(st.text(max_size=14), json_values, max_size=4),
@@ -180,6 +225,7 @@ TARGETS: dict[str, tuple[Callable[..., None], st.SearchStrategy[Any]]] = {
         ),
     ),
     "config": (check_config, config_values),
+    "ros": (check_ros, ros_messages()),
 }
 
 

@@ -151,3 +151,8 @@ def test_an_unknown_frame_is_rejected() -> None:
 def test_a_json_report_on_a_ros_sensors_name_is_not_read_as_cdr() -> None:
     report = ObstacleReport(source="lidar", seq=0, stamp_s=NOW)
     assert isinstance(ingest().accept("lidar", report.to_json(), NOW), ObstacleReport)
+
+
+def test_a_cloud_point_absurdly_far_from_its_sensor_refuses_the_cloud() -> None:
+    far = np.array([[5.0, 0.0, 0.0], [1e6, 0.0, 0.0]])
+    assert rejected("cloud", point_cloud(far, NOW), "points") == "implausible"

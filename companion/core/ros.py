@@ -52,6 +52,8 @@ VISION_MSGS = {  # vision_msgs 4 (ROS 2 Humble and later), the fields we read an
     ),
 }
 
+MAX_SENSOR_RANGE_M = 10_000.0
+"""A cloud point farther from its sensor is garbage, and its cloud is refused."""
 MAX_CLOUD_POINTS = 1_000_000
 """A cloud with more points is refused before it is read (a 64-beam lidar sends ~130 000)."""
 
@@ -273,6 +275,8 @@ def decode(
         finite = np.isfinite(xyz).all(axis=1)
         dropped = int(len(xyz) - finite.sum())
         xyz = xyz[finite]
+        if len(xyz) and np.abs(xyz).max() > MAX_SENSOR_RANGE_M:
+            return Refused("implausible", f"a point beyond {MAX_SENSOR_RANGE_M:g} m of the sensor")
         height = xyz[:, 2] + (0.0 if in_world else sensor.mount_m[2])
         band = xyz[(height >= sensor.min_height_m) & (height <= sensor.max_height_m)]
         points = _thin(_world_or_placed(band[:, :2], sensor, pose, in_world), sensor.thin_m)
