@@ -10,7 +10,7 @@ with both (every setpoint finite and inside the governor's limits), and the conf
 (TOML bytes and data), and the ROS 2 decoder (CDR scans and clouds with bytes changed, cut
 or added). Each must answer with a value or its own one-line error, never raise.
 
-``pytest tests/test_fuzz.py`` runs it for ``COMPANION_FUZZ_SECONDS`` (default 60, shared by
+``pytest tests/test_fuzz.py`` runs it for ``COMPANION_FUZZ_SECONDS`` (default 40, shared by
 the targets); ``python -m tests.fuzzing --seconds 600`` runs it longer and prints the figures.
 """
 

@@ -8,8 +8,9 @@ import pytest
 
 from tests.fuzzing import TARGETS, fuzz
 
-SECONDS = float(os.environ.get("COMPANION_FUZZ_SECONDS", "60"))
-"""In all, shared by the targets: a minute in CI; ``python -m tests.fuzzing`` runs longer."""
+SECONDS = float(os.environ.get("COMPANION_FUZZ_SECONDS", "40"))
+"""In all, shared by the targets: 40 s in CI (which has 20 minutes for everything);
+``python -m tests.fuzzing`` runs longer."""
 
 
 @pytest.mark.parametrize("target", list(TARGETS))

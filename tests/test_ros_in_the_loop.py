@@ -3,8 +3,9 @@ rmw_zenoh's keys (CDR, with rmw_zenoh's attachment) or PointCloud2 on the bridge
 companion decodes it. Without accepted data it would hold (``obstacles_lost``), so reaching
 the goal proves the messages got in; avoiding contact, that they were placed right.
 
-In real time (real Zenoh on 127.0.0.1, real MAVSDK): the U-trap by LaserScan and the forest by
-PointCloud2; the other two pairings in lockstep, on the same core.
+In real time (real Zenoh on 127.0.0.1, real MAVSDK): the U-trap by LaserScan on rmw_zenoh's keys
+with its attachment; the forest both ways and the U-trap by PointCloud2 on the bridge's keys in
+lockstep, on the same core (a real-time forest flight costs CI half a minute more).
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ def as_ros(name: str, kind: str, keys: str) -> Scenario:
     ("name", "kind", "keys", "mode", "instance"),
     [
         ("u-trap", "laser_scan", "rmw_zenoh", "realtime", 48),
-        ("forest", "point_cloud", "bridge", "realtime", 49),
+        ("forest", "point_cloud", "bridge", "lockstep", 0),
         ("forest", "laser_scan", "rmw_zenoh", "lockstep", 0),
         ("u-trap", "point_cloud", "bridge", "lockstep", 0),
     ],
