@@ -121,6 +121,12 @@ def test_a_lost_position_brakes_into_holding_and_asks_the_autopilot_to_hold() ->
     assert m.mode == Mode.HOLDING
 
 
+def test_an_old_position_just_after_the_companions_own_freeze_holds_and_blames_the_freeze() -> None:
+    lost = replace(FLYING_OFFBOARD, position_lost=True, stalled=True)
+    m, actions = run(navigating(), lost)
+    assert (m.mode, m.reason, actions) == (Mode.HOLDING, "companion_stall", [Action.HOLD])
+
+
 @pytest.mark.parametrize(
     ("failsafe", "stalled", "reason"),
     [

@@ -124,7 +124,10 @@ def step(m: Mission, i: Inputs) -> tuple[Mission, list[Action]]:
             )
             return _to(m, Mode.HOLDING, reason, False), []
     if m.mode in OFFBOARD_MODES and i.position_lost:
-        return _to(m, Mode.HOLDING, "position_lost", False), [Action.HOLD]
+        # just after the companion's own freeze its telemetry is old because it was frozen:
+        # hold all the same, and blame the freeze
+        reason = "companion_stall" if i.stalled else "position_lost"
+        return _to(m, Mode.HOLDING, reason, False), [Action.HOLD]
 
     if m.mode == Mode.READY:
         if i.in_air and i.goal_set and i.command in ("resume", "goal"):
