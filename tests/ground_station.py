@@ -63,10 +63,19 @@ class GroundStation:
             if self.sticks is not None:
                 self.mav.manual_control_send(self.target, *self.sticks, 0)
 
-    def wait(self, match: Callable[[Any], bool], timeout: float = 5.0) -> Any:
-        """The first message heard (from now on) that ``match``es; AssertionError on timeout."""
+    def mark(self) -> int:
+        """Where the messages heard from now on begin: take it before sending a request, so a
+        fast reply is not missed by a wait that starts after it came."""
         with self.changed:
-            start = len(self.heard)
+            return len(self.heard)
+
+    def wait(
+        self, match: Callable[[Any], bool], timeout: float = 5.0, since: int | None = None
+    ) -> Any:
+        """The first message heard since ``since`` (default: now) that ``match``es;
+        AssertionError on timeout."""
+        with self.changed:
+            start = len(self.heard) if since is None else since
             found = self.changed.wait_for(
                 lambda: next((m for m in self.heard[start:] if match(m)), None), timeout
             )
@@ -76,22 +85,11 @@ class GroundStation:
     def command(self, command: int, *params: float) -> int:
         """COMMAND_LONG to the autopilot; the result of its COMMAND_ACK."""
         padded = [*params, *[math.nan] * (7 - len(params))]
-        with self.changed:
-            start = len(self.heard)
+        since = self.mark()
         self.mav.command_long_send(self.target, 1, command, 0, *padded)
-        with self.changed:
-            ack = self.changed.wait_for(
-                lambda: next(
-                    (
-                        m
-                        for m in self.heard[start:]
-                        if m.get_type() == "COMMAND_ACK" and m.command == command
-                    ),
-                    None,
-                ),
-                5.0,
-            )
-        assert ack is not None, f"no COMMAND_ACK for command {command}"
+        ack = self.wait(
+            lambda m: m.get_type() == "COMMAND_ACK" and m.command == command, 5.0, since
+        )
         return int(ack.result)
 
     def __enter__(self) -> GroundStation:

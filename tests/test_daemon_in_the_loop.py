@@ -187,7 +187,10 @@ def test_a_pilot_taking_over_in_posctl_stops_the_stream_until_resume() -> None:
                 assert await loop.run_in_executor(None, gs.command, set_mode, 217, 3, 0) == 0
                 await condition(lambda: d.core.mission.mode == Mode.HOLDING, 3.0)
                 assert d.core.mission.reason == "pilot_override"
-                took_over, sent = ap.time, d.counters["setpoints"]
+                took_over, held = ap.time, d.core.last_step
+                # that tick's brake goes out after its step: count from the next tick on
+                await condition(lambda: d.core.last_step > held, 1.0)
+                sent = d.counters["setpoints"]
                 gs.sticks = (0, 1000, 500, 0)  # full right: the pilot flies it east
                 start = ap.state.position.copy()
                 until = loop.time() + 2.0

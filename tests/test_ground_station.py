@@ -45,8 +45,9 @@ def test_a_ground_station_flies_the_stub_while_the_companions_link_carries_on() 
                 assert await blocking(gs.command, takeoff, *altitude) == 0
                 await condition(lambda: ap.mode_name == "HOLD" and ap.state.position[2] < -4.9, 15)
 
+                since = gs.mark()  # before the request: its reply may come at once
                 gs.mav.param_request_read_send(gs.target, 1, b"MIS_TAKEOFF_ALT", -1)
-                value = await blocking(gs.wait, lambda m: m.get_type() == "PARAM_VALUE")
+                value = await blocking(gs.wait, lambda m: m.get_type() == "PARAM_VALUE", 5.0, since)
                 assert value.param_value == 2.5  # the take-off did not overwrite it
 
                 gs.sticks = (0, 0, 500, 0)  # centred: the pilot's hands on the sticks
@@ -58,12 +59,15 @@ def test_a_ground_station_flies_the_stub_while_the_companions_link_carries_on() 
                 assert ap.mode_name == "HOLD"
 
                 wire = px4_params.to_wire("COM_LOW_BAT_ACT", 3)
+                since = gs.mark()
                 gs.mav.param_set_send(
                     gs.target, 1, b"COM_LOW_BAT_ACT", wire, mavlink.MAV_PARAM_TYPE_INT32
                 )
                 echo = await blocking(
                     gs.wait,
                     lambda m: m.get_type() == "PARAM_VALUE" and m.param_id == "COM_LOW_BAT_ACT",
+                    5.0,
+                    since,
                 )
                 assert px4_params.from_wire("COM_LOW_BAT_ACT", echo.param_value) == 3
 
