@@ -217,7 +217,8 @@ class Daemon:
         out = self.core.step(inputs, now)
         for change in out.changes:
             log.info("%s", change)
-            self._statustext(change, WARNING if "failsafe" in change else INFO)
+            if change.startswith("state "):  # not "autopilot says": it would echo its own words
+                self._statustext(change, WARNING if "failsafe" in change else INFO)
         for ack in out.acks:
             if ack["accepted"]:
                 if self.accepted.allow((ack["by"], ack["command"]), now):
