@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
+from scipy import ndimage
 
 from companion.core.rolling_grid import GridConfig, RollingGrid
 from companion.core.types import Evidence, Geofence, TrackEstimate
@@ -103,3 +104,83 @@ def test_cells_and_world_points_agree(north: float, east: float) -> None:
     n, e = g.to_world(cell)
     assert abs(n - north) <= g.resolution / 2
     assert abs(e - east) <= g.resolution / 2
+
+
+def _one_track_by_definition(g: RollingGrid, t: TrackEstimate) -> np.ndarray:
+    """The footprint of one track cell by cell, from its definition: the cell centre's offset
+    from the nearest point of the sweep, inside the grown circle or the grown rounded box."""
+    c = g.config
+    sigma = math.sqrt(max(np.linalg.eigvalsh(t.covariance[:2, :2]).max(), 0.0))
+    grow = g.radius + c.safety_margin_m + c.uncertainty_sigmas * sigma
+    moving = math.hypot(*t.velocity_mps) > 0.1
+    sweep = c.prediction_horizon_s if moving else 0.0
+    dn, de = t.velocity_mps[0] * sweep, t.velocity_mps[1] * sweep
+    n, e = g.centres()
+    on, oe = n[:, None] - t.position_m[0], e[None, :] - t.position_m[1]
+    length2 = dn * dn + de * de
+    s = np.clip((on * dn + oe * de) / length2, 0, 1) if length2 else 0.0
+    on, oe = on - s * dn, oe - s * de
+    half_n = t.size_m[0] / 2 + grow
+    if t.shape == "circle":
+        return np.asarray(on**2 + oe**2 <= half_n**2)
+    qn = np.maximum(np.abs(on) - t.size_m[0] / 2, 0.0)
+    qe = np.maximum(np.abs(oe) - t.size_m[1] / 2, 0.0)
+    return np.asarray(qn**2 + qe**2 <= grow**2 + 1e-12)
+
+
+@st.composite
+def tracks_near(draw: st.DrawFn) -> list[TrackEstimate]:
+    out = []
+    for i in range(draw(st.integers(1, 12))):
+        coordinate = st.floats(-12.0, 12.0)
+        speed = st.one_of(st.just(0.0), st.floats(-3.0, 3.0))
+        sigma = draw(st.floats(0.0, 1.0))
+        cov = np.diag([sigma**2, draw(st.floats(0.0, 1.0)) ** 2, 0.1, 0.1])
+        cov[0, 1] = cov[1, 0] = draw(st.floats(-0.5, 0.5)) * math.sqrt(cov[0, 0] * cov[1, 1])
+        size = (draw(st.floats(0.1, 20.0)), draw(st.floats(0.1, 6.0)))
+        shape = draw(st.sampled_from(["circle", "box"]))
+        out.append(
+            TrackEstimate(
+                i,
+                (draw(coordinate), draw(coordinate)),
+                (draw(speed), draw(speed)),
+                cov,
+                (size[0], size[0]) if shape == "circle" else size,
+                shape,
+                True,
+                1.0,
+                3,
+                ("s",),
+                0.0,
+            )
+        )
+    return out
+
+
+@given(tracks_near())
+def test_tracks_painted_together_are_each_tracks_footprint_by_definition(
+    tracks: list[TrackEstimate],
+) -> None:
+    g = grid_at(0.3, -0.2, layers=["tracks"])
+    expected = np.zeros((g.cells, g.cells), dtype=np.bool_)
+    for t in tracks:
+        expected |= _one_track_by_definition(g, t)
+    disagree = g.occupancy(tracks, 0.0) != expected
+    assert disagree.sum() <= len(tracks)  # a cell centre exactly on a boundary may round apart
+
+
+@given(st.integers(0, 2**32 - 1), st.floats(0.0, 0.6), st.floats(0.0, 1.5))
+def test_points_are_inflated_as_a_dilation_by_the_disc(
+    seed: int, density: float, margin: float
+) -> None:
+    g = grid_at(0.0, 0.0, layers=["points"], safety_margin_m=margin)
+    rng = np.random.default_rng(seed)
+    fresh = rng.random((g.cells, g.cells)) < density * rng.random()
+    g.point_stamps = np.where(fresh, 0.0, -math.inf)
+    inflate = (g.radius + margin) / g.resolution
+    r = math.ceil(inflate)
+    yy, xx = np.mgrid[-r : r + 1, -r : r + 1]
+    disc = xx**2 + yy**2 <= inflate**2
+    np.testing.assert_array_equal(
+        g.occupancy([], 0.0), ndimage.binary_dilation(fresh, structure=disc)
+    )

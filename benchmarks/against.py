@@ -1,0 +1,91 @@
+"""A benchmark before and after a change, in one run: this tree against a git revision.
+
+Checks ``REV`` out into a temporary worktree and runs the same benchmark script in both trees,
+alternately, ``--runs`` times each (the trees take turns so that the machine's noise falls on
+both), with the same Python. Every figure the script prints (a label followed by a number and a
+unit: ``p99 3.14 ms``) is collected; the table gives the median of each figure before and after
+and their ratio. Run: ``python benchmarks/against.py HEAD~1 benchmarks/tick.py``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import re
+import statistics
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+FIGURE = re.compile(r"([A-Za-z_][\w/-]*)[ :=]+(-?\d+(?:\.\d+)?) ?(ms|us|s|%|x)(?!\w)")
+
+
+def figures(output: str) -> dict[str, float]:
+    """Each ``label number unit`` in ``output``, keyed by its line's number and label."""
+    found: dict[str, float] = {}
+    for line_number, line in enumerate(output.splitlines()):
+        for label, value, unit in FIGURE.findall(line):
+            found[f"{line_number}:{label} [{unit}]"] = float(value)
+    return found
+
+
+def run(tree: Path, script: str, args: list[str]) -> dict[str, float]:
+    env = {**os.environ, "PYTHONPATH": str(tree)}
+    done = subprocess.run(
+        [sys.executable, str(tree / script), *args],
+        cwd=tree,
+        env=env,
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    if done.returncode != 0:
+        raise SystemExit(f"{script} failed in {tree}:\n{done.stderr.strip()}")
+    return figures(done.stdout)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("rev", help="the revision to compare against, e.g. HEAD~1 or main")
+    parser.add_argument("script", help="the benchmark, relative to the repository")
+    parser.add_argument("args", nargs=argparse.REMAINDER, help="passed to the benchmark")
+    parser.add_argument("--runs", type=int, default=3)
+    options = parser.parse_args()
+    with tempfile.TemporaryDirectory(prefix="against-") as scratch:
+        before_tree = Path(scratch) / "before"
+        subprocess.run(
+            ["git", "-C", str(ROOT), "worktree", "add", "--detach", str(before_tree), options.rev],
+            check=True,
+            capture_output=True,
+        )
+        try:
+            before: list[dict[str, float]] = []
+            after: list[dict[str, float]] = []
+            for k in range(options.runs):
+                print(f"run {k + 1} of {options.runs}", file=sys.stderr, flush=True)
+                before.append(run(before_tree, options.script, options.args))
+                after.append(run(ROOT, options.script, options.args))
+        finally:
+            subprocess.run(
+                ["git", "-C", str(ROOT), "worktree", "remove", "--force", str(before_tree)],
+                check=True,
+                capture_output=True,
+            )
+    print(
+        f"{options.script} {' '.join(options.args)}: {options.rev} against this tree, "
+        f"median of {options.runs} runs each, taking turns"
+    )
+    print(f"{'figure':<40} {'before':>10} {'after':>10} {'after/before':>13}")
+    for key in after[0]:
+        if not all(key in r for r in before + after):
+            continue
+        b = statistics.median(r[key] for r in before)
+        a = statistics.median(r[key] for r in after)
+        ratio = f"{a / b:.2f}" if b else "-"
+        print(f"{key.split(':', 1)[1]:<40} {b:>10.3g} {a:>10.3g} {ratio:>13}")
+
+
+if __name__ == "__main__":
+    main()
