@@ -22,6 +22,8 @@ Cell = tuple[int, int]
 BoolGrid = npt.NDArray[np.bool_]
 
 SQRT2 = math.sqrt(2.0)
+FOUR_CONNECTED = ndimage.generate_binary_structure(2, 1)
+"""The cross: orthogonal neighbours only (made once; ``label`` would make it on every call)."""
 MOVES: tuple[tuple[int, int], ...] = (
     (1, 0),
     (-1, 0),
@@ -121,7 +123,7 @@ def path_length(path: Sequence[Cell]) -> float:
 
 def components(blocked: BoolGrid) -> npt.NDArray[np.int32]:
     """Label the free space's 4-connected components (0 on blocked cells)."""
-    labels, _ = ndimage.label(~blocked)
+    labels, _ = ndimage.label(~blocked, structure=FOUR_CONNECTED)
     return np.asarray(labels, dtype=np.int32)
 
 

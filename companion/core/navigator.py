@@ -38,7 +38,8 @@ from scipy import ndimage
 
 from companion.core import descent
 from companion.core.descent import PlannerConfig
-from companion.core.grid import Cell, Grid, components, connected
+from companion.core.grid import Cell, Grid, components
+from companion.core.planning import PlanResult
 from companion.core.rolling_grid import BoolGrid, RollingGrid
 from companion.core.search import astar
 from companion.core.section import Section
@@ -135,8 +136,7 @@ class Navigator:
                 return Decision(Setpoint.brake(position, yaw), None, (), ("no_path",))
             local = along(route_cells, c.lookahead_m / grid.resolution)
             reasons.append("route")
-        blocked = self._with_memory(grid, occupancy, start, local, now, reasons)
-        result = descent.plan(Grid(blocked), start, local, self.planner)
+        result = self._descend(grid, occupancy, start, local, now, reasons)
         path = list(result.path) if result.reached else route_cells
         if result.virtual_obstacles:
             reasons.append("escape")
@@ -170,29 +170,30 @@ class Navigator:
             carrot=carrot,
         )
 
-    @staticmethod
-    def _with_memory(
+    def _descend(
+        self,
         grid: RollingGrid,
         occupancy: BoolGrid,
         start: Cell,
         local: Cell,
         now: float,
         reasons: list[str],
-    ) -> BoolGrid:
-        """What the descent may not enter: the real obstacles and the remembered virtual ones,
-        unless those cut the vehicle off from its local goal; then they are forgotten
-        (``virtual_forgotten``): a memory that traps the vehicle is worse than none."""
-        blocked = occupancy | grid.virtual(now)
-        blocked[start[1], start[0]] = False
-        blocked[local[1], local[0]] = False
-        if connected(blocked, start, local):
-            return blocked
+    ) -> PlanResult:
+        """The descent to the local goal, kept off the real obstacles and the remembered virtual
+        ones, unless those cut the vehicle off from it (the descent checks that before it
+        starts); then they are forgotten (``virtual_forgotten``) and it descends again: a memory
+        that traps the vehicle is worse than none."""
+        remembered = grid.virtual(now)
+        blocked = occupancy | remembered
+        blocked[start[1], start[0]] = blocked[local[1], local[0]] = False
+        result = descent.plan(Grid(blocked), start, local, self.planner)
+        if result.reason != "unreachable" or not remembered.any():
+            return result
         grid.forget_virtual()
         reasons.append("virtual_forgotten")
         blocked = occupancy.copy()
-        blocked[start[1], start[0]] = False
-        blocked[local[1], local[0]] = False
-        return blocked
+        blocked[start[1], start[0]] = blocked[local[1], local[0]] = False
+        return descent.plan(Grid(blocked), start, local, self.planner)
 
     def _target(
         self,

@@ -24,7 +24,7 @@ import numpy.typing as npt
 from pydantic import Field
 from scipy import ndimage
 
-from companion.core.grid import BoolGrid, Cell
+from companion.core.grid import FOUR_CONNECTED, BoolGrid, Cell
 from companion.core.polygon import ConvexPolygon
 from companion.core.section import Section
 
@@ -124,7 +124,7 @@ def obstacle_distance(occupied: BoolGrid) -> npt.NDArray[np.float32]:
     """
     if not occupied.any():
         return np.full(occupied.shape, np.inf, dtype=np.float32)
-    d = ndimage.distance_transform_cdt(~occupied, metric="taxicab")
+    d = ndimage.distance_transform_cdt(~occupied, metric=FOUR_CONNECTED)  # taxicab
     return d.astype(np.float32)
 
 
