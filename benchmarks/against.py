@@ -1,10 +1,11 @@
 """A benchmark before and after a change, in one run: this tree against a git revision.
 
-Checks ``REV`` out into a temporary worktree and runs the same benchmark script in both trees,
-alternately, ``--runs`` times each (the trees take turns so that the machine's noise falls on
-both), with the same Python. Every figure the script prints (a label followed by a number and a
-unit: ``p99 3.14 ms``) is collected; the table gives the median of each figure before and after
-and their ratio. Run: ``python benchmarks/against.py HEAD~1 benchmarks/tick.py``.
+Checks ``REV`` out into a temporary worktree and runs this tree's benchmark script on the code of
+both trees (each first on ``PYTHONPATH``), ``--runs`` times each, taking turns so that the
+machine's noise falls on both, with the same Python. Every figure the script prints (a label
+followed by a number and a unit: ``p99 3.14 ms``) is collected; the table gives the median of
+each before and after, and their ratio. Run:
+``python benchmarks/against.py HEAD~1 benchmarks/tick.py``.
 """
 
 from __future__ import annotations
@@ -23,18 +24,19 @@ FIGURE = re.compile(r"([A-Za-z_][\w/-]*)[ :=]+(-?\d+(?:\.\d+)?) ?(ms|us|s|%|x)(?
 
 
 def figures(output: str) -> dict[str, float]:
-    """Each ``label number unit`` in ``output``, keyed by its line's number and label."""
+    """Each ``label number unit`` in ``output``, keyed by line number, first word and label."""
     found: dict[str, float] = {}
     for line_number, line in enumerate(output.splitlines()):
+        subject = line.split(maxsplit=1)[0].rstrip(":,") if line.strip() else ""
         for label, value, unit in FIGURE.findall(line):
-            found[f"{line_number}:{label} [{unit}]"] = float(value)
+            found[f"{line_number}:{subject} {label} [{unit}]"] = float(value)
     return found
 
 
 def run(tree: Path, script: str, args: list[str]) -> dict[str, float]:
     env = {**os.environ, "PYTHONPATH": str(tree)}
     done = subprocess.run(
-        [sys.executable, str(tree / script), *args],
+        [sys.executable, str(ROOT / script), *args],
         cwd=tree,
         env=env,
         capture_output=True,

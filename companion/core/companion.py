@@ -242,7 +242,7 @@ class Companion:
         return TickOutputs(
             setpoint,
             tuple(actions),
-            self._publications(now, setpoint),
+            self._publications(now, setpoint, tick),
             self._record(now, tick, setpoint),
             changes,
             acks,
@@ -435,13 +435,14 @@ class Companion:
             decision.local_goal if decision is not None else None,
             decision.path if decision is not None else (),
             decision.carrot if decision is not None else None,
-            self.tick_tracks if tick is not None else self.tracks(now),
+            self.tracks(now, tick),
             tick.reasons if tick is not None else (),
             window,
         )
 
-    def tracks(self, now: float) -> list[TrackEstimate]:
-        return self.perception.tracker.estimates(now)
+    def tracks(self, now: float, tick: Tick | None = None) -> list[TrackEstimate]:
+        """The tracks predicted to ``now``: those this tick's plan saw, if it made one."""
+        return self.tick_tracks if tick is not None else self.perception.tracker.estimates(now)
 
     def status(self, now: float) -> dict[str, Any]:
         """The companion's state for a person or a ground station (JSON-ready)."""
@@ -490,7 +491,7 @@ class Companion:
             "local_goal": self.local_goal,
         }
 
-    def tracks_message(self, now: float) -> dict[str, Any]:
+    def tracks_message(self, now: float, tick: Tick | None = None) -> dict[str, Any]:
         """The fused tracks predicted to ``now``, with their position covariance (local NED)."""
         return {
             "schema": output_schema("tracks"),
@@ -507,11 +508,13 @@ class Companion:
                     "confirmed": t.confirmed,
                     "sources": list(t.sources),
                 }
-                for t in self.tracks(now)
+                for t in self.tracks(now, tick)
             ],
         }
 
-    def _publications(self, now: float, setpoint: Setpoint | None) -> tuple[Publication, ...]:
+    def _publications(
+        self, now: float, setpoint: Setpoint | None, tick: Tick | None
+    ) -> tuple[Publication, ...]:
         """State and tracks every ``state_period_s``, status every ``status_period_s``."""
         control = self.config.control
         out: tuple[Publication, ...] = ()
@@ -519,7 +522,7 @@ class Companion:
             self.last_state = now
             out += (
                 Publication("state", self.state(now, setpoint)),
-                Publication("tracks", self.tracks_message(now)),
+                Publication("tracks", self.tracks_message(now, tick)),
             )
         if now - self.last_status >= control.status_period_s:
             self.last_status = now

@@ -9,11 +9,10 @@ since the world's clock started. ``docs/flight-log.md`` is the contract; the fil
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import math
+from collections.abc import Iterable, Sequence
 from typing import Annotated, Any, Literal
 
-import numpy as np
-import numpy.typing as npt
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter
 
 from companion.core.pipeline import Tick
@@ -80,18 +79,19 @@ BODY: TypeAdapter[TickRecord | TruthRecord] = TypeAdapter(
 )
 
 
-def millimetres(values: npt.ArrayLike) -> Any:
-    """Rounded to the millimetre; None unless every value is finite (telemetry not yet in)."""
-    array = np.asarray(values, dtype=np.float64)
-    return tuple(round(float(v), 3) for v in array) if np.all(np.isfinite(array)) else None
+def millimetres(values: Iterable[float]) -> Any:
+    """Rounded to the millimetre; None unless every value is finite (telemetry not yet in).
+    A few values each time, so plain floats: numpy's conversions would cost more than this."""
+    rounded = tuple(round(float(v), 3) for v in values)
+    return rounded if all(map(math.isfinite, rounded)) else None
 
 
 def tick_record(
     t: float,
     state: str,
     why: str,
-    position: npt.ArrayLike,
-    velocity: npt.ArrayLike,
+    position: Iterable[float],
+    velocity: Iterable[float],
     sent: Setpoint | None,
     tick: Tick | None,
     grid: RollingGrid,
