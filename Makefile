@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV   ?= .venv
 BIN     = $(VENV)/bin
 
-.PHONY: setup sim test lint bench clean
+.PHONY: setup sim test lint bench wheel clean
 
 setup: $(VENV)/.installed
 
@@ -24,8 +24,13 @@ lint: setup
 test: lint
 	$(BIN)/pytest
 
+# The package as users install it (README, "Running it as a service"): dist/companion-*.whl.
+DIST ?= dist
+wheel: setup
+	$(BIN)/python -m pip wheel --quiet --no-deps --no-build-isolation -w $(DIST) .
+
 bench: setup
 	$(BIN)/python benchmarks/field_speed.py
 
 clean:
-	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache .hypothesis sim-out suite-out
+	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache .hypothesis sim-out suite-out dist build

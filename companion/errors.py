@@ -58,3 +58,8 @@ class LinkError(CompanionError):
 
 class ZenohError(LinkError):
     """The Zenoh session could not be opened or used."""
+
+
+class AutopilotLinkError(InputError):
+    """The autopilot link cannot be opened (a serial port absent or not ours, a busy UDP port):
+    one line saying which and what to check, not a traceback."""

@@ -1,4 +1,4 @@
-"""``python -m sim SCENARIO [--instance I] [--connect ZENOH_ENDPOINT]``: run the simulator by hand.
+"""``python -m sim SCENARIO [--instance I] [--connect ENDPOINT] [--serial PATH]``: the simulator.
 
 For MAVSDK, MAVProxy or QGroundControl on loopback; stops cleanly on Ctrl-C. A bad scenario file
 is one line on stderr and exit status 2.
@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import sys
+from pathlib import Path
 
 from companion.errors import InputError
 from companion.shell.zenoh_session import ZenohConfig
@@ -35,13 +36,22 @@ def main(argv: list[str] | None = None) -> int:
         help="connect to this Zenoh endpoint (default: listen on "
         f"tcp/127.0.0.1:{ZENOH_BASE_PORT}+I)",
     )
+    parser.add_argument(
+        "--serial",
+        type=Path,
+        metavar="PATH",
+        help="the companion's link on a pseudo-terminal linked at PATH, as a UART, "
+        "instead of UDP (MAVSDK: serial://PATH:921600)",
+    )
     args = parser.parse_args(argv)
     try:
         if args.connect:
             zenoh = ZenohConfig(connect=[args.connect])
         else:
             zenoh = ZenohConfig(listen=[f"tcp/127.0.0.1:{ZENOH_BASE_PORT + args.instance}"])
-        asyncio.run(run(resolve(args.scenario), SimOptions(args.instance, zenoh)))
+        asyncio.run(
+            run(resolve(args.scenario), SimOptions(args.instance, zenoh, serial=args.serial))
+        )
     except InputError as exc:
         print(f"python -m sim: error: {exc}", file=sys.stderr)
         return 2

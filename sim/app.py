@@ -18,6 +18,7 @@ from sim.autopilot import AutopilotConfig, Failure
 from sim.recording import truth_record
 from sim.scenario import Scenario, load
 from sim.sensor import SOURCE, Emission, emitter, publish
+from sim.serial_link import SERIAL_BAUD
 from sim.udp_links import GCS_PORT, AutopilotServer, gcs_ports, ports
 from sim.world import World
 
@@ -29,6 +30,8 @@ class SimOptions:
     prefix: str = DEFAULT_PREFIX
     gcs_port: int = GCS_PORT
     """Where the autopilot's ground-station link sends (QGroundControl's 14550)."""
+    serial: Path | None = None
+    """The API link on a pseudo-terminal linked at this path (a UART), not on UDP."""
 
     @property
     def vehicle(self) -> str:
@@ -69,7 +72,7 @@ class Simulation:
         self.scenario = scenario
         self.world = world
         self.server = AutopilotServer(
-            autopilot_config(scenario, options.instance), options.gcs_port
+            autopilot_config(scenario, options.instance), options.gcs_port, options.serial
         )
         self.key = obstacle_key(options.prefix, options.vehicle, SOURCE)
         self.emit = emitter(world, scenario.sensor, options.vehicle, self.key)
@@ -155,9 +158,14 @@ async def run(path: Path, options: SimOptions) -> None:
         gcs_bind, gcs_peer = gcs_ports(options.instance, options.gcs_port)
         listen = sim.options.zenoh.listen if sim.options.zenoh.mode != "client" else []
         print(f"scenario {scenario.name}: {path}", flush=True)
+        if options.serial is None:
+            api = f"udp 127.0.0.1:{bind}, sending to 127.0.0.1:{peer}"
+            url = f"udpin://127.0.0.1:{peer}"
+        else:
+            api = f"serial {options.serial} -> {sim.server.autopilot_device}"
+            url = f"serial://{options.serial}:{SERIAL_BAUD}"
         print(
-            f"autopilot: MAVLink on udp 127.0.0.1:{bind}, sending to 127.0.0.1:{peer}, "
-            f"sysid {1 + options.instance} (MAVSDK: udpin://127.0.0.1:{peer})",
+            f"autopilot: MAVLink on {api}, sysid {1 + options.instance} (MAVSDK: {url})",
             flush=True,
         )
         print(

@@ -10,10 +10,12 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+from pathlib import Path
 from typing import Any, cast
 
 from companion.errors import SimulationError
 from sim.autopilot import Autopilot, AutopilotConfig
+from sim.serial_link import PtyLink
 
 GCS_PORT = 14550
 """Where PX4 SITL sends its ground-station link (QGroundControl's default)."""
@@ -60,20 +62,27 @@ class AutopilotServer:
 
     ``gcs_port``: where the ground-station link sends (14550; a test gives a free port)."""
 
-    def __init__(self, config: AutopilotConfig, gcs_port: int = GCS_PORT) -> None:
+    def __init__(
+        self, config: AutopilotConfig, gcs_port: int = GCS_PORT, serial: Path | None = None
+    ) -> None:
+        """``serial``: the API link on a pseudo-terminal linked there instead of on UDP."""
         self.config = config
         self.gcs_port = gcs_port
+        self.serial = serial
         self._transports: list[asyncio.DatagramTransport] = []
-        self._links: dict[str, _Link] = {}
+        self._links: dict[str, _Link | PtyLink] = {}
+        self._pty: PtyLink | None = None
         self._task: asyncio.Task[None] | None = None
         self.autopilot: Autopilot
 
     async def __aenter__(self) -> AutopilotServer:
         loop = asyncio.get_running_loop()
-        wanted = {
-            "api": ports(self.config.instance),
-            "gcs": gcs_ports(self.config.instance, self.gcs_port),
-        }
+        wanted = {"gcs": gcs_ports(self.config.instance, self.gcs_port)}
+        if self.serial is None:
+            wanted["api"] = ports(self.config.instance)
+        else:
+            self._pty = PtyLink(self.serial)
+            self._links["api"] = self._pty
         for name, (bind, peer) in wanted.items():
             try:
                 transport, link = await loop.create_datagram_endpoint(
@@ -89,10 +98,20 @@ class AutopilotServer:
             self._transports.append(transport)
             self._links[name] = link
         self.autopilot = Autopilot(self.config, dict(self._links), loop.time())
-        for link in self._links.values():
-            link.autopilot = self.autopilot
+        for udp in self._links.values():
+            if isinstance(udp, _Link):
+                udp.autopilot = self.autopilot
+        if self._pty is not None:
+            autopilot = self.autopilot
+            self._pty.on_packet = lambda packet: autopilot.receive(packet, loop.time(), "api")
+            self._pty.start(loop)
         self._task = asyncio.create_task(self._run(), name=f"autopilot-{self.config.instance}")
         return self
+
+    @property
+    def autopilot_device(self) -> Path | None:
+        """The pseudo-terminal the serial API link is on, if it is on one."""
+        return self._pty.device if self._pty is not None else None
 
     def cut_link(self, cut: bool, link: str = "api") -> None:
         """Fault injection: drop every datagram both ways on ``link`` while ``cut``."""
@@ -112,3 +131,6 @@ class AutopilotServer:
         for transport in self._transports:
             transport.close()
         self._transports.clear()
+        if self._pty is not None:
+            self._pty.close(asyncio.get_running_loop())
+            self._pty = None

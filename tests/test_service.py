@@ -32,7 +32,7 @@ def unit_here(tmp_path: Path) -> Path:
     """The shipped unit with ExecStart pointing at this checkout's companion (verify checks it)."""
     here = tmp_path / "companion.service"
     script = Path(sys.executable).with_name("companion")
-    here.write_text(UNIT.read_text().replace("/opt/companion/.venv/bin/companion", str(script)))
+    here.write_text(UNIT.read_text().replace("/opt/companion/venv/bin/companion", str(script)))
     return here
 
 

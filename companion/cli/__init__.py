@@ -11,7 +11,7 @@ import sys
 from collections.abc import Sequence
 from typing import NoReturn
 
-from companion.cli import bench, certs, plan, run, sim
+from companion.cli import bench, certs, plan, run, service, sim
 from companion.errors import InputError
 
 
@@ -32,6 +32,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_parsers(commands)
     sim.add_parsers(commands)
     certs.add_parser(commands)
+    service.add_parser(commands)
     return parser
 
 

@@ -140,10 +140,32 @@ def with_environment(data: dict[str, Any], environ: Mapping[str, str]) -> dict[s
     return out
 
 
+SECRET_KEYS = ("tls_root_ca", "tls_certificate", "tls_private_key", "password_file", "users_file")
+"""``[zenoh]`` keys naming files a service reads from systemd's credentials (LoadCredential)."""
+
+
 def load(path: Path, environ: Mapping[str, str] | None = None) -> CompanionConfig:
-    """Read, override from the environment, check."""
-    merged = with_environment(read_toml(path), os.environ if environ is None else environ)
+    """Read, override from the environment, take secrets from systemd's credentials, check."""
+    environ = os.environ if environ is None else environ
+    merged = with_credentials(with_environment(read_toml(path), environ), environ)
     return validate(CompanionConfig, merged, str(path))
+
+
+def with_credentials(data: dict[str, Any], environ: Mapping[str, str]) -> dict[str, Any]:
+    """Under systemd with ``LoadCredential=NAME:FILE`` (``$CREDENTIALS_DIRECTORY`` set), a secret
+    file the config names is read from the credential of the same file name: the service's user
+    cannot read the root-only original, and the copy lives in memory only the service sees."""
+    folder = environ.get("CREDENTIALS_DIRECTORY")
+    zenoh = data.get("zenoh")
+    if not folder or not isinstance(zenoh, dict):
+        return data
+    out = copy.deepcopy(data)
+    for key in SECRET_KEYS:
+        if isinstance(zenoh.get(key), str):
+            credential = Path(folder) / Path(zenoh[key]).name
+            if credential.is_file():
+                out["zenoh"][key] = str(credential)
+    return out
 
 
 HEADER = """\

@@ -21,6 +21,7 @@ from typing import Any
 import mavsdk
 import numpy as np
 from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
+from mavsdk.asyncio.exceptions import MavsdkConnectionError
 from mavsdk.asyncio.plugins.action import ActionAsync
 from mavsdk.asyncio.plugins.mavlink_direct import MavlinkDirectAsync, MavlinkMessage
 from mavsdk.asyncio.plugins.offboard import OffboardAsync, PositionNedYaw, VelocityNedYaw
@@ -29,7 +30,7 @@ from mavsdk.asyncio.plugins.telemetry import StatusTextType, TelemetryAsync
 from companion.core.companion import VehicleAction
 from companion.core.mission import Action
 from companion.core.types import Setpoint, Telemetry
-from companion.errors import LinkError
+from companion.errors import AutopilotLinkError, LinkError
 
 DISCOVERY_PERIOD_S = 0.1
 """How often the systems MAVSDK has heard are looked through for ours, until it appears."""
@@ -60,7 +61,18 @@ class VehicleLink:
         mavsdk.log_subscribe(lambda *args: True)  # MAVSDK's own log is noise on a service
         config = Configuration.create_with_component_type(ComponentType.COMPANION_COMPUTER)
         client = await self._stack.enter_async_context(Mavsdk(config))
-        await client.add_any_connection(self.url)
+        try:
+            await client.add_any_connection(self.url)
+        except MavsdkConnectionError as exc:
+            await self._stack.aclose()
+            check = (
+                "is the device there, and may this user open it? (the service: `companion "
+                "service install` grants the configured port)"
+                if self.url.startswith("serial://")
+                else "is another program using that port?"
+            )
+            why = f"cannot open the autopilot link {self.url} ({exc}): {check}"
+            raise AutopilotLinkError(why) from None
         self._client = client
         return self
 
