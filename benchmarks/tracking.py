@@ -10,12 +10,13 @@
    another process through a router on 127.0.0.1 into ingest and the tracker; put-to-tracker
    latency.
 
-Run: ``python benchmarks/tracking.py``.
+Run: ``python benchmarks/tracking.py`` (``--step``: the step time alone).
 """
 
 from __future__ import annotations
 
 import asyncio
+import gc
 import statistics
 import sys
 import time
@@ -203,6 +204,19 @@ async def ingest_latency(
     return latencies, dropped
 
 
+def step_time() -> None:
+    gc.freeze()  # as the daemon does once it is up
+    medians, p99s = [], []
+    for seed in range(3):
+        times = step_times(seed)
+        medians.append(statistics.median(times))
+        p99s.append(float(np.percentile(times, 99)))
+    print(
+        f"step, 100 tracks x 100 detections: median {statistics.median(medians):.2f} ms, "
+        f"p99 {statistics.median(p99s):.2f} ms (median of 3 runs of 200 steps)"
+    )
+
+
 def main() -> None:
     runs = [accuracy(seed) for seed in range(5)]
     print(
@@ -215,15 +229,7 @@ def main() -> None:
         switches = sum(crossing_switch(seed, with_velocity) for seed in range(200))
         kind = "with the reported velocity" if with_velocity else "positions only"
         print(f"crossing at 1 m/s, 0.1 m noise, {kind}: an id switch in {switches} of 200 seeds")
-    medians, p99s = [], []
-    for seed in range(3):
-        times = step_times(seed)
-        medians.append(statistics.median(times))
-        p99s.append(float(np.percentile(times, 99)))
-    print(
-        f"step, 100 tracks x 100 detections: median {statistics.median(medians):.2f} ms, "
-        f"p99 {statistics.median(p99s):.2f} ms (median of 3 runs of 200 steps)"
-    )
+    step_time()
     for rate, size in ((100.0, 100), (1000.0, 10)):
         latencies, dropped = asyncio.run(ingest_latency(rate, size))
         print(
@@ -238,5 +244,7 @@ def main() -> None:
 if __name__ == "__main__":
     if sys.argv[1:2] == ["--flood"]:
         flood(sys.argv[2], float(sys.argv[3]), float(sys.argv[4]), int(sys.argv[5]))
+    elif sys.argv[1:2] == ["--step"]:
+        step_time()
     else:
         main()

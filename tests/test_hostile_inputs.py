@@ -103,7 +103,7 @@ def test_a_detection_inside_a_track_or_an_earlier_one_starts_no_track() -> None:
     near_apart = DetectedObject(position_m=(10.5, 0.5), size_m=(0.2, 0.2))
     objects = (big, inside, apart, near_apart)
     tracker.step([ObstacleReport(source="s", seq=1, stamp_s=0.05, objects=objects)], 0.05)
-    assert sorted(t.filter.x[0] for t in tracker.tracks) == pytest.approx([0.0, 10.0], abs=0.1)
+    assert sorted(tracker.bank.x[:, 0]) == pytest.approx([0.0, 10.0], abs=0.1)
 
 
 def test_tracks_beyond_the_limit_are_counted_not_started() -> None:

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from companion.core.tracker import Tracker, TrackerConfig, motion, predict_all
+from companion.core.tracker import Tracker, TrackerConfig
 from companion.core.wire import DetectedObject, ObstacleReport
 
 
@@ -65,16 +65,6 @@ def test_covariance_stays_symmetric_psd_and_grows_without_updates(gaps: list[flo
         last_trace = float(np.trace(p))
 
 
-@given(st.floats(0.0, 3.0))
-def test_batch_prediction_equals_filterpy(dt: float) -> None:
-    tracker = confirmed_tracker()
-    (track,) = tracker.tracks
-    x, p = predict_all(tracker.tracks, track.time + dt, tracker.config.process_noise)
-    f, q = motion(dt, tracker.config.process_noise)
-    np.testing.assert_allclose(x[0], f @ track.filter.x, atol=1e-12)
-    np.testing.assert_allclose(p[0], f @ track.filter.P @ f.T + q, atol=1e-12)
-
-
 def test_a_constant_velocity_target_is_followed() -> None:
     rng = np.random.default_rng(4)
     tracker, errors = Tracker(), []
@@ -91,12 +81,12 @@ def test_a_constant_velocity_target_is_followed() -> None:
 
 def test_gating_rejects_a_far_outlier() -> None:
     tracker = confirmed_tracker()
-    before = tracker.tracks[0].filter.x.copy()
+    before = tracker.bank.x[0].copy()
     tracker.step([report(3, 0.3, detection(15.0, 0.0))], 0.3)
     assert len(tracker.tracks) == 2  # the outlier started a tentative track of its own
     track = tracker.tracks[0]
     assert track.hits == 3
-    assert abs(track.filter.x[0] - before[0]) < 0.5
+    assert abs(tracker.bank.x[0, 0] - before[0]) < 0.5
 
 
 def crossing(seed: int, with_velocity: bool) -> tuple[int, int]:
@@ -142,4 +132,4 @@ def test_dropping_a_source_deletes_the_tracks_only_it_saw() -> None:
     tracker.drop_source("b")
     (left,) = tracker.tracks
     assert left.sources == {"a"}
-    assert left.filter.x[0] == pytest.approx(0.0, abs=0.5)
+    assert tracker.bank.x[0, 0] == pytest.approx(0.0, abs=0.5)

@@ -1,6 +1,7 @@
-"""Multi-target tracking: one filterpy Kalman filter per track, gated global-nearest-neighbour.
+"""Multi-target tracking: filterpy's Kalman filter per track, gated global-nearest-neighbour.
 
-Each track is a constant-velocity filter in the horizontal plane, state ``[n, e, vn, ve]``,
+Each track is a constant-velocity filter in the horizontal plane, state ``[n, e, vn, ve]``, the
+tracks' filters one bank of arrays stepped together (``companion/core/filter_bank.py``),
 ``F = [[I, dt I], [0, I]]`` with ``dt`` from the report stamps, and white-acceleration process
 noise of spectral density ``q``: ``Q = q [[dt^3/3 I, dt^2/2 I], [dt^2/2 I, dt I]]``
 (Bar-Shalom, Li & Kirubarajan 2001, sec. 6.2). A detection measures the position with the
@@ -19,7 +20,6 @@ in as arguments.
 
 from __future__ import annotations
 
-import functools
 import itertools
 from collections import deque
 from collections.abc import Iterable, Sequence
@@ -27,17 +27,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
-from filterpy.kalman import KalmanFilter
 from pydantic import Field
 from scipy.optimize import linear_sum_assignment
 
+from companion.core.filter_bank import H_POSITION, H_VELOCITY, FilterBank
 from companion.core.section import Section
 from companion.core.types import TrackEstimate
 from companion.core.wire import DetectedObject, ObstacleReport
 
 FloatArray = npt.NDArray[np.float64]
-H_POSITION = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]])
-H_VELOCITY = np.array([[0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0]])
 NOT_ALLOWED = 1e12
 
 
@@ -71,39 +69,6 @@ class TrackerConfig(Section):
     )
 
 
-@functools.lru_cache(maxsize=64)
-def _motion(dt: float, q: float) -> tuple[FloatArray, FloatArray]:
-    f = np.eye(4)
-    f[0, 2] = f[1, 3] = dt
-    a, b, c = dt**3 / 3.0, dt**2 / 2.0, dt
-    noise = q * np.array([[a, 0, b, 0], [0, a, 0, b], [b, 0, c, 0], [0, b, 0, c]])
-    f.setflags(write=False)
-    noise.setflags(write=False)
-    return f, noise
-
-
-def motion(dt: float, q: float) -> tuple[FloatArray, FloatArray]:
-    """``(F, Q)`` of the constant-velocity model over ``dt``; tracks share one pair per dt."""
-    return _motion(float(dt), float(q))
-
-
-def predict_all(tracks: Sequence[Track], now: float, q: float) -> tuple[FloatArray, FloatArray]:
-    """States ``(T, 4)`` and covariances ``(T, 4, 4)`` of ``tracks`` predicted to ``now``."""
-    x = np.stack([t.filter.x for t in tracks]).reshape(-1, 4)
-    p = np.stack([t.filter.P for t in tracks])
-    dt = np.maximum(0.0, now - np.array([t.time for t in tracks]))[:, None, None]
-    out_x = x.copy()
-    out_x[:, :2] += x[:, 2:] * dt[:, :, 0]
-    p11, p12, p21, p22 = p[:, :2, :2], p[:, :2, 2:], p[:, 2:, :2], p[:, 2:, 2:]
-    eye = np.eye(2)
-    out_p = np.empty_like(p)
-    out_p[:, :2, :2] = p11 + dt * (p12 + p21) + dt**2 * p22 + q * dt**3 / 3.0 * eye
-    out_p[:, :2, 2:] = p12 + dt * p22 + q * dt**2 / 2.0 * eye
-    out_p[:, 2:, :2] = p21 + dt * p22 + q * dt**2 / 2.0 * eye
-    out_p[:, 2:, 2:] = p22 + q * dt * eye
-    return out_x, out_p
-
-
 @dataclass(frozen=True)
 class Measurement:
     position: FloatArray
@@ -114,18 +79,19 @@ class Measurement:
 
 def _mahalanobis(mean: FloatArray, cov: FloatArray, z: FloatArray, r: FloatArray) -> FloatArray:
     """``y^T (C + R)^-1 y`` for every track (mean, cov) and measurement (z, R), all 2-D."""
-    s = cov[:, None] + r[None, :]  # (T, D, 2, 2)
-    y0, y1 = (z[None, :, :] - mean[:, None, :]).transpose(2, 0, 1)
-    a, b, d = s[..., 0, 0], s[..., 0, 1], s[..., 1, 1]
+    a = cov[:, 0, 0, None] + r[None, :, 0, 0]  # S = C + R by its entries, (T, D) each
+    b = cov[:, 0, 1, None] + r[None, :, 0, 1]
+    d = cov[:, 1, 1, None] + r[None, :, 1, 1]
+    y0 = z[None, :, 0] - mean[:, 0, None]
+    y1 = z[None, :, 1] - mean[:, 1, None]
     return np.asarray((d * y0 * y0 - 2.0 * b * y0 * y1 + a * y1 * y1) / (a * d - b * b))
 
 
 @dataclass
 class Track:
+    """A track's identity and life; its filter is its row of the tracker's bank."""
+
     id: int
-    filter: KalmanFilter
-    time: float
-    """Stamp the filter's state refers to [s]."""
     size_m: tuple[float, float]
     shape: str
     born: float
@@ -142,6 +108,8 @@ class Tracker:
     def __init__(self, config: TrackerConfig | None = None) -> None:
         self.config = config or TrackerConfig()
         self.tracks: list[Track] = []
+        self.bank = FilterBank(self.config.process_noise)
+        """Row ``i`` is the filter of ``self.tracks[i]``."""
         self._position_noise = np.eye(2) * self.config.measurement_sigma_m**2
         self._velocity_noise = np.eye(2) * self.config.velocity_sigma_mps**2
         self._ids = itertools.count(1)
@@ -152,18 +120,17 @@ class Tracker:
         for report in sorted(reports, key=lambda r: r.stamp_s):
             self._scan(report)
         limit = self.config.delete_after_s
-        self.tracks = [t for t in self.tracks if now - t.last_update <= limit]
+        self._keep([now - t.last_update <= limit for t in self.tracks])
         return self.estimates(now)
 
     def estimates(self, now: float) -> list[TrackEstimate]:
         """Every track predicted to ``now``; the filters themselves are not moved.
 
-        Vectorised over the tracks: ``x' = F x`` and ``P' = F P F^T + Q`` in closed form for the
-        constant-velocity ``F`` (the planner asks for this every tick).
+        The bank's prediction, for every track at once (the planner asks for this every tick).
         """
         if not self.tracks:
             return []
-        x, p = predict_all(self.tracks, now, self.config.process_noise)
+        x, p = self.bank.predicted(now)
         return [
             TrackEstimate(
                 t.id,
@@ -185,16 +152,14 @@ class Tracker:
         """Forget ``source``: tracks only it saw are deleted at once."""
         for t in self.tracks:
             t.sources.discard(source)
-        self.tracks = [t for t in self.tracks if t.sources]
+        self._keep([bool(t.sources) for t in self.tracks])
+
+    def _keep(self, keep: Sequence[bool]) -> None:
+        """Only the tracks (and their filters) where ``keep`` is True."""
+        self.tracks = [t for t, k in zip(self.tracks, keep, strict=True) if k]
+        self.bank.keep(np.array(keep, dtype=np.bool_).reshape(-1))
 
     # -- one scan ----------------------------------------------------------------------------
-
-    def _predict(self, track: Track, stamp: float) -> None:
-        dt = stamp - track.time
-        if dt > 0:  # an older report (from another source) is fused as if current
-            f, q = motion(dt, self.config.process_noise)
-            track.filter.predict(F=f, Q=q)
-            track.time = stamp
 
     def _measurement(self, o: DetectedObject) -> Measurement:
         """Position (and velocity, when reported) with their noise."""
@@ -208,8 +173,7 @@ class Tracker:
 
     def _scan(self, report: ObstacleReport) -> None:
         stamp = report.stamp_s
-        for t in self.tracks:
-            self._predict(t, stamp)
+        self.bank.predict(stamp)  # an older report (from another source) is fused as if current
         measurements = [self._measurement(o) for o in report.objects]
         cost = self._gated_costs(measurements)
         matched: dict[int, int] = {}
@@ -218,13 +182,10 @@ class Tracker:
             matched = {
                 int(r): int(c) for r, c in zip(rows, cols, strict=True) if cost[r, c] < NOT_ALLOWED
             }
+        self._update(matched, measurements)
         for i, track in enumerate(self.tracks):
             hit = i in matched
             if hit:
-                m = measurements[matched[i]]
-                track.filter.update(m.position, R=m.position_noise, H=H_POSITION)
-                if m.velocity is not None:
-                    track.filter.update(m.velocity, R=m.velocity_noise, H=H_VELOCITY)
                 self._refresh(track, report.objects[matched[i]], report.source, stamp)
             if report.source in track.sources or hit:
                 track.window.append(hit)
@@ -245,13 +206,27 @@ class Tracker:
             o = report.objects[j]
             self.tracks.append(self._new_track(measurements[j], o, report.source, stamp))
 
+    def _update(self, matched: dict[int, int], measurements: Sequence[Measurement]) -> None:
+        """The matched tracks' filters updated with their detections: the position, then the
+        velocity where the sensor reported one (a sequential update), all tracks at once."""
+        rows = np.array(sorted(matched), dtype=np.intp)
+        taken = [measurements[matched[int(i)]] for i in rows]
+        if not taken:
+            return
+        z = np.stack([m.position for m in taken])
+        self.bank.update(rows, z, np.stack([m.position_noise for m in taken]), H_POSITION)
+        moving = [k for k, m in enumerate(taken) if m.velocity is not None]
+        if moving:
+            v = np.stack([taken[k].velocity for k in moving])  # type: ignore[misc]
+            r = np.stack([taken[k].velocity_noise for k in moving])
+            self.bank.update(rows[moving], v, r, H_VELOCITY)
+
     def _gated_costs(self, measurements: Sequence[Measurement]) -> FloatArray:
         """Squared Mahalanobis distances, tracks x detections; NOT_ALLOWED outside the gate."""
         cost = np.full((len(self.tracks), len(measurements)), NOT_ALLOWED)
         if not self.tracks or not measurements:
             return cost
-        x = np.stack([t.filter.x for t in self.tracks]).reshape(-1, 4)  # (T, 4)
-        p = np.stack([t.filter.P for t in self.tracks])  # (T, 4, 4)
+        x, p = self.bank.x, self.bank.P  # (T, 4), (T, 4, 4)
         gate = self.config.gate_chi2
         d2 = _mahalanobis(
             x[:, :2],
@@ -277,9 +252,10 @@ class Tracker:
         existing track's footprint, or within one started just before it in this scan, is
         that object. Vectorised over the tracks: O(D) numpy rows, not O(T D) Python."""
         if self.tracks:
-            centres = np.stack([t.filter.x[:2] for t in self.tracks]).reshape(-1, 2)
+            centres = self.bank.x[:, :2]
             halves = np.array([t.size_m for t in self.tracks]) / 2.0
-            inside = (np.abs(z[:, None, :] - centres[None, :, :]) <= halves[None]).all(axis=2)
+            offsets = np.abs(z[:, None, :] - centres[None, :, :])
+            inside = np.asarray((offsets <= halves[None]).all(axis=2), dtype=np.bool_)
             candidates = np.flatnonzero(~inside.any(axis=1))
         else:
             candidates = np.arange(len(z))
@@ -306,27 +282,25 @@ class Tracker:
     def _judge_tentative(self) -> None:
         """Confirm on M of N hits; drop a tentative track that can no longer reach M."""
         m, n = self.config.confirm_hits, self.config.confirm_window
-        kept = []
+        keep = []
         for t in self.tracks:
             hits = sum(t.window)
             if not t.confirmed and hits >= m:
                 t.confirmed = True
-            if not t.confirmed and hits + (n - len(t.window)) < m:
-                continue
-            kept.append(t)
-        self.tracks = kept
+            keep.append(t.confirmed or hits + (n - len(t.window)) >= m)
+        self._keep(keep)
 
     def _new_track(self, m: Measurement, o: DetectedObject, source: str, stamp: float) -> Track:
-        kf = KalmanFilter(dim_x=4, dim_z=2)
+        """A tentative track at the detection, its filter appended to the bank."""
         moving = m.velocity is not None
-        kf.x = np.concatenate((m.position, m.velocity if m.velocity is not None else np.zeros(2)))
-        kf.P = np.zeros((4, 4))
-        kf.P[:2, :2] = m.position_noise
-        kf.P[2:, 2:] = (
+        x = np.concatenate((m.position, m.velocity if m.velocity is not None else np.zeros(2)))
+        p = np.zeros((4, 4))
+        p[:2, :2] = m.position_noise
+        p[2:, 2:] = (
             m.velocity_noise if moving else np.eye(2) * self.config.initial_speed_sigma_mps**2
         )
-        kf.H = H_POSITION
-        track = Track(next(self._ids), kf, stamp, o.size_m, o.shape, stamp, stamp)
+        self.bank.add(x, p, stamp)
+        track = Track(next(self._ids), o.size_m, o.shape, stamp, stamp)
         track.sources.add(source)
         track.window.append(True)
         return track
