@@ -72,6 +72,8 @@ FAILSAFE_ACTIONS = {1: HOLD, 2: RTL, 3: LAND}
 """NAV_RCL_ACT's values the stub carries out (0 disabled; terminate and lockdown are not)."""
 EARTH_RADIUS_M = 6_378_137.0
 
+COMPANION_COMPONENT = 196
+"""``MAV_COMP_ID_OBSTACLE_AVOIDANCE``, the companion's component id (PX4-Avoidance's)."""
 API_INTERVALS_S = {
     mavlink.MAVLINK_MSG_ID_HEARTBEAT: 1.0,
     mavlink.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 0.02,
@@ -306,6 +308,8 @@ class Autopilot:
 
     def _dispatch(self, message: Any, now: float) -> None:
         kind = message.get_type()
+        if self._forwarded(message):
+            return
         target = getattr(message, "target_system", getattr(message, "target", self.config.sysid))
         if target not in (0, self.config.sysid):
             self.counters["not_for_us"] += 1
@@ -356,6 +360,22 @@ class Autopilot:
         self.companion_texts.append((now, int(m.severity), m.text))
         for link in self._other_links():
             link.mav.statustext_send(m.severity, m.text.encode()[:50])
+
+    def _forwarded(self, m: Any) -> bool:
+        """PX4's MAVLink forwarding between its links, for the companion's component: what a
+        ground station addresses to it goes to the other links (``target_component`` 196), and
+        its heartbeat and parameters come back (from component 196). Sent as they came."""
+        to_companion = getattr(m, "target_component", None) == COMPANION_COMPONENT
+        from_companion = m.get_srcComponent() == COMPANION_COMPONENT and m.get_type() in (
+            "HEARTBEAT",
+            "PARAM_VALUE",
+        )
+        if not (to_companion or from_companion):
+            return False
+        for link in self._other_links():
+            link.mav.file.write(bytes(m.get_msgbuf()))
+        self.counters["forwarded"] += 1
+        return True
 
     def _other_links(self) -> list[Link]:
         return [link for link in self.links.values() if link is not self.reply]

@@ -42,6 +42,8 @@ class FakeVehicle:
         self.first_sent_at = float("inf")
         self.braked: list[Setpoint] = []
         self.messages: list[tuple[str, dict[str, object]]] = []
+        self.parameters: dict[str, float] = {}
+        self.set_parameter: Callable[[str, float], None] | None = None
         self.refuse: set[Action] = set()
         self.ignored_systems: set[int] = set()
         self.explode: set[Action] = set()
@@ -92,6 +94,16 @@ class FakeVehicle:
 
     async def send_message(self, name: str, fields: dict[str, object]) -> None:
         self.messages.append((name, fields))
+
+    async def serve_parameters(
+        self, values: dict[str, float], changed: Callable[[str, float], None]
+    ) -> None:
+        self.parameters = dict(values)
+        self.set_parameter = changed  # a test plays the ground station with it
+        await asyncio.Event().wait()
+
+    async def provide_parameter(self, name: str, value: float) -> None:
+        self.parameters[name] = value
 
 
 def _pattern(key_expr: str) -> re.Pattern[str]:

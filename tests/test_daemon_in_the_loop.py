@@ -7,6 +7,8 @@ import socket
 import statistics
 import threading
 import time
+from collections.abc import Awaitable, Callable
+from typing import Any
 
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
@@ -14,6 +16,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from companion.core.mission import Mode
 from companion.core.proximity import nearest_m
 from companion.shell.zenoh_session import open_session
+from sim.autopilot import COMPANION_COMPONENT as COMPANION
 from sim.autopilot import HOLD
 from sim.realtime import Flying
 from sim.udp_links import ports
@@ -21,6 +24,8 @@ from tests.aio import condition, run
 from tests.flying import flying, navigating
 from tests.ground_station import GroundStation
 from tests.zenoh_helpers import client_config
+
+REAL32 = mavlink.MAV_PARAM_TYPE_REAL32
 
 
 def zero_velocity_since(truth: object, t0: float) -> float | None:
@@ -258,9 +263,10 @@ def test_a_lost_position_brakes_and_holds() -> None:
     run(gps(), timeout=120)
 
 
-def test_the_ground_station_sees_the_companions_obstacles_and_state_changes() -> None:
-    """OBSTACLE_DISTANCE (72 sectors from the planning window) and STATUSTEXT go to the
-    autopilot through MAVSDK, which sends them on to the ground station as PX4 does."""
+def test_the_ground_station_sees_the_companion_and_tunes_it_in_flight() -> None:
+    """The companion's heartbeat (component 196), OBSTACLE_DISTANCE (72 sectors from the planning
+    window) and STATUSTEXT reach the ground station through the autopilot, as PX4 forwards them;
+    the ground station reads and sets the companion's parameters in flight."""
 
     async def watch() -> None:
         with GroundStation() as gs:
@@ -268,16 +274,44 @@ def test_the_ground_station_sees_the_companions_obstacles_and_state_changes() ->
                 gs.connect(52)
                 await navigating(f, speed=1.0)
                 loop = asyncio.get_running_loop()
+
+                def heard(match: Callable[[Any], bool], since: int | None = None) -> Awaitable[Any]:
+                    return loop.run_in_executor(None, gs.wait, match, 5.0, since)
+
                 errors = []
                 for _ in range(10):
-                    message = await loop.run_in_executor(
-                        None, gs.wait, lambda m: m.get_type() == "OBSTACLE_DISTANCE"
-                    )
+                    message = await heard(lambda m: m.get_type() == "OBSTACLE_DISTANCE")
                     n, e, _ = f.truth.state.position
                     truth = f.world.clearance((float(n), float(e)), 0.0)  # nothing moves
                     seen = nearest_m(list(message.distances), message.max_distance)
                     if truth < message.max_distance / 100 - 1.0:
                         errors.append(seen - truth)
+                beat = await heard(lambda m: m.get_type() == "HEARTBEAT" and from_companion(m))
+
+                def value(name: bytes) -> Callable[[Any], bool]:
+                    return lambda m: m.get_type() == "PARAM_VALUE" and m.param_id == name.decode()
+
+                mark = gs.mark()
+                gs.mav.param_request_read_send(1, COMPANION, b"CA_CRUISE_SPD", -1)
+                cruise = (await heard(value(b"CA_CRUISE_SPD"), mark)).param_value
+                mark = gs.mark()
+                gs.mav.param_set_send(1, COMPANION, b"CA_CRUISE_SPD", 1.0, REAL32)
+                await heard(lambda m: value(b"CA_CRUISE_SPD")(m) and m.param_value == 1.0, mark)
+                set_at = f.truth.time
+                await condition(lambda: f.truth.time >= set_at + 1.0, 5.0)  # within a second
+                speeds = []
+                while f.truth.time < set_at + 2.5:
+                    speeds.append(float(np.hypot(*f.truth.state.velocity[:2])))
+                    await asyncio.sleep(0.05)
+                mark = gs.mark()
+                gs.mav.param_set_send(1, COMPANION, b"CA_CRUISE_SPD", -3.0, REAL32)
+                refused = await heard(
+                    lambda m: m.get_type() == "STATUSTEXT" and "refused set CA_CRUISE" in m.text,
+                    mark,
+                )
+                mark = gs.mark()
+                gs.mav.param_request_read_send(1, COMPANION, b"CA_CRUISE_SPD", -1)
+                after = (await heard(value(b"CA_CRUISE_SPD"), mark)).param_value
                 texts = [m.text for m in list(gs.heard) if m.get_type() == "STATUSTEXT"]
         cell = 0.25  # the planning window's resolution
         assert len(errors) >= 5
@@ -285,5 +319,14 @@ def test_the_ground_station_sees_the_companions_obstacles_and_state_changes() ->
         assert statistics.median(abs(x) for x in errors) <= cell, errors
         # nearer than the truth by up to the tracks' 2-sigma inflation: conservative
         assert "companion: state takeoff -> navigating: takeoff al" in texts  # 50 chars
+        assert beat.get_srcSystem() == 1
+        assert cruise == 2.0  # the scenario's cruise speed
+        assert max(speeds) <= 1.05, speeds  # flown at the new cruise speed a second after
+        assert refused.severity == mavlink.MAV_SEVERITY_WARNING
+        assert after == 1.0  # the refused value never took
 
     run(watch(), timeout=90)
+
+
+def from_companion(m: Any) -> bool:
+    return bool(m.get_srcComponent() == COMPANION)

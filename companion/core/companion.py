@@ -29,8 +29,10 @@ from companion.core.pipeline import Pipeline, Tick
 from companion.core.record import TickRecord, millimetres, tick_record
 from companion.core.scene import Scene, Window
 from companion.core.tracker import Tracker
+from companion.core.tunables import tuned, values
 from companion.core.types import Setpoint, Telemetry, TrackEstimate, Vector3
 from companion.core.wire import ObstacleReport
+from companion.errors import ConfigError
 
 POSE_HISTORY = 400
 """Telemetry poses kept for body-frame reports (20 s at 20 Hz)."""
@@ -87,6 +89,8 @@ class TickInputs:
     commands: Sequence[Arrival] = ()
     sources_lost: Sequence[str] = ()
     results: Sequence[ActionResult] = ()
+    parameters: Sequence[tuple[str, float]] = ()
+    """Tunables a ground station set (MAVLink parameters: ``companion/core/tunables.py``)."""
 
 
 OUTPUT_VERSION = 1
@@ -223,7 +227,9 @@ class Companion:
             self.perception.drop_source(source)
             self.counters["sources_dropped"] += 1
         self._take_reports(inputs.reports, now)
-        acks = self._commands(inputs.commands, now)
+        acks = self._commands(inputs.commands, now) + tuple(
+            self._tune(name, value) for name, value in inputs.parameters
+        )
         before = self.mission
         self.mission, transitions = step(self.mission, self._mission_inputs(now))
         actions = self._actions(transitions, now)
@@ -301,6 +307,24 @@ class Companion:
             if occupied[cell[1], cell[0]]:
                 return f"goal {[north, east]} is inside an obstacle (with the vehicle's margin)"
         return None
+
+    def _tune(self, name: str, value: float) -> dict[str, Any]:
+        """A parameter set from the ground station: in force at once if the config's rules take
+        it; the acknowledgement carries the value in force either way (``parameter``)."""
+        ack: dict[str, Any] = {"command": f"set {name[:16]}", "by": "mavlink"}
+        try:
+            config = tuned(self.config, name, value)
+        except ConfigError as exc:
+            return self._refuse(ack, str(exc)) | {"parameter": self._in_force(name)}
+        self.config = config
+        self.pipeline.navigator.config = config.navigator
+        self.pipeline.governor = config.governor
+        return ack | {"accepted": True, "parameter": self._in_force(name)}
+
+    def _in_force(self, name: str) -> tuple[str, float] | None:
+        """``(name, value)`` of a tunable now (None: not a tunable)."""
+        now = values(self.config)
+        return (name, now[name]) if name in now else None
 
     def _refuse(self, ack: dict[str, Any], why: str) -> dict[str, Any]:
         self.counters["commands_rejected"] += 1

@@ -42,6 +42,7 @@ from companion.core.proximity import obstacle_distance_fields
 from companion.core.record import TickRecord
 from companion.core.scene import Scene
 from companion.core.throttle import Throttle
+from companion.core.tunables import values
 from companion.core.types import Setpoint
 from companion.errors import LinkError
 from companion.shell.config import CompanionConfig
@@ -121,7 +122,14 @@ class Daemon:
         self.commands: list[Arrival] = []
         self.sources_lost: list[str] = []
         self.results: list[ActionResult] = []
-        self.counters: dict[str, int] = {"setpoints": 0, "setpoint_failed": 0, "stall_brakes": 0}
+        self.parameters: list[tuple[str, float]] = []
+        """Parameters a ground station set since the last tick."""
+        self.counters: dict[str, int] = {
+            "setpoints": 0,
+            "setpoint_failed": 0,
+            "stall_brakes": 0,
+            "mavlink_failed": 0,
+        }
         self.bus: BusPort | None = None
         self.vehicle: VehiclePort | None = None
         self.refusals = Throttle(config.ingest.log_interval_s)
@@ -210,9 +218,15 @@ class Daemon:
     async def tick(self, vehicle: VehiclePort) -> TickOutputs:
         """Step the core with everything that arrived, and carry out what it returns."""
         inputs = TickInputs(
-            vehicle.telemetry, self.reports, self.commands, self.sources_lost, self.results
+            vehicle.telemetry,
+            self.reports,
+            self.commands,
+            self.sources_lost,
+            self.results,
+            self.parameters,
         )
         self.reports, self.commands, self.sources_lost, self.results = [], [], [], []
+        self.parameters = []
         now = self.clock()
         out = self.core.step(inputs, now)
         for change in out.changes:
@@ -220,6 +234,10 @@ class Daemon:
             if change.startswith("state "):  # not "autopilot says": it would echo its own words
                 self._statustext(change, WARNING if "failsafe" in change else INFO)
         for ack in out.acks:
+            if ack.get("parameter") is not None:  # what the ground station reads back
+                assert self._group is not None
+                name, value = ack["parameter"]
+                self._group.create_task(self._provide(vehicle, name, value), name=name)
             if ack["accepted"]:
                 if self.accepted.allow((ack["by"], ack["command"]), now):
                     log.info("command %s from %s accepted", ack["command"], ack["by"])
@@ -253,6 +271,16 @@ class Daemon:
             for sink in self.scene_sinks:
                 sink(out.scene)
         return out
+
+    async def _provide(self, vehicle: VehiclePort, name: str, value: float) -> None:
+        try:
+            await vehicle.provide_parameter(name, value)
+        except LinkError as exc:
+            self.counters["mavlink_failed"] += 1
+            log.debug("parameter %s: %s", name, exc)
+
+    def on_parameter(self, name: str, value: float) -> None:
+        self.parameters.append((name, value))
 
     async def _perform(self, vehicle: VehiclePort, request: VehicleAction) -> None:
         try:
@@ -360,6 +388,10 @@ class Daemon:
         try:
             async with asyncio.TaskGroup() as self._group:
                 self._group.create_task(vehicle.stream_telemetry(), name="telemetry")
+                self._group.create_task(
+                    vehicle.serve_parameters(values(self.core.config), self.on_parameter),
+                    name="parameters",
+                )
                 self._group.create_task(self.control_loop(vehicle), name="control")
         finally:
             notify("STOPPING=1")

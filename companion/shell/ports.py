@@ -51,6 +51,17 @@ class VehiclePort(Protocol):
         """Any MAVLink message to the autopilot (``OBSTACLE_DISTANCE``, ``STATUSTEXT``)."""
         ...
 
+    async def serve_parameters(
+        self, values: dict[str, float], changed: Callable[[str, float], None]
+    ) -> None:
+        """Serve ``values`` as MAVLink parameters; each one a ground station sets goes to
+        ``changed``. Runs until cancelled."""
+        ...
+
+    async def provide_parameter(self, name: str, value: float) -> None:
+        """The value in force for ``name`` (what a ground station reads back)."""
+        ...
+
 
 class BusPort(Protocol):
     """The network. Deliveries and answers run on the daemon's loop."""

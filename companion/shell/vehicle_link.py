@@ -20,17 +20,23 @@ from typing import Any
 
 import mavsdk
 import numpy as np
-from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
+from mavsdk.asyncio import Configuration, Mavsdk
 from mavsdk.asyncio.exceptions import MavsdkConnectionError
 from mavsdk.asyncio.plugins.action import ActionAsync
 from mavsdk.asyncio.plugins.mavlink_direct import MavlinkDirectAsync, MavlinkMessage
 from mavsdk.asyncio.plugins.offboard import OffboardAsync, PositionNedYaw, VelocityNedYaw
+from mavsdk.asyncio.plugins.param_server import ParamServerAsync
 from mavsdk.asyncio.plugins.telemetry import StatusTextType, TelemetryAsync
 
 from companion.core.companion import VehicleAction
 from companion.core.mission import Action
 from companion.core.types import Setpoint, Telemetry
 from companion.errors import AutopilotLinkError, LinkError
+
+OWN_SYSTEM_ID = 1
+"""MAVSDK's own system id (its default for a companion computer)."""
+OBSTACLE_AVOIDANCE = 196
+"""``MAV_COMP_ID_OBSTACLE_AVOIDANCE``: the companion's component id on the link."""
 
 DISCOVERY_PERIOD_S = 0.1
 """How often the systems MAVSDK has heard are looked through for ours, until it appears."""
@@ -54,12 +60,14 @@ class VehicleLink:
         self.ignored_systems: set[int] = set()
         self._latest = Telemetry.unknown()
         self._client: Mavsdk | None = None
+        self.parameters: ParamServerAsync | None = None
         self._stack = contextlib.AsyncExitStack()
         self.system: Any = None
 
     async def __aenter__(self) -> VehicleLink:
         mavsdk.log_subscribe(lambda *args: True)  # MAVSDK's own log is noise on a service
-        config = Configuration.create_with_component_type(ComponentType.COMPANION_COMPUTER)
+        # PX4-Avoidance's ids: the system's obstacle avoidance, which PX4's COM_OBS_AVOID looks for
+        config = Configuration.create_manual(OWN_SYSTEM_ID, OBSTACLE_AVOIDANCE, True)
         client = await self._stack.enter_async_context(Mavsdk(config))
         try:
             await client.add_any_connection(self.url)
@@ -205,6 +213,27 @@ class VehicleLink:
         await self._call(
             "setpoint", lambda: self.offboard.set_position_velocity_ned(position, velocity)
         )
+
+    async def serve_parameters(
+        self, values: dict[str, float], changed: Callable[[str, float], None]
+    ) -> None:
+        """Serve ``values`` as this component's MAVLink parameters (MAVSDK's param server, the
+        plain protocol ground stations speak) and hand each value a ground station sets to
+        ``changed``; runs until cancelled."""
+        assert self._client is not None
+        component = await self._client.server_component_by_id(OBSTACLE_AVOIDANCE)
+        self.parameters = server = ParamServerAsync(component)
+        await self._call("parameter protocol", lambda: server.set_protocol(False))
+        for name, value in values.items():
+            await self.provide_parameter(name, value)
+        async for parameter in server.subscribe_changed_param_float():
+            changed(parameter.name, float(parameter.value))
+
+    async def provide_parameter(self, name: str, value: float) -> None:
+        """Say ``value`` is in force for ``name`` (after a refused set: the old one again)."""
+        if self.parameters is not None:
+            server = self.parameters
+            await self._call(f"parameter {name}", lambda: server.provide_param_float(name, value))
 
     async def send_message(self, name: str, fields: dict[str, object]) -> None:
         """Through MAVSDK's ``mavlink_direct``, from the companion's own ids."""
