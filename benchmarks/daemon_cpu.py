@@ -2,7 +2,9 @@
 
 Starts the simulator (u-trap, instance 5) and the daemon as separate processes, as on a drone,
 and reads the daemon's user + system CPU time from /proc over 20 s of flight (from 8 s after
-start, past take-off). Run: ``python benchmarks/daemon_cpu.py``.
+start, past take-off); refuses to give a figure unless the daemon was navigating at the end
+(it once measured an idle daemon waiting for the wrong system id). Run:
+``python benchmarks/daemon_cpu.py``.
 """
 
 from __future__ import annotations
@@ -22,6 +24,22 @@ def cpu_seconds(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
+def daemon_state() -> str | None:
+    """The daemon's mission state, asked over Zenoh (its status queryable)."""
+    import json
+
+    import zenoh
+
+    from companion.shell.zenoh_session import ZenohConfig, open_session
+
+    config = ZenohConfig(mode="client", connect=[f"tcp/127.0.0.1:{7447 + INSTANCE}"])
+    with open_session(config) as session:
+        for reply in session.get(f"fleet/drone{INSTANCE}/status", timeout=5.0):
+            if isinstance(reply.ok, zenoh.Sample):
+                return str(json.loads(reply.ok.payload.to_bytes())["state"])
+    return None
+
+
 def main() -> None:
     companion = Path(sys.executable).with_name("companion")
     sim = subprocess.Popen(
@@ -32,6 +50,7 @@ def main() -> None:
     env = os.environ | {
         "COMPANION_VEHICLE__ID": f"drone{INSTANCE}",
         "COMPANION_MAVLINK__URL": f"udpin://127.0.0.1:{14540 + INSTANCE}",
+        "COMPANION_MAVLINK__SYSTEM_ID": str(1 + INSTANCE),  # the stub of instance i
         "COMPANION_ZENOH__CONNECT": f'["tcp/127.0.0.1:{7447 + INSTANCE}"]',
     }
     daemon = subprocess.Popen(
@@ -45,6 +64,9 @@ def main() -> None:
         time.sleep(20.0)
         used = cpu_seconds(daemon.pid) - before
         share = 100.0 * used / (time.monotonic() - began)
+        state = daemon_state()
+        if state != "navigating":  # an idle daemon's CPU is not the figure
+            raise SystemExit(f"the daemon was not flying at the end but {state!r}: no figure")
         print(
             f"daemon process CPU over 20 s of flight at 20 Hz: {share:.1f} % of one core "
             "(target under 15 %)"
