@@ -206,11 +206,13 @@ class VehicleLink:
         await self._call(action.value, call)
 
     async def send(self, sp: Setpoint) -> None:
-        """Position + velocity feed-forward, yaw in degrees as MAVSDK wants it: called on the
-        loop, not handed to a thread as the other plugin calls are, because it only queues one
-        message, and the hand-off and the loop's wake-up after it, 20 times a second, were a
-        tenth of the daemon's CPU (``benchmarks/daemon_cpu.py``: 11.8 -> 10.7 % of a core)."""
-        self.send_now(sp, "setpoint")
+        """Position + velocity feed-forward, yaw in degrees as MAVSDK wants it."""
+        yaw = math.degrees(sp.yaw)
+        position = PositionNedYaw(*(float(v) for v in sp.position), yaw)
+        velocity = VelocityNedYaw(*(float(v) for v in sp.velocity), yaw)
+        await self._call(
+            "setpoint", lambda: self.offboard.set_position_velocity_ned(position, velocity)
+        )
 
     async def serve_parameters(
         self, values: dict[str, float], changed: Callable[[str, float], None]
@@ -238,7 +240,7 @@ class VehicleLink:
         message = MavlinkMessage(name, 0, 0, 0, 0, json.dumps(fields))
         await self._call(name.lower(), lambda: self.direct.send_message(message))
 
-    def send_now(self, sp: Setpoint, what: str = "brake setpoint") -> None:
+    def send_now(self, sp: Setpoint) -> None:
         """The same, blocking, from any thread (the stall guard's, when the loop is stuck). It
         uses the plugin inside the async wrapper: a second Offboard plugin would stream too."""
         yaw = math.degrees(sp.yaw)
@@ -247,7 +249,7 @@ class VehicleLink:
         try:
             self.offboard._plugin.set_position_velocity_ned(position, velocity)
         except Exception as exc:
-            raise LinkError(f"{what}: {exc}") from exc
+            raise LinkError(f"brake setpoint: {exc}") from exc
 
 
 async def _follow(stream: AsyncIterator[Any], apply: Callable[[Any], None]) -> None:
