@@ -93,15 +93,18 @@ class Simulation:
         self._stack.callback(token.undeclare)
         session = self.session
 
+        autopilot = self.server.autopilot
+
         def put(scan: Emission) -> None:
-            if scan.ros:  # where a ROS 2 node's publisher puts it
+            if scan.message is not None:  # on the flight controller: over MAVLink
+                autopilot.send_sensor(scan.message)
+            elif scan.ros:  # where a ROS 2 node's publisher puts it
                 session.put(scan.key, scan.payload, attachment=scan.attachment)
             else:
                 publisher.put(scan.payload)
 
         started = self.started_at = loop.time()
         self.started_wall = time.time()
-        autopilot = self.server.autopilot
 
         def pose() -> tuple[tuple[float, float], float]:
             n, e, _ = autopilot.state.position

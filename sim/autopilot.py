@@ -910,6 +910,11 @@ class Autopilot:
         for link in self.links.values():
             link.mav.statustext_send(severity, text.encode()[:50])
 
+    def send_sensor(self, message: Any) -> None:
+        """A range sensor's message on the API link, as PX4 streams its own sensors to the
+        companion (``sim/autopilot_sensor.py``)."""
+        self.links["api"].mav.send(message)
+
     def _heartbeat(self) -> None:
         for link in self.links.values():
             self._send(link, mavlink.MAVLINK_MSG_ID_HEARTBEAT, self.time)

@@ -35,6 +35,8 @@ def companion_config(
     if scenario.sensor.ros is not None:  # the simulated lidar, as a ROS 2 user configures one
         lidar = companion_sensor(scenario.sensor, f"drone{instance}")
         data["ros"] = {"sensors": [lidar.model_dump()]}
+    if scenario.sensor.mavlink == "obstacle_distance":  # PX4 would stream our own sectors back
+        data["mavlink"] |= {"sensors": ["OBSTACLE_DISTANCE"], "obstacle_distance_hz": 0.0}
     for name, values in sections.items():
         data[name] = data.get(name, {}) | values
     return CompanionConfig.model_validate(data)

@@ -219,7 +219,7 @@ def fly(
                     scan.source,
                     scan.payload,
                     now + delay,
-                    scan.key if scan.ros else "",
+                    scan.key if scan.keyed else "",
                     scan.attachment,
                 )
                 heapq.heappush(reports, (arrival.at_s, next(order), arrival))

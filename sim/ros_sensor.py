@@ -2,8 +2,7 @@
 ray-cast on the true world and put where a ROS 2 node puts it (rmw_zenoh's key with its
 attachment, or the bridge's topic key).
 
-Rays are traced by sphere tracing: each ray advances by the world's clearance at its tip until
-it touches a surface or leaves the range, so it sees what a lidar sees (unlike the JSON
+Rays are traced on the world (``World.ranges``), so it sees what a lidar sees (unlike the JSON
 sensor, it is occluded). Range noise and dropout (a NaN, REP-117) come from the scenario's
 ``[sensor]``, seeded. The sensor sits at the vehicle's centre, its x axis forward (FLU).
 """
@@ -21,9 +20,6 @@ from sim.scenario import SensorSpec
 from sim.sensor import Emission
 from sim.world import World
 
-SURFACE_M = 0.02
-"""A ray whose tip is this near a surface has hit it."""
-STEPS = 64
 FRAME = "laser"
 CLOUD_LAYERS_M = (-0.2, 0.0, 0.2)
 """Heights of the cloud's rings (a multi-beam lidar) around the sensor's plane."""
@@ -57,23 +53,7 @@ class RosLidar:
 
     def cast(self, position: tuple[float, float], yaw: float, t: float) -> npt.NDArray[np.float64]:
         """The range of each ray (inf: no return), FLU angles from the sensor's x axis."""
-        heading = yaw - self.angles  # FLU turns left, NED's yaw turns right
-        direction = np.column_stack((np.cos(heading), np.sin(heading)))
-        r = np.zeros(len(direction))
-        live = np.ones(len(direction), dtype=bool)
-        for _ in range(STEPS):
-            if not live.any():
-                break
-            tips = np.asarray(position) + direction[live] * r[live, None]
-            clearance = self.world.clearances(tips, t)
-            step = np.maximum(clearance, SURFACE_M)
-            hit = clearance < SURFACE_M
-            idx = np.flatnonzero(live)
-            r[idx[~hit]] += step[~hit]
-            live[idx[hit]] = False
-            live &= r <= self.spec.range_m
-        ranges = np.where(r <= self.spec.range_m, r, np.inf)
-        ranges[live] = np.inf  # still travelling after STEPS: open space
+        ranges = self.world.ranges(position, yaw - self.angles, self.spec.range_m, t)  # FLU: left
         noisy = ranges + self.rng.normal(0.0, self.spec.noise_m, len(ranges))
         noisy[self.rng.random(len(ranges)) < self.spec.dropout] = np.nan
         return np.where(np.isfinite(ranges), noisy, ranges)

@@ -12,7 +12,14 @@ import math
 from pathlib import Path
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
 
 from companion.core.polygon import ConvexPolygon
 from companion.errors import ConfigError, MapFormatError
@@ -104,8 +111,18 @@ class SensorSpec(Spec):
     """Publish as a ROS 2 lidar instead (``sim/ros_sensor.py``): a LaserScan, or a PointCloud2."""
     ros_keys: Literal["rmw_zenoh", "bridge"] = "rmw_zenoh"
     """On rmw_zenoh's keys (with its attachment) or zenoh-bridge-ros2dds's."""
+    mavlink: Literal["obstacle_distance", "distance_sensor"] | None = None
+    """On the flight controller instead (``sim/autopilot_sensor.py``): the autopilot streams
+    it to the companion as OBSTACLE_DISTANCE (a proximity sensor's 72 sectors) or
+    DISTANCE_SENSOR (a rangefinder looking ahead)."""
     rays: int = Field(360, ge=8, le=4096)
-    """The ROS lidar's rays in a turn."""
+    """The ROS lidar's (or the proximity sensor's) rays in a turn."""
+
+    @model_validator(mode="after")
+    def _one_transport(self) -> SensorSpec:
+        if self.ros is not None and self.mavlink is not None:
+            raise ValueError("a sensor is either a ROS 2 lidar (ros) or the autopilot's (mavlink)")
+        return self
 
 
 class FailureSpec(Spec):

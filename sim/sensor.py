@@ -14,6 +14,7 @@ import asyncio
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -119,14 +120,22 @@ class Sensor:
 
 @dataclass(frozen=True)
 class Emission:
-    """One scan as it goes on the wire: the source, its key, its bytes, an attachment; ``ros``
-    when it is a ROS 2 message (the companion judges it with its key and attachment)."""
+    """One scan as it goes out: the source, its key, its bytes, an attachment; ``ros`` when it
+    is a ROS 2 message (the companion judges it with its key and attachment)."""
 
     source: str
     key: str
     payload: bytes
     attachment: bytes | None = None
     ros: bool = False
+    message: Any = None
+    """A MAVLink message the autopilot sends its companion (the payload is its fields as
+    MAVSDK gives them): a sensor on the flight controller."""
+
+    @property
+    def keyed(self) -> bool:
+        """Whether the companion judges it by its key (a ROS 2 message, an autopilot's)."""
+        return self.ros or self.message is not None
 
 
 Emit = Callable[[tuple[float, float], float, float, float], Emission]
@@ -134,7 +143,12 @@ Emit = Callable[[tuple[float, float], float, float, float], Emission]
 
 
 def emitter(world: World, spec: SensorSpec, vehicle: str, key: str) -> Emit:
-    """The scenario's sensor: JSON reports on ``key``, or a ROS 2 lidar (``spec.ros``)."""
+    """The scenario's sensor: JSON reports on ``key``, a ROS 2 lidar (``spec.ros``), or the
+    flight controller's (``spec.mavlink``)."""
+    if spec.mavlink is not None:
+        from sim.autopilot_sensor import AutopilotSensor
+
+        return AutopilotSensor(world, spec).emit
     if spec.ros is not None:
         from sim.ros_sensor import RosLidar  # rosbags loads only for a ROS scenario
 

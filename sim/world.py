@@ -25,6 +25,9 @@ NEAREST_CELLS = 16
 """Surface cells whose edges are measured first: the nearest edge is almost always theirs."""
 SURFACE_SPACING_M = 0.25
 """Spacing of the simulated surface returns along a wall [m]."""
+SURFACE_M = 0.02
+"""A traced ray whose tip is this near a surface has hit it."""
+TRACE_STEPS = 64
 
 
 def moved(center: Vector2, velocity: Vector2, t: float) -> Vector2:
@@ -198,6 +201,28 @@ class World:
     def moving(self) -> bool:
         """Whether any obstacle moves (else a clearance does not depend on time)."""
         return any(s.velocity != (0.0, 0.0) for s in self.shapes if not isinstance(s, Polygon))
+
+    def ranges(self, origin: Vector2, headings: FloatArray, range_m: float, t: float) -> FloatArray:
+        """How far each ray from ``origin`` along ``headings`` (NED angles) travels before it
+        touches a surface (inf: nothing within ``range_m``), by sphere tracing: each ray
+        advances by the clearance at its tip, so what is behind a surface stays unseen."""
+        direction = np.column_stack((np.cos(headings), np.sin(headings)))
+        r = np.zeros(len(direction))
+        live = np.ones(len(direction), dtype=bool)
+        for _ in range(TRACE_STEPS):
+            if not live.any():
+                break
+            tips = np.asarray(origin) + direction[live] * r[live, None]
+            clearance = self.clearances(tips, t)
+            step = np.maximum(clearance, SURFACE_M)
+            hit = clearance < SURFACE_M
+            idx = np.flatnonzero(live)
+            r[idx[~hit]] += step[~hit]
+            live[idx[hit]] = False
+            live &= r <= range_m
+        ranges = np.where(r <= range_m, r, np.inf)
+        ranges[live] = np.inf  # still travelling after TRACE_STEPS: open space
+        return ranges
 
     def clearance(self, point: Vector2, t: float) -> float:
         """Signed distance from ``point`` to the nearest obstacle surface at time ``t``."""

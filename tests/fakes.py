@@ -8,7 +8,7 @@ import json
 import re
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import replace
 
 import numpy as np
@@ -44,6 +44,8 @@ class FakeVehicle:
         self.messages: list[tuple[str, dict[str, object]]] = []
         self.parameters: dict[str, float] = {}
         self.set_parameter: Callable[[str, float], None] | None = None
+        self.receiving: list[str] = []
+        self.deliver: Callable[[str, bytes, float], None] | None = None
         self.refuse: set[Action] = set()
         self.ignored_systems: set[int] = set()
         self.explode: set[Action] = set()
@@ -94,6 +96,13 @@ class FakeVehicle:
 
     async def send_message(self, name: str, fields: dict[str, object]) -> None:
         self.messages.append((name, fields))
+
+    async def receive_messages(
+        self, names: Sequence[str], deliver: Callable[[str, bytes, float], None]
+    ) -> None:
+        self.receiving = list(names)
+        self.deliver = deliver  # a test plays the flight controller's sensors with it
+        await asyncio.Event().wait()
 
     async def serve_parameters(
         self, values: dict[str, float], changed: Callable[[str, float], None]

@@ -7,8 +7,9 @@ well as raw bytes, which is where the findings of issue 17 were; it shrinks what
 
 Targets: the obstacle-report parser (ingest), the command parser and the whole core stepped
 with both (every setpoint finite and inside the governor's limits), and the config parser
-(TOML bytes and data), and the ROS 2 decoder (CDR scans and clouds with bytes changed, cut
-or added). Each must answer with a value or its own one-line error, never raise.
+(TOML bytes and data), the ROS 2 decoder (CDR scans and clouds with bytes changed, cut
+or added), and the flight controller's range sensors (DISTANCE_SENSOR and OBSTACLE_DISTANCE
+fields of any JSON value). Each must answer with a value or its own one-line error, never raise.
 
 ``pytest tests/test_fuzz.py`` runs it for ``COMPANION_FUZZ_SECONDS`` (default 40, shared by
 the targets); ``python -m tests.fuzzing --seconds 600`` runs it longer and prints the figures.
@@ -195,6 +196,32 @@ def check_ros(message: tuple[str, bytes, str, bytes | None]) -> None:
     assert isinstance(verdict, ObstacleReport | Rejection)
 
 
+MAVLINK_FIELDS = ("min_distance", "max_distance", "current_distance", "orientation", "id",
+                  "signal_quality", "distances", "increment", "increment_f", "angle_offset",
+                  "frame")  # fmt: skip
+
+
+@st.composite
+def autopilot_messages(draw: st.DrawFn) -> tuple[str, bytes]:
+    """DISTANCE_SENSOR or OBSTACLE_DISTANCE fields as MAVSDK hands them over: any of the
+    fields with any JSON value (sometimes a plausible one), or bytes that are not JSON."""
+    message = draw(st.sampled_from(["DISTANCE_SENSOR", "OBSTACLE_DISTANCE", "HEARTBEAT"]))
+    plausible = st.one_of(
+        st.integers(0, 65535), st.lists(st.integers(0, 65535), min_size=72, max_size=72)
+    )
+    fields = draw(
+        st.dictionaries(st.sampled_from(MAVLINK_FIELDS), st.one_of(plausible, json_values))
+    )
+    payload = json.dumps(fields).encode() if draw(st.booleans()) else draw(st.binary(max_size=64))
+    return f"mavlink/{message}", payload
+
+
+def check_autopilot(message: tuple[str, bytes]) -> None:
+    key, payload = message
+    verdict = Ingest(pose_at=lambda t: (0.0, 0.0, 0.3)).accept("autopilot", payload, NOW, key)
+    assert verdict is None or isinstance(verdict, ObstacleReport | Rejection)
+
+
 config_values = st.dictionaries(
     st.sampled_from(["vehicle", "control", "grid", "mavlink", "zenoh", "mission", "ingest", "x"]),
     st.dictionaries(st.text(max_size=14), json_values, max_size=4),
@@ -226,6 +253,7 @@ TARGETS: dict[str, tuple[Callable[..., None], st.SearchStrategy[Any]]] = {
     ),
     "config": (check_config, config_values),
     "ros": (check_ros, ros_messages()),
+    "autopilot": (check_autopilot, autopilot_messages()),
 }
 
 

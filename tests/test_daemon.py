@@ -365,3 +365,22 @@ def test_state_changes_and_the_obstacles_go_to_the_autopilot_as_mavlink() -> Non
             assert len(distances["distances"]) == 72  # type: ignore[arg-type]
 
     run(main(), timeout=10)
+
+
+def test_the_flight_controllers_configured_range_sensors_reach_the_core() -> None:
+    async def main() -> None:
+        async with flight(mavlink={"sensors": ["DISTANCE_SENSOR"]}) as f:
+            await condition(lambda: f.vehicle.deliver is not None, 2.0)
+            assert f.vehicle.receiving == ["DISTANCE_SENSOR"]
+            assert f.vehicle.deliver is not None
+            fields = {"min_distance": 20, "max_distance": 1200, "current_distance": 400,
+                      "orientation": 0, "id": 1}  # fmt: skip
+            f.vehicle.deliver("DISTANCE_SENSOR", json.dumps(fields).encode(), time.time())
+
+            def heard() -> bool:
+                sources = f.daemon.status()["perception"]["sources"]
+                return sources.get("autopilot.rangefinder1", {}).get("received") == 1
+
+            await condition(heard, 2.0)
+
+    run(main())

@@ -35,7 +35,7 @@ from typing import Any
 import numpy as np
 from pydantic import Field, ValidationError
 
-from companion.core import ros
+from companion.core import autopilot_sensors, ros
 from companion.core.ros import RosSection, RosSensor
 from companion.core.section import Section
 from companion.core.throttle import Throttle
@@ -221,7 +221,8 @@ class Ingest:
         self.sources: dict[str, SourceHealth] = {}
         self.rejected: Counter[tuple[str, str]] = Counter()
         self.dropped_returns: Counter[str] = Counter()
-        """Per ROS source: ranges and cloud points without a return (REP-117), dropped."""
+        """Per ROS or autopilot source: readings without a return (REP-117's NaN, a
+        rangefinder out of its limits), dropped."""
         self.arrivals: Counter[str] = Counter()
         self.log_throttle = Throttle(self.config.log_interval_s)
 
@@ -232,11 +233,17 @@ class Ingest:
         now: float,
         key: str = "",
         attachment: bytes | None = None,
-    ) -> ObstacleReport | Rejection:
+    ) -> ObstacleReport | Rejection | None:
         """The report in the local frame, or why it was rejected (counted and logged). A ROS 2
-        sensor's message also needs the ``key`` it came on and its ``attachment``."""
+        sensor's message also needs the ``key`` it came on and its ``attachment``; the flight
+        controller's sensors come on ``mavlink/<MESSAGE>`` keys (``autopilot_sensors.py``). A
+        sensor facing up or down gives None: nothing for the planner."""
         sensor = self.ros_sensors.get(source) if key else None
-        if sensor is not None:
+        if autopilot_sensors.is_key(key):
+            verdict = self._judge_autopilot(key, payload, now)
+            if verdict is None:
+                return None
+        elif sensor is not None:
             verdict = self._judge_ros(sensor, key, payload, attachment, now)
         else:
             verdict = self._judge(source, payload, now)
@@ -244,6 +251,7 @@ class Ingest:
             self._count(verdict, now)
             return verdict
         report, stream = verdict
+        source = report.source  # an autopilot sensor's is known once read
         if source not in self.sources and len(self.sources) >= self.config.max_sources:
             self.drop_source(self._least_heard())  # silent long enough: _room_for said so
         health = self.sources.setdefault(source, SourceHealth())
@@ -257,7 +265,9 @@ class Ingest:
         """Whether ``source`` may be followed: configured, and, if it is new, either a free
         place or a source silent long enough to give its place up (in :meth:`accept`)."""
         c = self.config
-        if c.sources and source not in c.sources and source not in self.ros_sensors:
+        if autopilot_sensors.is_source(source):
+            pass  # it came on the autopilot link (a Zenoh report under the name is refused)
+        elif c.sources and source not in c.sources and source not in self.ros_sensors:
             return Rejection("unknown_source", source, f"not one of {c.sources}")
         if source in self.sources or len(self.sources) < c.max_sources:
             return None
@@ -296,7 +306,39 @@ class Ingest:
             return Rejection("schema", source, f"{where}: {first['msg']}"[:160])
         if report.source != source:
             return Rejection("source_mismatch", source, f"report says source {report.source!r}")
+        if autopilot_sensors.is_source(source):
+            why = (
+                f"{autopilot_sensors.SOURCE_PREFIX}* is the flight controller's, not the network's"
+            )
+            return Rejection("unknown_source", source, why)
         return self._checked(report, now)
+
+    def _judge_autopilot(
+        self, key: str, payload: bytes, now: float
+    ) -> tuple[ObstacleReport, int | None] | Rejection | None:
+        """A range sensor of the flight controller, then the checks every report gets."""
+        name = (
+            autopilot_sensors.SOURCE_PREFIX + key.removeprefix(autopilot_sensors.KEY_PREFIX).lower()
+        )
+        if len(payload) > self.config.max_payload_bytes:
+            limit = self.config.max_payload_bytes
+            return Rejection("too_large", name, f"{len(payload)} bytes > {limit}")
+        decoded = autopilot_sensors.decode(key, payload, now, self._yaw_at)
+        if isinstance(decoded, autopilot_sensors.Refused):
+            return Rejection(decoded.reason, name, decoded.detail)
+        if decoded.report is None:
+            return None
+        room = self._room_for(decoded.source, now)
+        if room is not None:
+            return room
+        self.arrivals[decoded.source] += 1  # MAVSDK does not give MAVLink's sequence number
+        self.dropped_returns[decoded.source] += decoded.no_return
+        report = decoded.report.model_copy(update={"seq": self.arrivals[decoded.source]})
+        return self._checked(report, now)
+
+    def _yaw_at(self, t: float) -> float | None:
+        pose = self.pose_at(t)
+        return None if pose is None else pose[2]
 
     def _judge_ros(
         self,
@@ -417,7 +459,7 @@ class Ingest:
                 }
                 | (
                     {"dropped_returns": self.dropped_returns[name]}
-                    if name in self.ros_sensors
+                    if name in self.ros_sensors or autopilot_sensors.is_source(name)
                     else {}
                 )
                 for name, h in sorted(self.sources.items())

@@ -49,7 +49,7 @@ class Perception:
 
     def take(
         self, items: Iterable[tuple[str, bytes, float] | Received], now: float
-    ) -> list[ObstacleReport | Rejection]:
+    ) -> list[ObstacleReport | Rejection | None]:
         """Judge ``(source, payload, arrival)`` triples (or :class:`Received`, for a ROS 2
         message's key and attachment), each at its own arrival time, and step the tracker to
         ``now`` with the accepted ones; return every verdict."""

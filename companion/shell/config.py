@@ -19,6 +19,7 @@ from typing import Any
 
 from pydantic import Field, field_validator, model_validator
 
+from companion.core import autopilot_sensors
 from companion.core.config import CoreConfig
 from companion.core.section import Section, validate
 from companion.errors import ConfigError
@@ -46,6 +47,11 @@ class MavlinkSection(Section):
         5.0, ge=0, le=50, description="OBSTACLE_DISTANCE sent this often, 0 never [Hz]"
     )
     statustext: bool = Field(True, description="STATUSTEXT on state changes and refusals")
+    sensors: list[autopilot_sensors.Message] = Field(
+        ["DISTANCE_SENSOR"],
+        description="the flight controller's range sensors taken as evidence: DISTANCE_SENSOR "
+        "(rangefinders), OBSTACLE_DISTANCE (a proximity sensor; needs obstacle_distance_hz = 0)",
+    )
 
     @field_validator("url")
     @classmethod
@@ -59,6 +65,16 @@ class MavlinkSection(Section):
         if m["port"] is not None and not 1 <= int(m["port"]) <= 65535:
             raise ValueError(f"port {m['port']} is not 1-65535")
         return url
+
+    @model_validator(mode="after")
+    def _no_echo(self) -> MavlinkSection:
+        if "OBSTACLE_DISTANCE" in self.sensors and self.obstacle_distance_hz > 0:
+            raise ValueError(
+                "OBSTACLE_DISTANCE in sensors with obstacle_distance_hz > 0: PX4 streams back a "
+                "map fused with the companion's own sectors, which would be taken as new "
+                "obstacles; set obstacle_distance_hz = 0 or drop OBSTACLE_DISTANCE"
+            )
+        return self
 
 
 class ViewSection(Section):

@@ -28,6 +28,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+from companion.core.autopilot_sensors import KEY_PREFIX
 from companion.core.companion import (
     ActionResult,
     Arrival,
@@ -205,6 +206,10 @@ class Daemon:
             self.reports.extend(Arrival(sensor, p, at, k, extra) for k, p, at, extra in items)
 
         return deliver
+
+    def on_autopilot_sensor(self, name: str, fields: bytes, at: float) -> None:
+        """The flight controller's range sensors (``companion/core/autopilot_sensors.py``)."""
+        self.reports.append(Arrival("autopilot", fields, at, f"{KEY_PREFIX}{name}"))
 
     def on_command(self, items: list[Item]) -> None:
         self.commands.extend(Arrival(self.keys.command_topic(k), p, at) for k, p, at, _ in items)
@@ -392,6 +397,11 @@ class Daemon:
                     vehicle.serve_parameters(values(self.core.config), self.on_parameter),
                     name="parameters",
                 )
+                if c.mavlink.sensors:
+                    self._group.create_task(
+                        vehicle.receive_messages(c.mavlink.sensors, self.on_autopilot_sensor),
+                        name="autopilot-sensors",
+                    )
                 self._group.create_task(self.control_loop(vehicle), name="control")
         finally:
             notify("STOPPING=1")

@@ -7,7 +7,7 @@ the daemon's own behaviour is tested in milliseconds and the adapters on loopbac
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Protocol
 
 from companion.core.companion import VehicleAction
@@ -49,6 +49,13 @@ class VehiclePort(Protocol):
 
     async def send_message(self, name: str, fields: dict[str, object]) -> None:
         """Any MAVLink message to the autopilot (``OBSTACLE_DISTANCE``, ``STATUSTEXT``)."""
+        ...
+
+    async def receive_messages(
+        self, names: Sequence[str], deliver: Callable[[str, bytes, float], None]
+    ) -> None:
+        """Each of the autopilot's messages named in ``names`` to ``deliver``: its name, its
+        fields (JSON) and its arrival. Runs until cancelled."""
         ...
 
     async def serve_parameters(

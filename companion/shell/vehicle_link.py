@@ -14,7 +14,7 @@ import contextlib
 import json
 import math
 import time
-from collections.abc import AsyncIterator, Awaitable, Callable
+from collections.abc import AsyncIterator, Awaitable, Callable, Sequence
 from dataclasses import replace
 from typing import Any
 
@@ -66,7 +66,7 @@ class VehicleLink:
 
     async def __aenter__(self) -> VehicleLink:
         mavsdk.log_subscribe(lambda *args: True)  # MAVSDK's own log is noise on a service
-        # PX4-Avoidance's ids: the system's obstacle avoidance, which PX4's COM_OBS_AVOID looks for
+        # PX4-Avoidance's ids: the system's obstacle avoidance (PX4's COM_OBS_AVOID looked for it)
         config = Configuration.create_manual(OWN_SYSTEM_ID, OBSTACLE_AVOIDANCE, True)
         client = await self._stack.enter_async_context(Mavsdk(config))
         try:
@@ -239,6 +239,20 @@ class VehicleLink:
         """Through MAVSDK's ``mavlink_direct``, from the companion's own ids."""
         message = MavlinkMessage(name, 0, 0, 0, 0, json.dumps(fields))
         await self._call(name.lower(), lambda: self.direct.send_message(message))
+
+    async def receive_messages(
+        self, names: Sequence[str], deliver: Callable[[str, bytes, float], None]
+    ) -> None:
+        """Hand ``deliver`` each of the autopilot's messages named in ``names``: the name, its
+        fields as ``mavlink_direct`` gives them (JSON) and its arrival; runs until cancelled."""
+
+        async def follow(name: str) -> None:
+            async for message in self.direct.subscribe_message(name):
+                deliver(name, message.fields_json.encode(), self.clock())
+
+        async with asyncio.TaskGroup() as group:
+            for name in names:
+                group.create_task(follow(name))
 
     def send_now(self, sp: Setpoint) -> None:
         """The same, blocking, from any thread (the stall guard's, when the loop is stuck). It
