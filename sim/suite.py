@@ -29,7 +29,7 @@ from sim.generate import generated
 from sim.scenario import SHIPPED, Scenario, load
 from sim.summary import Summary, summarize
 
-TARGET_RATIO = 1.25
+TARGET_RATIO = 1.15
 TARGET_STALL_S = 3.0
 """A flight that hovers longer than this away from its goal has failed."""
 COLUMNS = (

@@ -9,7 +9,7 @@ from hypothesis import strategies as st
 from companion.core.config import NAVIGATION_BUDGETS
 from companion.core.descent import PlannerConfig
 from companion.core.grid import connected
-from companion.core.navigator import Navigator, NavigatorConfig
+from companion.core.navigator import Navigator, NavigatorConfig, coarse_route, path_length_cells
 from companion.core.rolling_grid import GridConfig, RollingGrid
 
 GRID = GridConfig(size_m=10.0, resolution_m=0.5)  # 20 x 20 cells
@@ -88,3 +88,17 @@ def test_behind_a_wall_wider_than_the_window_it_follows_the_wall_not_hovers() ->
     decision = nav.decide(grid, occupancy, position, 0.0, goal, 5.0, 0.0, 0.05)
     assert decision.local_goal != grid.to_world((x, y + 1)), decision.reasons
     assert abs(decision.setpoint.velocity[1]) > 0.5  # along the wall, east or west
+
+
+def test_the_coarse_route_goes_through_a_gap_that_straddles_its_cells() -> None:
+    """A wall with a gap two cells wide at an odd column, and a way round its end: pooled
+    conservatively, both coarse cells over the gap were blocked and the route went round the
+    wall (corridor-s193 flew 1.74 x optimal, flipping as the window's alignment changed)."""
+    occupancy = np.zeros((40, 40), dtype=np.bool_)
+    occupancy[19:24, :36] = True  # inflated: several cells thick
+    occupancy[19:24, 21:23] = False
+    for start in ((14, 5), (15, 6)):  # both alignments of the window
+        path = coarse_route(occupancy, start, (14, 35))
+        assert path, "a route exists"
+        assert path_length_cells(path) < 40, path  # through the gap (34-35), not round the end (62)
+        assert all(not occupancy[y, x] for x, y in path)

@@ -308,30 +308,39 @@ def fine_route(occupancy: BoolGrid, start: Cell, target: Cell) -> list[Cell]:
 
 
 def coarse_route(occupancy: BoolGrid, start: Cell, target: Cell) -> list[Cell]:
-    """A* on cells twice the size (a coarse cell is blocked if any of its four is: conservative),
-    a quarter of the nodes; the route is then drawn back on the fine cells, each coarse step
-    joined by a straight line that must be free. Empty when there is no such route (a gap
-    narrower than a coarse cell): the caller searches the fine grid then."""
+    """A* on cells twice the size, a quarter of the nodes; the route is then drawn back on the
+    fine cells through a free cell of each coarse one, each step a straight line that must be
+    free. A coarse cell is blocked only if all four of its cells are: pooled conservatively
+    (blocked if any is), a gap narrower than two coarse cells closes or not with the window's
+    alignment, and the route went round the wall instead, flipping as the vehicle moved. Here a
+    gap too narrow for the lines fails the check, and the caller searches the fine grid; an
+    inflated obstacle is several cells thick, so no wall is seen through. Empty when there is
+    no such route."""
     h, w = occupancy.shape
-    pooled = np.zeros(((h + 1) // 2, (w + 1) // 2), dtype=np.bool_)
+    pooled = np.ones(((h + 1) // 2, (w + 1) // 2), dtype=np.bool_)
     for dy in (0, 1):
         for dx in (0, 1):
             part = occupancy[dy::2, dx::2]
-            pooled[: part.shape[0], : part.shape[1]] |= part
+            pooled[: part.shape[0], : part.shape[1]] &= part
     cs, ct = (start[0] // 2, start[1] // 2), (target[0] // 2, target[1] // 2)
-    if pooled[cs[1], cs[0]] or pooled[ct[1], ct[0]]:
-        return []
     result = astar(Grid(pooled), cs, ct)
     if not result.reached:
         return []
-    corners = (
-        [start]
-        + [(min(2 * x + 1, w - 1), min(2 * y + 1, h - 1)) for x, y in result.path[1:-1]]
-        + [target]
-    )
+    corners = [start, *(_free_cell(occupancy, cell) for cell in result.path[1:-1]), target]
     if not all(line_free(occupancy, a, b) for a, b in itertools.pairwise(corners)):
         return []
     return corners
+
+
+def _free_cell(occupancy: BoolGrid, coarse: Cell) -> Cell:
+    """A free fine cell of a coarse one (it has one: the pooling says so)."""
+    h, w = occupancy.shape
+    x, y = coarse
+    for dx, dy in ((1, 1), (0, 0), (1, 0), (0, 1)):
+        fx, fy = min(2 * x + dx, w - 1), min(2 * y + dy, h - 1)
+        if not occupancy[fy, fx]:
+            return (fx, fy)
+    return (min(2 * x + 1, w - 1), min(2 * y + 1, h - 1))
 
 
 def nearest_free(occupancy: BoolGrid, cell: Cell) -> Cell:
