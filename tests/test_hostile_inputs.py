@@ -94,16 +94,23 @@ def test_a_report_of_thousands_of_objects_is_refused_before_the_schema() -> None
     assert "4000 objects > 256" in verdict.detail
 
 
-def test_a_detection_inside_a_track_or_an_earlier_one_starts_no_track() -> None:
+def test_a_detection_of_a_tracked_footprint_starts_no_track_a_touching_neighbour_does() -> None:
+    """The same footprint seen again outside the gate, or twice in one scan, is one object;
+    a tree touching another (forest-s60: its centre inside the other's footprint) is two."""
     tracker = Tracker()
-    big = DetectedObject(position_m=(0.0, 0.0), size_m=(4.0, 4.0))
+    big = DetectedObject(position_m=(0.0, 0.0), size_m=(8.0, 8.0))
     tracker.step([ObstacleReport(source="s", seq=0, stamp_s=0.0, objects=(big,))], 0.0)
-    inside = DetectedObject(position_m=(1.5, 1.5), size_m=(0.2, 0.2))
-    apart = DetectedObject(position_m=(10.0, 0.0), size_m=(2.0, 2.0))
-    near_apart = DetectedObject(position_m=(10.5, 0.5), size_m=(0.2, 0.2))
-    objects = (big, inside, apart, near_apart)
+    again = DetectedObject(position_m=(1.5, 0.0), size_m=(8.0, 8.0))  # outside the gate
+    touching = DetectedObject(position_m=(3.0, 3.0), size_m=(2.0, 2.0))  # its centre inside
+    apart = DetectedObject(position_m=(20.0, 0.0), size_m=(2.0, 2.0))
+    twice = DetectedObject(position_m=(20.2, 0.1), size_m=(2.0, 2.0))
+    objects = (big, again, touching, apart, twice)
     tracker.step([ObstacleReport(source="s", seq=1, stamp_s=0.05, objects=objects)], 0.05)
-    assert sorted(tracker.bank.x[:, 0]) == pytest.approx([0.0, 10.0], abs=0.1)
+    assert sorted(map(tuple, tracker.bank.x[:, :2])) == [
+        pytest.approx((0.0, 0.0), abs=0.1),
+        pytest.approx((3.0, 3.0), abs=0.1),
+        pytest.approx((20.0, 0.0), abs=0.1),
+    ]
 
 
 def test_tracks_beyond_the_limit_are_counted_not_started() -> None:

@@ -14,7 +14,7 @@ velocity, which tells crossing targets apart); the assignment minimising the tot
 is solved globally (scipy's ``linear_sum_assignment``). Track life: tentative until ``M`` hits
 in the last ``N`` scans of the sources that see it, then confirmed; deleted after
 ``delete_after_s`` without an update. A detection left unassigned starts a tentative track
-unless it lies within an existing track's footprint. Points are not tracked. Time only comes
+unless its footprint mostly overlaps an existing track's. Points are not tracked. Time only comes
 in as arguments.
 """
 
@@ -37,6 +37,9 @@ from companion.core.wire import DetectedObject, ObstacleReport
 
 FloatArray = npt.NDArray[np.float64]
 NOT_ALLOWED = 1e12
+SAME_OBJECT_IOU = 0.5
+"""A new detection overlapping a track's footprint this much (intersection over union) is that
+object seen again (a detection of it the gate refused), not another."""
 
 
 class TrackerConfig(Section):
@@ -75,6 +78,18 @@ class Measurement:
     position_noise: FloatArray
     velocity: FloatArray | None
     velocity_noise: FloatArray
+
+
+def _overlap(
+    za: FloatArray, sa: FloatArray, zb: FloatArray, sb: FloatArray
+) -> npt.NDArray[np.float64]:
+    """Intersection over union of the axis-aligned footprints (centres ``z``, sizes ``s``),
+    every one of ``a`` (A, 2) against every one of ``b`` (B, 2): (A, B)."""
+    lo = np.maximum(za[:, None] - sa[:, None] / 2, zb[None] - sb[None] / 2)
+    hi = np.minimum(za[:, None] + sa[:, None] / 2, zb[None] + sb[None] / 2)
+    inter = np.prod(np.clip(hi - lo, 0.0, None), axis=2)
+    union = np.prod(sa, axis=1)[:, None] + np.prod(sb, axis=1)[None] - inter
+    return np.asarray(inter / np.maximum(union, 1e-12), dtype=np.float64)
 
 
 def _mahalanobis(mean: FloatArray, cov: FloatArray, z: FloatArray, r: FloatArray) -> FloatArray:
@@ -248,22 +263,25 @@ class Tracker:
         return np.where(allowed, d2, NOT_ALLOWED)
 
     def _outside_every_track(self, z: FloatArray, sizes: FloatArray) -> list[int]:
-        """Which detections (positions ``z`` (D, 2), sizes (D, 2)) start tracks: one within an
-        existing track's footprint, or within one started just before it in this scan, is
-        that object. Vectorised over the tracks: O(D) numpy rows, not O(T D) Python."""
+        """Which detections (positions ``z`` (D, 2), sizes (D, 2)) start tracks: one whose
+        footprint mostly overlaps an existing track's, or one started just before it in this
+        scan, is that object (intersection over union at least ``SAME_OBJECT_IOU``). A centre
+        inside another's footprint is not enough: two trees that touch are two obstacles, and
+        the second was never tracked (forest-s60 flew into it). Vectorised over the tracks."""
         if self.tracks:
             centres = self.bank.x[:, :2]
-            halves = np.array([t.size_m for t in self.tracks]) / 2.0
-            offsets = np.abs(z[:, None, :] - centres[None, :, :])
-            inside = np.asarray((offsets <= halves[None]).all(axis=2), dtype=np.bool_)
-            candidates = np.flatnonzero(~inside.any(axis=1))
+            track_sizes = np.array([t.size_m for t in self.tracks], dtype=np.float64)
+            same = _overlap(z, sizes, centres, track_sizes) >= SAME_OBJECT_IOU
+            candidates = np.flatnonzero(~same.any(axis=1))
         else:
             candidates = np.arange(len(z))
         started: list[int] = []
         for k in candidates:
             if started:
                 j = np.array(started)
-                if (np.abs(z[k] - z[j]) <= sizes[j] / 2.0).all(axis=1).any():
+                if (
+                    _overlap(z[k : k + 1], sizes[k : k + 1], z[j], sizes[j]) >= SAME_OBJECT_IOU
+                ).any():
                     continue
             started.append(int(k))
         return started
