@@ -1,0 +1,128 @@
+"""Reaction time: an obstacle report put on Zenoh, to the first setpoint that answers it.
+
+The real daemon (real MAVSDK, real Zenoh on loopback) cruises across open ground at 2 m/s in
+real time. Again and again a second sensor puts one report: a wall of surface points 2 m ahead
+of the vehicle, across its way (points are painted at once; an object would wait for the
+tracker's confirmation), at a random phase against the control tick, as a sensor's is (polling
+for a steady setpoint would otherwise put it just after a tick). The reaction is the time from
+the put to the first setpoint the autopilot stub receives that differs from the steady one
+before it: the report's way through Zenoh, ingest, the next control tick, MAVSDK and the UDP
+link, all of it. The target (issue 19): p99 within one tick (50 ms at 20 Hz) + 3 ms. Run:
+``python benchmarks/reaction.py``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import math
+import statistics
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from companion.core.wire import DEFAULT_PREFIX, ObstacleReport, obstacle_key
+from companion.shell.zenoh_session import ZenohConfig, open_session
+from sim import realtime
+from sim.scenario import GoalSpec, load, resolve
+
+INSTANCE = 8
+AHEAD_M = 2.0
+WIDTH_M = 4.0
+SETTLE_S = 3.0
+"""Between walls: the last one forgotten (the grid's point decay is set below this), the
+vehicle back at its cruise."""
+TICK_MS = 50.0
+CHANGE_MPS = 0.05
+
+
+async def until(predicate: Callable[[], bool], timeout_s: float) -> None:
+    """Poll ``predicate`` (state in the simulator's thread) every 5 ms until it holds."""
+    async with asyncio.timeout(timeout_s):
+        while not predicate():
+            await asyncio.sleep(0.005)
+
+
+def answer_s(stub: Any, put: float, before: np.ndarray) -> float | None:
+    """Since the put: how long until the first setpoint whose velocity is not ``before``'s
+    (more than ``CHANGE_MPS`` apart; at cruise in the open they are equal to the millimetre)."""
+    for t, sp in list(stub.setpoint_log):  # a copy: the simulator's thread appends
+        if t >= put and float(np.linalg.norm(sp.velocity[:2] - before[:2])) > CHANGE_MPS:
+            return float(t - put)
+    return None
+
+
+def steady(stub: Any) -> float:
+    """The largest change between the setpoints of the last second [m/s]."""
+    log = list(stub.setpoint_log)
+    now = log[-1][0]
+    v = np.array([sp.velocity[:2] for t, sp in log if t > now - 1.0])
+    return float(np.abs(np.diff(v, axis=0)).max()) if len(v) > 1 else math.inf
+
+
+def wall(position: np.ndarray, velocity: np.ndarray, seq: int) -> ObstacleReport:
+    """Surface points across the way, ``AHEAD_M`` in front of ``position``."""
+    heading = velocity[:2] / np.linalg.norm(velocity[:2])
+    across = np.array([-heading[1], heading[0]])
+    centre = position[:2] + AHEAD_M * heading
+    points = [tuple(centre + s * across) for s in np.linspace(-WIDTH_M / 2, WIDTH_M / 2, 17)]
+    return ObstacleReport(
+        source="bench", seq=seq, stamp_s=time.time(), points_m=tuple(map(tuple, points))
+    )
+
+
+async def measure(trials: int) -> list[float]:
+    scenario, world = load(resolve("symmetric"))
+    scenario = scenario.model_copy(
+        update={"obstacles": [], "goal": GoalSpec(position=(400.0, 0.0)), "time_limit_s": 600.0}
+    )
+    world = type(world)()
+    forget = {"point_decay_s": SETTLE_S - 0.5}  # each wall gone before the next
+    async with realtime.flying(scenario, world, INSTANCE, grid=forget) as f:
+        session = open_session(ZenohConfig(mode="client", connect=[f.endpoint], listen=[]))
+        key = obstacle_key(DEFAULT_PREFIX, f.daemon.config.vehicle.id, "bench")
+        publisher = session.declare_publisher(key)
+        stub = f.truth
+
+        def cruising() -> bool:
+            return bool(np.linalg.norm(stub.state.velocity[:2]) > 1.8)
+
+        await until(cruising, 60.0)
+        reactions = []
+        rng = np.random.default_rng(0)
+        for seq in range(trials):
+            await until(cruising, 30.0)
+            await until(lambda: steady(stub) < CHANGE_MPS / 5, 30.0)
+            before = stub.setpoint_log[-1][1].velocity.copy()
+            await asyncio.sleep(float(rng.uniform(0.0, TICK_MS / 1e3)))  # a sensor's phase
+            report = wall(stub.state.position, stub.state.velocity, seq)
+            put = time.monotonic()  # the stub's clock: its loop's, monotonic
+            publisher.put(report.to_json())
+
+            await until(lambda: answer_s(stub, put, before) is not None, 5.0)  # noqa: B023
+            reactions.append((answer_s(stub, put, before) or math.nan) * 1e3)
+            print(f"wall {seq + 1}: {reactions[-1]:.1f} ms", flush=True)
+            await asyncio.sleep(SETTLE_S)  # pacing the trials, not waiting for an event
+        publisher.undeclare()
+        session.close()
+        return reactions
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--trials", type=int, default=30)
+    args = parser.parse_args()
+    ms = asyncio.run(measure(args.trials))
+    p99 = float(np.percentile(ms, 99))
+    print(
+        f"reaction over {len(ms)} walls: p50 {statistics.median(ms):.1f} ms, "
+        f"p99 {p99:.1f} ms, max {max(ms):.1f} ms (target p99 <= {TICK_MS + 3:g} ms: "
+        f"{'met' if p99 <= TICK_MS + 3 else 'missed'}); mean {statistics.fmean(ms):.1f} ms, "
+        f"of which half a tick ({TICK_MS / 2:g} ms) is waiting for the next tick"
+    )
+
+
+if __name__ == "__main__":
+    main()
