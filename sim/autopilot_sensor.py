@@ -19,14 +19,13 @@ from typing import Any
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
-from companion.core.autopilot_sensors import KEY_PREFIX, SECTORS, UNKNOWN
+from companion.core.autopilot_sensors import ARRIVAL_NAME, SECTORS, UNKNOWN, key
 from sim.scenario import SensorSpec
-from sim.sensor import Emission
+from sim.sensor import Emission, measured
 from sim.world import World
 
 MIN_DISTANCE_CM = 20
 SECTOR_DEG = 360 // SECTORS
-SOURCE = "autopilot"
 
 
 class AutopilotSensor:
@@ -43,10 +42,9 @@ class AutopilotSensor:
     def _ranges_cm(self, position: tuple[float, float], yaw: float, t: float) -> np.ndarray:
         """Each ray's reading [cm]: ``max_distance + 1`` where nothing answers."""
         ranges = self.world.ranges(position, yaw + self.angles, self.spec.range_m, t)
-        noisy = ranges + self.rng.normal(0.0, self.spec.noise_m, len(ranges))
-        lost = self.rng.random(len(ranges)) < self.spec.dropout
-        cm = np.clip(np.round(noisy * 100), MIN_DISTANCE_CM, self.max_cm)
-        return np.where(np.isfinite(ranges) & ~lost, cm, self.max_cm + 1).astype(int)
+        read = measured(ranges, self.spec, self.rng)
+        cm = np.clip(np.round(read * 100), MIN_DISTANCE_CM, self.max_cm)
+        return np.where(np.isfinite(read), cm, self.max_cm + 1).astype(int)
 
     def emit(self, position: tuple[float, float], yaw: float, t: float, stamp: float) -> Emission:
         cm = self._ranges_cm(position, yaw, t)
@@ -66,5 +64,5 @@ class AutopilotSensor:
                 mavlink.MAV_FRAME_BODY_FRD,
             )  # fmt: skip
         fields = {k: v for k, v in message.to_dict().items() if k != "mavpackettype"}
-        name = message.get_type()
-        return Emission(SOURCE, f"{KEY_PREFIX}{name}", json.dumps(fields).encode(), message=message)
+        payload = json.dumps(fields).encode()
+        return Emission(ARRIVAL_NAME, key(message.get_type()), payload, message=message)

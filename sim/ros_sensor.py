@@ -17,7 +17,7 @@ import numpy.typing as npt
 from companion.core.ros import LASER_SCAN, POINT_CLOUD, RosSensor
 from sim.ros_messages import attachment, laser_scan, point_cloud, rmw_zenoh_key
 from sim.scenario import SensorSpec
-from sim.sensor import Emission
+from sim.sensor import Emission, measured
 from sim.world import World
 
 FRAME = "laser"
@@ -54,9 +54,7 @@ class RosLidar:
     def cast(self, position: tuple[float, float], yaw: float, t: float) -> npt.NDArray[np.float64]:
         """The range of each ray (inf: no return), FLU angles from the sensor's x axis."""
         ranges = self.world.ranges(position, yaw - self.angles, self.spec.range_m, t)  # FLU: left
-        noisy = ranges + self.rng.normal(0.0, self.spec.noise_m, len(ranges))
-        noisy[self.rng.random(len(ranges)) < self.spec.dropout] = np.nan
-        return np.where(np.isfinite(ranges), noisy, ranges)
+        return measured(ranges, self.spec, self.rng)
 
     def emit(self, position: tuple[float, float], yaw: float, t: float, stamp: float) -> Emission:
         ranges = self.cast(position, yaw, t)

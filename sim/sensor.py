@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from companion.core.wire import DetectedObject, ObstacleReport
 from sim.scenario import SensorSpec
@@ -116,6 +117,16 @@ class Sensor:
         )
         self.seq += 1
         return report
+
+
+def measured(
+    ranges: npt.NDArray[np.float64], spec: SensorSpec, rng: np.random.Generator
+) -> npt.NDArray[np.float64]:
+    """True ranges as a range sensor reads them: each return with the spec's noise, a dropout
+    NaN (REP-117's no reading), no return (inf) kept as it is."""
+    noisy = ranges + rng.normal(0.0, spec.noise_m, len(ranges))
+    noisy[rng.random(len(ranges)) < spec.dropout] = np.nan
+    return np.where(np.isfinite(ranges), noisy, ranges)
 
 
 @dataclass(frozen=True)

@@ -30,6 +30,7 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from companion.core.autopilot_sensors import DistanceSensor, ObstacleDistance
 from companion.core.companion import Arrival, Companion, TickInputs
 from companion.core.config import CoreConfig
 from companion.core.ingest import Ingest, Rejection
@@ -196,9 +197,7 @@ def check_ros(message: tuple[str, bytes, str, bytes | None]) -> None:
     assert isinstance(verdict, ObstacleReport | Rejection)
 
 
-MAVLINK_FIELDS = ("min_distance", "max_distance", "current_distance", "orientation", "id",
-                  "signal_quality", "distances", "increment", "increment_f", "angle_offset",
-                  "frame")  # fmt: skip
+MAVLINK_FIELDS = sorted({*DistanceSensor.model_fields, *ObstacleDistance.model_fields})
 
 
 @st.composite

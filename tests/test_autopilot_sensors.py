@@ -10,7 +10,7 @@ from typing import Any
 
 import pytest
 
-from companion.core.autopilot_sensors import UNKNOWN
+from companion.core.autopilot_sensors import ARRIVAL_NAME, UNKNOWN, key
 from companion.core.ingest import Ingest, Rejection
 from companion.core.section import validate
 from companion.core.wire import ObstacleReport
@@ -46,7 +46,7 @@ def sectors(cm: dict[int, int], **fields: Any) -> bytes:
 
 
 def accept(payload: bytes, message: str, into: Ingest | None = None) -> Any:
-    return (into or ingest()).accept("autopilot", payload, NOW, f"mavlink/{message}")
+    return (into or ingest()).accept(ARRIVAL_NAME, payload, NOW, key(message))
 
 
 def test_a_rangefinder_reading_is_a_point_ahead_placed_by_the_pose() -> None:

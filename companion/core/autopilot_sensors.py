@@ -24,16 +24,18 @@ import json
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Literal
+from typing import Literal, get_args
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from companion.core.wire import ObstacleReport
 
 Message = Literal["DISTANCE_SENSOR", "OBSTACLE_DISTANCE"]
-MESSAGES: tuple[Message, ...] = ("DISTANCE_SENSOR", "OBSTACLE_DISTANCE")
+MESSAGES: tuple[Message, ...] = get_args(Message)
 KEY_PREFIX = "mavlink/"
 """An arrival's key is ``mavlink/<MESSAGE>``: it came on the autopilot link, not from Zenoh."""
+ARRIVAL_NAME = "autopilot"
+"""What such an arrival is called; its source is read from the message (:func:`decode`)."""
 SOURCE_PREFIX = "autopilot."
 """The flight controller's sources are ``autopilot.<sensor>``; the name is reserved (a Zenoh
 report under it is refused), so nothing on the network can pose as one."""
@@ -101,6 +103,11 @@ class Refused:
     detail: str
 
 
+def key(message: str) -> str:
+    """The key an arrival of ``message`` from the autopilot link carries."""
+    return f"{KEY_PREFIX}{message}"
+
+
 def is_key(key: str) -> bool:
     return key.startswith(KEY_PREFIX)
 
@@ -115,12 +122,13 @@ def decode(
     """The message on ``key``, stamped ``now`` (numbered 0: its receiver counts); ``yaw_at``
     gives the vehicle's yaw for a north-aligned map."""
     message = key.removeprefix(KEY_PREFIX)
+    if message not in MESSAGES:
+        return Refused("schema", f"{message[:40]!r} is not one of {MESSAGES}")
     try:
         data = json.loads(payload)
         if message == "DISTANCE_SENSOR":
             return _ranger(DistanceSensor.model_validate(data), now)
-        if message == "OBSTACLE_DISTANCE":
-            return _sectors(ObstacleDistance.model_validate(data), now, yaw_at)
+        return _sectors(ObstacleDistance.model_validate(data), now, yaw_at)
     except ValidationError as exc:
         first = exc.errors()[0]
         where = ".".join(str(p) for p in first["loc"])
@@ -129,7 +137,6 @@ def decode(
         return Refused("unknown_frame", str(exc))
     except (ValueError, RecursionError) as exc:  # not JSON
         return Refused("invalid_json", str(exc)[:120])
-    return Refused("schema", f"{message[:40]!r} is not one of {MESSAGES}")
 
 
 class _FrameError(ValueError):

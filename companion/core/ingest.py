@@ -265,9 +265,9 @@ class Ingest:
         """Whether ``source`` may be followed: configured, and, if it is new, either a free
         place or a source silent long enough to give its place up (in :meth:`accept`)."""
         c = self.config
-        if autopilot_sensors.is_source(source):
-            pass  # it came on the autopilot link (a Zenoh report under the name is refused)
-        elif c.sources and source not in c.sources and source not in self.ros_sensors:
+        configured = source in c.sources or source in self.ros_sensors
+        # an autopilot.* source came on the autopilot link (a Zenoh report under it is refused)
+        if c.sources and not configured and not autopilot_sensors.is_source(source):
             return Rejection("unknown_source", source, f"not one of {c.sources}")
         if source in self.sources or len(self.sources) < c.max_sources:
             return None
@@ -290,6 +290,9 @@ class Ingest:
             return Rejection("not_finite", source, f"{exc} in the report")
         except (ValueError, UnicodeDecodeError, RecursionError) as exc:  # '[' * 5000 recurses
             return Rejection("invalid_json", source, str(exc)[:120])
+        if autopilot_sensors.is_source(source):
+            why = f"{autopilot_sensors.SOURCE_PREFIX}* is the flight controller's, not Zenoh's"
+            return Rejection("unknown_source", source, why)
         room = self._room_for(source, now)
         if room is not None:
             return room
@@ -306,11 +309,6 @@ class Ingest:
             return Rejection("schema", source, f"{where}: {first['msg']}"[:160])
         if report.source != source:
             return Rejection("source_mismatch", source, f"report says source {report.source!r}")
-        if autopilot_sensors.is_source(source):
-            why = (
-                f"{autopilot_sensors.SOURCE_PREFIX}* is the flight controller's, not the network's"
-            )
-            return Rejection("unknown_source", source, why)
         return self._checked(report, now)
 
     def _judge_autopilot(

@@ -28,7 +28,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-from companion.core.autopilot_sensors import KEY_PREFIX
+from companion.core import autopilot_sensors
 from companion.core.companion import (
     ActionResult,
     Arrival,
@@ -209,7 +209,8 @@ class Daemon:
 
     def on_autopilot_sensor(self, name: str, fields: bytes, at: float) -> None:
         """The flight controller's range sensors (``companion/core/autopilot_sensors.py``)."""
-        self.reports.append(Arrival("autopilot", fields, at, f"{KEY_PREFIX}{name}"))
+        arrival = Arrival(autopilot_sensors.ARRIVAL_NAME, fields, at, autopilot_sensors.key(name))
+        self.reports.append(arrival)
 
     def on_command(self, items: list[Item]) -> None:
         self.commands.extend(Arrival(self.keys.command_topic(k), p, at) for k, p, at, _ in items)

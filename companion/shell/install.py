@@ -31,6 +31,8 @@ UNIT = "companion.service"
 DEFAULT_EXEC = "/opt/companion/venv/bin/companion"
 DEFAULT_CONFIG = Path("/etc/companion/companion.toml")
 UART_GROUP = "dialout"
+DROP_INS = ("serial.conf", "credentials.conf")
+"""The grants install may write in the unit's drop-in folder."""
 
 
 @dataclass(frozen=True)
@@ -115,11 +117,8 @@ def install(
     layout.unit.parent.mkdir(parents=True, exist_ok=True)
     layout.unit.write_text(unit_for(command, config_path))
     done.append(f"wrote {layout.unit} (ExecStart={command})")
-    grants = {
-        "serial.conf": serial_grant(config.mavlink.url, layout),
-        "credentials.conf": credentials_grant(config),
-    }
-    for name, text in grants.items():
+    grants = (serial_grant(config.mavlink.url, layout), credentials_grant(config))
+    for name, text in zip(DROP_INS, grants, strict=True):
         path = layout.drop_ins / name
         if text is None:
             path.unlink(missing_ok=True)
@@ -139,7 +138,7 @@ def install(
 def uninstall(layout: Layout) -> list[str]:
     """Remove what :func:`install` wrote, except the config and the flight logs."""
     done = []
-    for path in (layout.drop_ins / "serial.conf", layout.drop_ins / "credentials.conf"):
+    for path in (layout.drop_ins / name for name in DROP_INS):
         if path.exists():
             path.unlink()
             done.append(f"removed {path}")
