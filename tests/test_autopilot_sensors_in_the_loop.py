@@ -4,8 +4,9 @@ link, or a rangefinder looking ahead as DISTANCE_SENSOR, which the companion tak
 MAVSDK's ``mavlink_direct``. Nothing comes over Zenoh, so without those messages the companion
 would hold (``obstacles_lost``): reaching the goal proves they got in, avoiding contact that
 they were placed right. The U-trap in real time (real MAVSDK, real Zenoh on 127.0.0.1); the
-rest in lockstep on the same core. One beam does not find the way out of the U-trap (lockstep:
-no contact in 90 s, the goal not reached), so the rangefinder flies the forest.
+rest in lockstep on the same core. One beam does not find the way out of the U-trap: it
+wanders for 90 s and, seeing nothing beside or behind it, touches a wall (the companion does
+not keep its motion where its sensors look), so the rangefinder flies the forest.
 """
 
 from __future__ import annotations
