@@ -18,7 +18,7 @@ import heapq
 import itertools
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -29,6 +29,7 @@ from companion.core.companion import (
     Arrival,
     Companion,
     TickInputs,
+    TickOutputs,
     VehicleAction,
 )
 from companion.core.mission import OFFBOARD_MODES, Action, Mode
@@ -149,6 +150,188 @@ class Clock:
     """The stall guard's brake, when a tick is late by ``stall_s``."""
 
 
+class Flight:
+    """One vehicle's lockstep flight: its core, its autopilot stub, its sensor and its timing
+    draws, stepped by :func:`run` on the shared clock (one flight, or a fleet's)."""
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        world: World,
+        log: FlightLogWriter,
+        config: CompanionConfig | None = None,
+        on_tick: Callable[[TickRecord], None] | None = None,
+        timing: Timing = PROFILES["ideal"],
+        seed: int | None = None,
+        on_scene: Callable[[Scene], None] | None = None,
+    ) -> None:
+        c = self.config = config or companion_config(scenario)
+        self.scenario, self.world, self.log = scenario, world, log
+        self.on_tick, self.on_scene, self.timing = on_tick, on_scene, timing
+        self.rng = rng = np.random.default_rng(scenario.sensor.seed if seed is None else seed)
+        self.core = Companion(c, record_epoch_s=0.0)
+        self.core.scenes = on_scene is not None
+        quiet = replace(autopilot_config(scenario, 0), streams=False)
+        self.stub = px4.Autopilot(quiet, _Discard(), now=0.0)
+        self.link = AutopilotLink(self.stub)
+        self.emit = emitter(world, scenario.sensor, c.vehicle.id, "")
+        self.scan_period = 1.0 / scenario.sensor.rate_hz
+        self.tick_period = 1.0 / c.control.rate_hz
+        self.clock = Clock(
+            scan=float(rng.uniform(0.0, self.scan_period)) if timing.sensor_phase else 0.0,
+            sample=0.0 if timing.telemetry_period_s else math.inf,
+            tick=0.0,
+            tick_nominal=0.0,
+        )
+        self.reports: list[tuple[float, int, Arrival]] = []  # heaps by arrival time
+        self.fleet: list[tuple[float, int, Arrival]] = []
+        self.samples: list[tuple[float, int, Telemetry]] = []
+        self.seen = Telemetry.unknown()
+        self.seen_order = -1
+        self.results: list[ActionResult] = []
+        self.last_setpoint: Setpoint | None = None
+        self.navigating_since = math.inf
+        self.order = itertools.count()
+        self.steps: list[tuple[float, VehicleState]] = []
+        """Physics steps whose truth is not logged yet (judged in batches, at each tick)."""
+        self.finished = False
+        """Reached its goal, or out of time (a fleet's vehicle then goes on holding there)."""
+
+    @property
+    def next_event(self) -> float:
+        c = self.clock
+        return min(c.scan, c.sample, c.tick, c.brake)
+
+    def physics(self, t: float) -> None:
+        self.stub.advance(t)
+        if self.stub.armed:
+            self.steps.append((t, self.stub.state))
+
+    def judge(self) -> None:
+        for record in truth_records(self.steps, self.world):
+            self.log.truth(record)
+        self.steps.clear()
+
+    def deliver(self, arrival: Arrival) -> None:
+        """A neighbour's fleet message, arriving at ``arrival.at_s``."""
+        heapq.heappush(self.fleet, (arrival.at_s, next(self.order), arrival))
+
+    def event(self, now: float) -> TickOutputs | None:
+        """The event due at ``now``; a tick's outputs when it was a tick."""
+        clock, rng, timing, link = self.clock, self.rng, self.timing, self.link
+        if now == clock.scan:
+            n, e, _ = self.stub.state.position
+            scan = self.emit((float(n), float(e)), self.stub.state.yaw, now, now)
+            clock.scan += self.scan_period * (1 + rng.uniform(-1, 1) * timing.sensor_jitter)
+            if rng.random() < timing.report_loss:
+                return None
+            delay = self.scenario.sensor.latency_s + timing.latency(
+                rng, timing.report_latency_s, timing.report_jitter_s
+            )
+            if rng.random() < timing.report_reorder:
+                delay += self.scan_period
+            arrival = Arrival(
+                scan.source,
+                scan.payload,
+                now + delay,
+                scan.key if scan.keyed else "",
+                scan.attachment,
+            )
+            heapq.heappush(self.reports, (arrival.at_s, next(self.order), arrival))
+        elif now == clock.sample:
+            delay = timing.latency(rng, timing.telemetry_latency_s, timing.telemetry_jitter_s)
+            sample = link.telemetry(now)
+            if sample.stamp_s == now:  # a fresh position, stamped on arrival as the daemon does
+                sample = replace(sample, stamp_s=now + delay)
+            heapq.heappush(self.samples, (now + delay, next(self.order), sample))
+            clock.sample = now + timing.telemetry_period_s  # scheduled only with a stream
+        elif now == clock.brake:  # the stall guard: a brake instead of the stale setpoint
+            if self.last_setpoint is not None and self.core.mission.mode in OFFBOARD_MODES:
+                tel = link.telemetry(now)
+                link.stream(Setpoint.brake(tel.position, tel.yaw), now)
+            clock.brake = math.inf
+        else:
+            return self._tick(now)
+        return None
+
+    def _tick(self, now: float) -> TickOutputs:
+        while self.samples and self.samples[0][0] <= now:
+            _, sampled, sample = heapq.heappop(self.samples)
+            if sampled > self.seen_order:  # the newest sample that has arrived
+                self.seen, self.seen_order = sample, sampled
+        arrived = _due(self.reports, now)
+        neighbours = _due(self.fleet, now)
+        telemetry = self.seen if self.timing.telemetry_period_s else self.link.telemetry(now)
+        self.judge()
+        started = time.perf_counter()
+        out = self.core.step(
+            TickInputs(telemetry, arrived, results=self.results, fleet=neighbours), now
+        )
+        self.results = [self.link.perform(action, now) for action in out.actions]
+        if out.setpoint is not None:
+            self.link.stream(out.setpoint, now)
+        self.last_setpoint = out.setpoint
+        elapsed_ms = (time.perf_counter() - started) * 1e3
+        if self.on_scene is not None and out.scene is not None:
+            self.on_scene(out.scene)
+        assert out.record is not None
+        record = out.record.model_copy(update={"tick_ms": round(elapsed_ms, 3)})
+        self.log.tick(record)
+        if self.on_tick is not None:
+            self.on_tick(record)
+        if record.state == Mode.NAVIGATING:
+            self.navigating_since = min(self.navigating_since, now)
+        if record.reached or now - self.navigating_since > self.scenario.time_limit_s:
+            self.finished = True
+        _schedule_tick(
+            self.clock, now, self.tick_period, self.config.control.stall_s, self.timing, self.rng
+        )
+        return out
+
+
+def _due(heap: list[tuple[float, int, Arrival]], now: float) -> list[Arrival]:
+    out = []
+    while heap and heap[0][0] <= now:
+        out.append(heapq.heappop(heap)[2])
+    return out
+
+
+def run(
+    flights: Sequence[Flight],
+    time_limit_s: float,
+    speed: float | None = None,
+    on_step: Callable[[float], None] | None = None,
+    on_outputs: Callable[[Flight, TickOutputs, float], None] | None = None,
+) -> None:
+    """Step every flight's physics each 10 ms and their events in time order between, until
+    every flight is finished (a one-vehicle flight: until it is) or the clock runs out.
+    ``on_step`` sees each physics step's time after every flight has moved; ``on_outputs``
+    each tick's outputs (a fleet's bus carries them to the neighbours)."""
+    began = time.monotonic()
+    for k in range(round((STARTUP_S + time_limit_s) / PHYSICS_DT_S) + 1):
+        t = k * PHYSICS_DT_S
+        for flight in flights:
+            flight.physics(t)
+        if on_step is not None:
+            on_step(t)
+        horizon = t + PHYSICS_DT_S
+        while (now := min(f.next_event for f in flights)) < horizon:
+            flight = min(flights, key=lambda f: f.next_event)
+            out = flight.event(now)
+            if out is None:
+                continue
+            if on_outputs is not None:
+                on_outputs(flight, out, now)
+            if all(f.finished for f in flights):
+                for f in flights:
+                    f.judge()
+                return
+            if speed is not None:  # pacing for a person watching, not waiting for anything
+                time.sleep(max(0.0, began + now / speed - time.monotonic()))
+    for f in flights:
+        f.judge()
+
+
 def fly(
     scenario: Scenario,
     world: World,
@@ -164,110 +347,8 @@ def fly(
     with ``timing``'s jitter, latency and losses drawn from ``seed`` (default: the scenario's
     sensor seed): the same seed, the same flight. ``on_scene`` sees each tick's scene after its
     setpoint, as the daemon's scene sinks do."""
-    c = config or companion_config(scenario)
-    rng = np.random.default_rng(scenario.sensor.seed if seed is None else seed)
-    core = Companion(c, record_epoch_s=0.0)
-    core.scenes = on_scene is not None
-    quiet = replace(autopilot_config(scenario, 0), streams=False)
-    stub = px4.Autopilot(quiet, _Discard(), now=0.0)
-    link = AutopilotLink(stub)
-    emit = emitter(world, scenario.sensor, c.vehicle.id, "")
-    scan_period = 1.0 / scenario.sensor.rate_hz
-    tick_period = 1.0 / c.control.rate_hz
-    clock = Clock(
-        scan=float(rng.uniform(0.0, scan_period)) if timing.sensor_phase else 0.0,
-        sample=0.0 if timing.telemetry_period_s else math.inf,
-        tick=0.0,
-        tick_nominal=0.0,
-    )
-    reports: list[tuple[float, int, Arrival]] = []  # a heap by arrival time
-    samples: list[tuple[float, int, Telemetry]] = []
-    seen = Telemetry.unknown()
-    seen_order = -1
-    results: list[ActionResult] = []
-    last_setpoint: Setpoint | None = None
-    navigating_since = math.inf
-    order = itertools.count()
-    steps: list[tuple[float, VehicleState]] = []
-    """Physics steps whose truth is not logged yet (judged in batches, at each tick)."""
-
-    def judge() -> None:
-        for record in truth_records(steps, world):
-            log.truth(record)
-        steps.clear()
-
-    began = time.monotonic()
-    for k in range(round((STARTUP_S + scenario.time_limit_s) / PHYSICS_DT_S) + 1):
-        t = k * PHYSICS_DT_S
-        stub.advance(t)
-        if stub.armed:
-            steps.append((t, stub.state))
-        horizon = t + PHYSICS_DT_S
-        while (now := min(clock.scan, clock.sample, clock.tick, clock.brake)) < horizon:
-            if now == clock.scan:
-                n, e, _ = stub.state.position
-                scan = emit((float(n), float(e)), stub.state.yaw, now, now)
-                clock.scan += scan_period * (1 + rng.uniform(-1, 1) * timing.sensor_jitter)
-                if rng.random() < timing.report_loss:
-                    continue
-                delay = scenario.sensor.latency_s + timing.latency(
-                    rng, timing.report_latency_s, timing.report_jitter_s
-                )
-                if rng.random() < timing.report_reorder:
-                    delay += scan_period
-                arrival = Arrival(
-                    scan.source,
-                    scan.payload,
-                    now + delay,
-                    scan.key if scan.keyed else "",
-                    scan.attachment,
-                )
-                heapq.heappush(reports, (arrival.at_s, next(order), arrival))
-            elif now == clock.sample:
-                delay = timing.latency(rng, timing.telemetry_latency_s, timing.telemetry_jitter_s)
-                sample = link.telemetry(now)
-                if sample.stamp_s == now:  # a fresh position, stamped on arrival as the daemon does
-                    sample = replace(sample, stamp_s=now + delay)
-                heapq.heappush(samples, (now + delay, next(order), sample))
-                clock.sample = now + timing.telemetry_period_s  # scheduled only with a stream
-            elif now == clock.brake:  # the stall guard: a brake instead of the stale setpoint
-                if last_setpoint is not None and core.mission.mode in OFFBOARD_MODES:
-                    tel = link.telemetry(now)
-                    link.stream(Setpoint.brake(tel.position, tel.yaw), now)
-                clock.brake = math.inf
-            else:
-                while samples and samples[0][0] <= now:
-                    _, sampled, sample = heapq.heappop(samples)
-                    if sampled > seen_order:  # the newest sample that has arrived
-                        seen, seen_order = sample, sampled
-                arrived = []
-                while reports and reports[0][0] <= now:
-                    arrived.append(heapq.heappop(reports)[2])
-                telemetry = seen if timing.telemetry_period_s else link.telemetry(now)
-                judge()
-                started = time.perf_counter()
-                out = core.step(TickInputs(telemetry, arrived, results=results), now)
-                results = [link.perform(action, now) for action in out.actions]
-                if out.setpoint is not None:
-                    link.stream(out.setpoint, now)
-                last_setpoint = out.setpoint
-                elapsed_ms = (time.perf_counter() - started) * 1e3
-                if on_scene is not None and out.scene is not None:
-                    on_scene(out.scene)
-                assert out.record is not None
-                record = out.record.model_copy(update={"tick_ms": round(elapsed_ms, 3)})
-                log.tick(record)
-                if on_tick is not None:
-                    on_tick(record)
-                if record.state == Mode.NAVIGATING:
-                    navigating_since = min(navigating_since, now)
-                if record.reached or now - navigating_since > scenario.time_limit_s:
-                    judge()
-                    return log.log
-                _schedule_tick(clock, now, tick_period, c.control.stall_s, timing, rng)
-                if speed is not None:  # pacing for a person watching, not waiting for anything
-                    time.sleep(max(0.0, began + now / speed - time.monotonic()))
-    judge()
+    flight = Flight(scenario, world, log, config, on_tick, timing, seed, on_scene)
+    run([flight], scenario.time_limit_s, speed)
     return log.log
 
 

@@ -8,6 +8,7 @@ the scenario file, or ``movingai:NAME.map`` for a Moving AI map the package ship
 
 from __future__ import annotations
 
+import itertools
 import math
 from pathlib import Path
 from typing import Annotated, Literal
@@ -31,6 +32,8 @@ from sim.world import Box, CellMap, Cylinder, Polygon, Shape, World
 
 Position = tuple[float, float]
 SHIPPED = Path(__file__).parent / "scenarios"
+FLEETS = SHIPPED / "fleet"
+"""Shipped fleet scenarios (``[[vehicles]]``), apart from the one-vehicle suite."""
 STARTUP_S = 40.0
 """Allowed for connecting, arming and taking off before a scenario's time limit starts."""
 
@@ -39,8 +42,9 @@ class Spec(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
-class VehicleSpec(Spec):
-    start: Position
+class VehicleKind(Spec):
+    """What a vehicle is: its size and limits (a fleet's ``[vehicle]``, each one's default)."""
+
     altitude_m: float = Field(gt=0, le=500)
     radius_m: float = Field(0.4, gt=0, le=10)
     max_speed_mps: float = Field(3.0, gt=0, le=30)
@@ -57,6 +61,10 @@ class VehicleSpec(Spec):
             max_accel_mps2=self.max_accel_mps2,
             max_yaw_rate_rps=math.radians(self.max_yaw_rate_dps),
         )
+
+
+class VehicleSpec(VehicleKind):
+    start: Position
 
 
 class GoalSpec(Spec):
@@ -168,6 +176,61 @@ class Scenario(Spec):
     autopilot: AutopilotSpec = AutopilotSpec()
 
 
+class MemberSpec(Spec):
+    """One vehicle of a fleet (``[[vehicles]]``): where it starts and goes, what differs."""
+
+    id: str = Field(min_length=1, max_length=32, pattern=r"^[A-Za-z0-9_-]+$")
+    start: Position
+    goal: Position
+    radius_m: float | None = Field(None, gt=0, le=10)
+    max_speed_mps: float | None = Field(None, gt=0, le=30)
+
+
+class FleetScenario(Spec):
+    """Many vehicles, each its own companion, in one world (``[[vehicles]]``)."""
+
+    name: str = Field(min_length=1, max_length=64)
+    time_limit_s: float = Field(gt=0, le=3600)
+    vehicle: VehicleKind
+    vehicles: list[MemberSpec] = Field(min_length=2, max_length=256)
+    obstacles: list[ObstacleSpec] = []
+    world: WorldSpec = WorldSpec()
+    sensor: SensorSpec = SensorSpec()
+    autopilot: AutopilotSpec = AutopilotSpec()
+
+    @field_validator("vehicles")
+    @classmethod
+    def _distinct(cls, vehicles: list[MemberSpec]) -> list[MemberSpec]:
+        ids = [v.id for v in vehicles]
+        twice = sorted({i for i in ids if ids.count(i) > 1})
+        if twice:
+            raise ValueError(f"vehicle ids {twice} are used twice: each needs its own")
+        return vehicles
+
+    def members(self) -> list[Scenario]:
+        """Each vehicle's own scenario: its start, goal and size in the shared world, its
+        sensor seeded apart from the others'."""
+        out = []
+        for k, m in enumerate(self.vehicles):
+            kind = self.vehicle.model_dump()
+            for field in ("radius_m", "max_speed_mps"):
+                if getattr(m, field) is not None:
+                    kind[field] = getattr(m, field)
+            out.append(
+                Scenario(
+                    name=f"{self.name}-{m.id}"[:64],
+                    time_limit_s=self.time_limit_s,
+                    vehicle=VehicleSpec(start=m.start, **kind),
+                    goal=GoalSpec(position=m.goal),
+                    obstacles=self.obstacles,
+                    world=self.world,
+                    sensor=self.sensor.model_copy(update={"seed": self.sensor.seed + k}),
+                    autopilot=self.autopilot,
+                )
+            )
+        return out
+
+
 class ScenarioError(ConfigError):
     """A scenario file that cannot be flown; the message names the file and the key."""
 
@@ -180,7 +243,7 @@ def shape_of(spec: BoxSpec | CylinderSpec | PolygonSpec) -> Shape:
     return Polygon(ConvexPolygon.from_vertices(spec.vertices))
 
 
-def build_world(scenario: Scenario, base: Path) -> World:
+def build_world(scenario: Scenario | FleetScenario, base: Path) -> World:
     """The true world of ``scenario``; ``base`` is the folder its map path is relative to."""
     cells = None
     if scenario.world.map is not None:
@@ -211,10 +274,19 @@ def with_absolute_map(scenario: Scenario, base: Path) -> Scenario:
 
 
 def load(path: Path) -> tuple[Scenario, World]:
-    """Read and check a scenario file; raise :class:`ScenarioError` with one line."""
+    """Read and check a one-vehicle scenario file; raise :class:`ScenarioError` with one line."""
+    scenario, world = load_any(path)
+    if isinstance(scenario, FleetScenario):
+        raise ScenarioError(f"{path}: a fleet ([[vehicles]]): fly it with companion sim --lockstep")
+    return scenario, world
+
+
+def load_any(path: Path) -> tuple[Scenario | FleetScenario, World]:
+    """Read and check a scenario file, of one vehicle or of a fleet (``[[vehicles]]``)."""
     data = read_toml(path, ScenarioError)
+    model = FleetScenario if isinstance(data, dict) and "vehicles" in data else Scenario
     try:
-        scenario = Scenario.model_validate(data)
+        scenario = model.model_validate(data)
     except ValidationError as exc:
         first = exc.errors()[0]
         key = _key(first["loc"])
@@ -228,16 +300,28 @@ def load(path: Path) -> tuple[Scenario, World]:
         world = build_world(scenario, path.parent)
     except MapFormatError as exc:
         raise ScenarioError(f"{path}: world.map: {exc}") from None
-    for name, point in (
-        ("vehicle.start", scenario.vehicle.start),
-        ("goal.position", scenario.goal.position),
-    ):
-        clearance = world.clearance(point, 0.0)
-        if clearance < scenario.vehicle.radius_m:
-            raise ScenarioError(
-                f"{path}: {name} = {list(point)} is inside or within vehicle.radius_m "
-                f"({scenario.vehicle.radius_m} m) of an obstacle (clearance {clearance:.2f} m)"
-            )
+    members = scenario.members() if isinstance(scenario, FleetScenario) else [scenario]
+    for k, member in enumerate(members):
+        where = f"vehicles[{k}]." if isinstance(scenario, FleetScenario) else ""
+        for name, point in (
+            (f"{where or 'vehicle.'}start", member.vehicle.start),
+            (f"{where}goal" if where else "goal.position", member.goal.position),
+        ):
+            clearance = world.clearance(point, 0.0)
+            if clearance < member.vehicle.radius_m:
+                raise ScenarioError(
+                    f"{path}: {name} = {list(point)} is inside or within the radius "
+                    f"({member.vehicle.radius_m} m) of an obstacle (clearance {clearance:.2f} m)"
+                )
+    for a, b in itertools.combinations(members, 2):
+        for end in ("start", "goal"):
+            pa, pb = ((m.vehicle.start if end == "start" else m.goal.position) for m in (a, b))
+            gap = math.dist(pa, pb) - a.vehicle.radius_m - b.vehicle.radius_m
+            if gap < 0:
+                raise ScenarioError(
+                    f"{path}: vehicles {a.name} and {b.name} overlap at their {end} "
+                    f"({list(pa)} and {list(pb)}): move one of them"
+                )
     return scenario, world
 
 
@@ -246,8 +330,9 @@ def resolve(name_or_path: str) -> Path:
     candidate = Path(name_or_path)
     if candidate.suffix == ".toml" or candidate.exists():
         return candidate
-    shipped = SHIPPED / f"{name_or_path}.toml"
-    if shipped.is_file():
-        return shipped
-    names = ", ".join(sorted(p.stem for p in SHIPPED.glob("*.toml")))
+    for folder in (SHIPPED, FLEETS):
+        shipped = folder / f"{name_or_path}.toml"
+        if shipped.is_file():
+            return shipped
+    names = ", ".join(sorted(p.stem for p in [*SHIPPED.glob("*.toml"), *FLEETS.glob("*.toml")]))
     raise ScenarioError(f"no scenario '{name_or_path}': give a .toml file or one of {names}")

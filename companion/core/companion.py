@@ -20,8 +20,11 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
+
 from companion.core.command import Command, is_goal, parse, preempts
 from companion.core.config import CoreConfig
+from companion.core.fleet import Fleet, neighbourhood
 from companion.core.ingest import Ingest, Pose
 from companion.core.mission import OFFBOARD_MODES, Action, Inputs, Mission, Mode, step
 from companion.core.perception import Perception, Received
@@ -91,6 +94,10 @@ class TickInputs:
     results: Sequence[ActionResult] = ()
     parameters: Sequence[tuple[str, float]] = ()
     """Tunables a ground station set (MAVLink parameters: ``companion/core/tunables.py``)."""
+    fleet: Sequence[Arrival] = ()
+    """Neighbours' state messages (``companion/core/fleet.py``), by their full keys."""
+    fleet_lost: Sequence[str] = ()
+    """Neighbours whose liveliness ended."""
 
 
 OUTPUT_VERSION = 1
@@ -109,6 +116,8 @@ class Publication:
 
     topic: str
     body: dict[str, Any]
+    key: str | None = None
+    """The full key, for a message not under the vehicle's own keys (the fleet's cells)."""
 
     @property
     def schema(self) -> str:
@@ -160,6 +169,10 @@ class PoseHistory:
         return (n0 + w * (n1 - n0), e0 + w * (e1 - e0), y0 + w * turn)
 
 
+def _horizontal(t: Telemetry) -> tuple[float, float]:
+    return (float(t.position[0]), float(t.position[1]))
+
+
 class Companion:
     """One vehicle's companion, stepped once per control tick."""
 
@@ -181,6 +194,7 @@ class Companion:
             c.geofence.fence(),
             c.planner,
         )
+        self.fleet = Fleet(c.fleet, c.vehicle.id, c.vehicle.prefix) if c.fleet.enabled else None
         self.mission = Mission(auto_arm=c.vehicle.auto_arm, altitude_m=c.vehicle.altitude_m)
         self.telemetry = Telemetry.unknown()
         self.goal: tuple[float, float] | None = c.mission.goal
@@ -227,6 +241,11 @@ class Companion:
             self.perception.drop_source(source)
             self.counters["sources_dropped"] += 1
         self._take_reports(inputs.reports, now)
+        if self.fleet is not None:
+            for arrival in inputs.fleet:
+                self.fleet.take(arrival.key, arrival.payload, arrival.at_s)
+            for vehicle in inputs.fleet_lost:
+                self.fleet.lost(vehicle)
         acks = self._commands(inputs.commands, now) + tuple(
             self._tune(name, value) for name, value in inputs.parameters
         )
@@ -415,6 +434,8 @@ class Companion:
             return None
         goal = self.goal if self.mission.mode == Mode.NAVIGATING else None
         self.tick_tracks = self.perception.tracker.estimates(now)
+        if self.fleet is not None:
+            self.tick_tracks += self.fleet.tracks(now)
         result = self.pipeline.tick(
             self.telemetry.state,
             self.tick_tracks,
@@ -489,7 +510,15 @@ class Companion:
             "counters": dict(self.counters),
             "perception": self.perception.status(now),
             "commands": list(self.acks)[-5:],
-        }
+        } | ({"fleet": self.fleet.status(now)} if self.fleet is not None else {})
+
+    def subscriptions(self) -> list[str]:
+        """The fleet's key expressions to listen on from where the vehicle is now (the shell
+        re-declares them when they change); none without a fleet or a position."""
+        tel = self.telemetry
+        if self.fleet is None or not tel.has_position:
+            return []
+        return neighbourhood(self.config.vehicle.prefix, self.fleet.cell(_horizontal(tel)))
 
     def state(self, now: float, setpoint: Setpoint | None) -> dict[str, Any]:
         """Where the vehicle is and what the companion does with it, stamped (local NED)."""
@@ -551,6 +580,20 @@ class Companion:
         if now - self.last_status >= control.status_period_s:
             self.last_status = now
             out += (Publication("status", self.status(now)),)
+        tel = self.telemetry
+        if self.fleet is not None and tel.has_position and self.fleet.due(now):
+            decision = tick.decision if tick is not None else None
+            path = decision.path if decision is not None else ()
+            speed = float(np.hypot(*setpoint.velocity[:2])) if setpoint is not None else 0.0
+            key, body = self.fleet.message(
+                _horizontal(tel),
+                (float(tel.velocity[0]), float(tel.velocity[1])),
+                self.config.vehicle.radius_m,
+                self.mission.mode.value,
+                path,
+                speed,
+            )
+            out += (Publication("fleet", body, key),)
         return out
 
     def _record(self, now: float, tick: Tick | None, sent: Setpoint | None) -> TickRecord | None:

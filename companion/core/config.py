@@ -10,6 +10,7 @@ from pydantic import Field, model_validator
 
 from companion.core.command import CommandConfig
 from companion.core.descent import DescentConfig, PlannerConfig
+from companion.core.fleet import CELL_WORD, FleetSection
 from companion.core.governor import GovernorConfig
 from companion.core.ingest import IngestConfig
 from companion.core.navigator import NavigatorConfig
@@ -91,10 +92,24 @@ class CoreConfig(Section):
     planner: PlannerConfig = PlannerConfig(descent=NAVIGATION_BUDGETS)
     mission: MissionSection = MissionSection()
     command: CommandConfig = CommandConfig()
+    fleet: FleetSection = FleetSection()
 
     @model_validator(mode="after")
     def _goal_inside_the_fence(self) -> CoreConfig:
         goal = self.mission.goal
         if goal is not None and not self.geofence.fence().contains(*goal):
             raise ValueError(f"mission.goal {list(goal)} is outside the geofence")
+        return self
+
+    @model_validator(mode="after")
+    def _fleet_hears_the_window(self) -> CoreConfig:
+        if not self.fleet.enabled:
+            return self
+        if self.vehicle.id == CELL_WORD:
+            raise ValueError(f"vehicle.id '{CELL_WORD}' is the fleet's key level: pick another")
+        if self.fleet.cell_m < self.grid.size_m / 2:
+            raise ValueError(
+                f"fleet.cell_m {self.fleet.cell_m} is less than half grid.size_m "
+                f"({self.grid.size_m}): neighbours inside the window would go unheard"
+            )
         return self

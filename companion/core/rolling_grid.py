@@ -205,6 +205,9 @@ class RollingGrid:
         vn, ve = np.array([t.velocity_mps for t in tracks], dtype=np.float64).T
         sweep = np.where(np.hypot(vn, ve) > 0.1, c.prediction_horizon_s, 0.0)
         dn, de = vn * sweep, ve * sweep
+        given = [k for k, t in enumerate(tracks) if t.sweep_m is not None]
+        if given:
+            dn[given], de[given] = np.array([tracks[k].sweep_m for k in given]).T
         y0 = np.floor((np.minimum(pn, pn + dn) - half_n) / r).astype(np.int64) - self.origin[1]
         y1 = np.floor((np.maximum(pn, pn + dn) + half_n) / r).astype(np.int64) - self.origin[1]
         x0 = np.floor((np.minimum(pe, pe + de) - half_e) / r).astype(np.int64) - self.origin[0]

@@ -129,3 +129,6 @@ class TrackEstimate:
     hits: int
     sources: tuple[str, ...]
     stamp_s: float
+    sweep_m: tuple[float, float] | None = None
+    """Painted along this displacement from its position (a neighbour's intent, or (0, 0): its
+    disc alone); None: along its velocity to the prediction horizon, if it moves."""
