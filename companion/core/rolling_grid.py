@@ -218,7 +218,7 @@ class RollingGrid:
         circle = np.array([t.shape == "circle" for t in tracks])
         for k in np.unique(size_class[seen]):
             i = np.nonzero(seen & (size_class == k))[0]
-            span = np.arange(2**k)
+            span = np.arange(min(2**k, self.cells))  # a box wider than the window: its cells
             ys = np.clip(y0[i, None], 0, None) + span  # (T, S): rows of each track's box
             xs = np.clip(x0[i, None], 0, None) + span
             n = ((self.origin[1] + ys + 0.5) * r - pn[i, None])[:, :, None]
