@@ -40,6 +40,8 @@ class Separations:
     names: list[str]
     closest_m: float = np.inf
     contacts: list[tuple[float, str, str]] = field(default_factory=list)
+    over_time: list[tuple[float, float]] = field(default_factory=list)
+    """The closest pair's separation beyond the sum of radii every 0.1 s: ``(t, metres)``."""
 
     def __post_init__(self) -> None:
         n = len(self.radii)
@@ -50,7 +52,10 @@ class Separations:
 
     def judge(self, t: float, positions: npt.NDArray[np.float64]) -> None:
         margin = pdist(positions) - self.reach
-        self.closest_m = min(self.closest_m, float(margin.min()))
+        closest = float(margin.min())
+        self.closest_m = min(self.closest_m, closest)
+        if not self.over_time or t - self.over_time[-1][0] >= 0.1 - 1e-9:
+            self.over_time.append((round(t, 2), round(closest, 3)))
         inside = margin < 0
         for k in np.nonzero(inside & ~self.inside)[0]:
             a, b = self.pairs[0][k], self.pairs[1][k]
@@ -101,16 +106,19 @@ def fly(
     timing: str = "realistic",
     seed: int | None = None,
     on_progress: Callable[[float, int], None] | None = None,
+    cooperative: bool = True,
 ) -> FleetFlight:
     """Fly every vehicle of ``fleet`` to its goal in lockstep (until all are finished);
     ``seed`` offsets every vehicle's timing draws, ``on_progress`` sees the clock and how many
-    vehicles are finished now and then."""
+    vehicles are finished now and then. Not ``cooperative``: the vehicles share nothing (each
+    companion as it was before fleets), the baseline the fleet's figures are against."""
     world = build_world(fleet, base)
     members = fleet.members()
     profile = PROFILES[timing]
     flights = []
     for k, (member, spec) in enumerate(zip(members, fleet.vehicles, strict=True)):
-        config = companion_config(member, 0, vehicle={"id": spec.id}, fleet={"enabled": True})
+        sharing = {"enabled": cooperative}
+        config = companion_config(member, 0, vehicle={"id": spec.id}, fleet=sharing)
         header = header_for(member, base, "lockstep", config.grid.resolution_m, timing)
         log = FlightLogWriter(header)
         draws = None if seed is None else seed * 1000 + k

@@ -28,7 +28,7 @@ TRACK_SAMPLES = 60
 """Tick records whose tracks are drawn (evenly spread): the picture, not every tick."""
 
 
-def _world(ax: Axes, world: World) -> None:
+def draw_world(ax: Axes, world: World) -> None:
     """Obstacles as they stood at the start; a moving one also where it went (dashed)."""
     if world.cells is not None:
         h, w = world.cells.blocked.shape
@@ -66,7 +66,7 @@ def plot_flight(log: FlightLog, summary: Summary, out: Path) -> None:
     fig = plt.figure(figsize=(13.0, 7.0))
     grid = fig.add_gridspec(2, 2, width_ratios=(1.6, 1.0), hspace=0.3, wspace=0.25)
     ax = fig.add_subplot(grid[:, 0])
-    _world(ax, world)
+    draw_world(ax, world)
     truth = log.truth
     t = np.array([r.t for r in truth])
     ne = np.array([r.position[:2] for r in truth]).reshape(-1, 2)

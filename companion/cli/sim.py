@@ -147,11 +147,13 @@ def run_sim(args: argparse.Namespace) -> int:
         )
     from sim import flight
     from sim.flight_plot import plot_flight
-    from sim.scenario import load, resolve
+    from sim.scenario import FleetScenario, load_any, resolve
     from sim.summary import summarize
 
     path = resolve(args.scenario)
-    scenario, _ = load(path)  # a bad file is one line, before anything starts
+    scenario, _ = load_any(path)  # a bad file is one line, before anything starts
+    if isinstance(scenario, FleetScenario):
+        return _run_fleet(args, scenario, path)
     name = scenario.name
     plot = (args.plot or OUT / f"{name}.png").resolve()
     log_path = (args.log or OUT / f"{name}.mcap").resolve()
@@ -193,6 +195,42 @@ def run_sim(args: argparse.Namespace) -> int:
     if interrupted:
         return 130
     return 0 if summary.reached and summary.safe else 1
+
+
+def _run_fleet(args: argparse.Namespace, scenario: Any, path: Path) -> int:
+    """A fleet (``[[vehicles]]``): every vehicle's core in lockstep, the fleet's summary."""
+    from sim import fleet
+    from sim.fleet_plot import plot_fleet
+
+    if not args.lockstep:
+        raise InputError(
+            f"{scenario.name} is a fleet: fly it with --lockstep (in real time each vehicle is "
+            "its own companion run and simulator, connected through Zenoh routers: not built yet)"
+        )
+    for given, option in ((args.view, "--view"), (args.log, "--log"), (args.speed, "--speed")):
+        if given is not None:
+            raise InputError(f"{option} is for one vehicle; a fleet gives its summary and picture")
+    plot = (args.plot or OUT / f"{scenario.name}.png").resolve()
+    n = len(scenario.vehicles)
+    print(f"flying {scenario.name} ({n} vehicles, lockstep); Ctrl-C stops it", file=sys.stderr)
+
+    def progress(t: float, finished: int) -> None:
+        print(f"{t:6.1f} s  {finished}/{n} finished", file=sys.stderr, flush=True)
+
+    try:
+        flown = fleet.fly(scenario, path.parent, args.timing, on_progress=progress)
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
+    summary = fleet.summarize_fleet(flown, args.timing)
+    plot.parent.mkdir(parents=True, exist_ok=True)
+    plot_fleet(flown, summary, path.parent, plot)
+    if args.json:
+        print(json.dumps(summary.model_dump() | {"plot": str(plot)}))
+    else:
+        print(fleet.describe_fleet(summary))
+        print(f"picture: {plot}")
+    return 0 if summary.success else 1
 
 
 def _open_view(port: int | None) -> Any:

@@ -435,7 +435,8 @@ class Companion:
         goal = self.goal if self.mission.mode == Mode.NAVIGATING else None
         self.tick_tracks = self.perception.tracker.estimates(now)
         if self.fleet is not None:
-            self.tick_tracks += self.fleet.tracks(now)
+            reach = self.config.grid.size_m / math.sqrt(2)  # the window's corners
+            self.tick_tracks += self.fleet.tracks(now, _horizontal(self.telemetry), reach)
         result = self.pipeline.tick(
             self.telemetry.state,
             self.tick_tracks,

@@ -42,10 +42,14 @@ FLEET_SCHEMA = "companion.fleet_state/1"
 CELL_WORD = "cell"
 """The key level under the prefix that holds the fleet's cells (no vehicle may be named so)."""
 MAX_INTENT_POINTS = 32
+STRAIGHT_M = 0.1
+"""An intent point this close to the straight line past it is not a corner [m]."""
 SOURCE_PREFIX = "fleet."
 """A neighbour's tracks carry the source ``fleet.<id>``."""
 
 Cell = tuple[int, int]
+Corner = tuple[float, float, float]
+"""``[t, north, east]`` of an intent point."""
 
 
 class FleetSection(Section):
@@ -153,6 +157,8 @@ def intent_along(
 class Neighbour:
     state: FleetState
     heard_s: float
+    corners: tuple[Corner, ...]
+    """Its intent where it turns (``_corners``), what is swept."""
     alive: bool = True
 
 
@@ -211,7 +217,7 @@ class Fleet:
             if now - self.neighbours[oldest].heard_s < c.stale_after_s:
                 return f"too_many: {c.max_neighbours} neighbours are live"
             del self.neighbours[oldest]
-        self.neighbours[sender] = Neighbour(state, now)
+        self.neighbours[sender] = Neighbour(state, now, _corners(state.intent))
         return None
 
     def lost(self, vehicle: str) -> None:
@@ -221,9 +227,10 @@ class Fleet:
 
     # -- what the planner paints --------------------------------------------------------------
 
-    def tracks(self, now: float) -> list[TrackEstimate]:
-        """Every neighbour as tracks: the intent of those this vehicle gives way to, swept;
-        the others' discs; the stale ones' discs grown with age."""
+    def tracks(self, now: float, near: Vector2, reach_m: float) -> list[TrackEstimate]:
+        """Every neighbour within ``reach_m`` of ``near`` as tracks: the intent of those this
+        vehicle gives way to, swept (its straight stretches one sweep each); the others'
+        discs; the stale ones' discs grown with age."""
         c = self.config
         for name in [v for v, n in self.neighbours.items() if now - n.heard_s > c.forget_after_s]:
             del self.neighbours[name]
@@ -232,13 +239,16 @@ class Fleet:
             s, age = neighbour.state, max(now - neighbour.heard_s, 0.0)
             stale = age > c.stale_after_s or not neighbour.alive
             grow = (c.max_speed_mps if stale else math.hypot(*s.velocity_mps)) * age
-            radius = s.radius_m + s.uncertainty_m + grow
+            radius = s.radius_m + s.uncertainty_m + grow + STRAIGHT_M
             points = [_at(s, age)]
             if not stale and name < self.vehicle:  # it stands on: keep out of its way
-                points += [(p[1], p[2]) for p in s.intent if p[0] > age]
+                points += [(p[1], p[2]) for p in neighbour.corners if p[0] > age]
+            if min(math.dist(near, p) for p in points) - radius > reach_m:
+                continue
             base = -1 - n * (MAX_INTENT_POINTS + 1)
-            out.append(_disc(base, name, s, points[0], (0.0, 0.0), radius, age, now))
-            for k, (a, b) in enumerate(itertools.pairwise(points), start=1):
+            if len(points) == 1:
+                out.append(_disc(base, name, s, points[0], (0.0, 0.0), radius, age, now))
+            for k, (a, b) in enumerate(itertools.pairwise(points)):
                 sweep = (b[0] - a[0], b[1] - a[1])
                 out.append(_disc(base - k, name, s, a, sweep, radius, age, now))
         return out
@@ -304,6 +314,25 @@ def _at(s: FleetState, age: float) -> Vector2:
         return s.position_m
     t, north, east = np.array(s.intent).T
     return (float(np.interp(age, t, north)), float(np.interp(age, t, east)))
+
+
+def _corners(intent: Sequence[tuple[float, float, float]]) -> tuple[Corner, ...]:
+    """The intent's points without those within ``STRAIGHT_M`` of the straight sweep past
+    them (the discs are grown by as much, so the sweeps still cover the path) or repeated."""
+    distinct = [p for k, p in enumerate(intent) if k == 0 or p[1:] != intent[k - 1][1:]]
+    kept = [0]
+    for k in range(1, len(distinct) - 1):
+        (_, an, ae), (_, bn, be) = distinct[kept[-1]], distinct[k + 1]
+        dn, de = bn - an, be - ae
+        length2 = max(dn * dn + de * de, 1e-12)
+        for _, pn, pe in distinct[kept[-1] + 1 : k + 1]:
+            t = min(max(((pn - an) * dn + (pe - ae) * de) / length2, 0.0), 1.0)
+            if math.hypot(pn - an - t * dn, pe - ae - t * de) > STRAIGHT_M:
+                kept.append(k)
+                break
+    if len(distinct) > 1:
+        kept.append(len(distinct) - 1)
+    return tuple(distinct[k] for k in kept)
 
 
 def _disc(
