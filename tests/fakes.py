@@ -18,7 +18,7 @@ from companion.core.mission import Action
 from companion.core.types import Setpoint, Telemetry
 from companion.core.wire import ObstacleReport
 from companion.errors import LinkError
-from companion.shell.ports import Item
+from companion.shell.ports import Item, Subscription
 
 
 class FakeVehicle:
@@ -124,6 +124,11 @@ def _pattern(key_expr: str) -> re.Pattern[str]:
     return re.compile("/".join(parts) + "$")
 
 
+class Undeclare:
+    def __init__(self, undeclare: Callable[[], None]) -> None:
+        self.undeclare = undeclare
+
+
 class FakeBus:
     """A network of one: :meth:`put` delivers to matching subscriptions at once."""
 
@@ -135,8 +140,12 @@ class FakeBus:
         self.published: list[tuple[str, bytes]] = []
         self.dropped = 0
 
-    def subscribe(self, key: str, deliver: Callable[[list[Item]], None]) -> None:
-        self.subscriptions.append((_pattern(key), deliver))
+    def subscribe(
+        self, key: str, deliver: Callable[[list[Item]], None], remote_only: bool = False
+    ) -> Subscription:
+        entry = (_pattern(key), deliver)
+        self.subscriptions.append(entry)
+        return Undeclare(lambda: self.subscriptions.remove(entry))
 
     def watch_liveliness(self, key: str, changed: Callable[[str, bool], None]) -> None:
         self.watchers.append((_pattern(key), changed))

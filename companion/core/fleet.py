@@ -80,6 +80,11 @@ class FleetSection(Section):
     max_payload_bytes: int = Field(
         4096, ge=256, le=65536, description="a larger fleet message is refused unread"
     )
+    members: list[str] = Field(
+        default_factory=list,
+        description="the other vehicles' ids (and Zenoh identities); empty: any vehicle",
+        max_length=1024,
+    )
 
 
 class FleetState(WireModel):
@@ -205,6 +210,8 @@ class Fleet:
             return f"identity: the message says {state.vehicle!r}, its key {sender!r}"
         if sender == self.vehicle:
             return None  # our own, heard back: nothing to avoid
+        if c.members and sender not in c.members:
+            return f"unknown_vehicle: {sender!r} is not one of fleet.members"
         if cell_of(*state.position_m, c.cell_m) != cell:
             return f"wrong_cell: {list(state.position_m)} is not in cell {list(cell)}"
         times = [p[0] for p in state.intent]

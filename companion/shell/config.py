@@ -118,6 +118,11 @@ class CompanionConfig(CoreConfig):
                 "zenoh authenticates peers, so access control needs the sensors by name: "
                 'set [ingest] sources = ["lidar", ...] (their certificate or user names)'
             )
+        if self.zenoh.authenticates and self.fleet.enabled and not self.fleet.members:
+            raise ValueError(
+                "zenoh authenticates peers, so the fleet needs its vehicles by name: set "
+                '[fleet] members = ["drone1", ...] (their ids: certificate or user names)'
+            )
         return self
 
     def access_policy(self) -> AccessPolicy:
@@ -130,6 +135,7 @@ class CompanionConfig(CoreConfig):
             tuple(z.readers),
             tuple(z.relays),
             tuple((s.name, self.ros.key(s)) for s in self.ros.sensors),
+            (self.vehicle.prefix, tuple(self.fleet.members)) if self.fleet.enabled else None,
         )
 
 
@@ -252,6 +258,7 @@ SECTION_ORDER = (
     "planner",
     "mission",
     "command",
+    "fleet",
     "view",
     "log",
 )

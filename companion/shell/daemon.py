@@ -47,7 +47,7 @@ from companion.core.tunables import values
 from companion.core.types import Setpoint
 from companion.errors import LinkError
 from companion.shell.config import CompanionConfig
-from companion.shell.ports import BusPort, Item, VehiclePort
+from companion.shell.ports import BusPort, Item, Subscription, VehiclePort
 from companion.shell.zenoh_link import Keys
 
 log = logging.getLogger(__name__)
@@ -122,6 +122,10 @@ class Daemon:
         self.reports: list[Arrival] = []
         self.commands: list[Arrival] = []
         self.sources_lost: list[str] = []
+        self.neighbours: list[Arrival] = []
+        self.neighbours_lost: list[str] = []
+        self.listening: tuple[list[str], list[Subscription]] = ([], [])
+        """The fleet's key expressions subscribed to, and their subscriptions."""
         self.results: list[ActionResult] = []
         self.parameters: list[tuple[str, float]] = []
         """Parameters a ground station set since the last tick."""
@@ -219,6 +223,25 @@ class Daemon:
         if not alive:
             self.sources_lost.append(Keys.last(key))
 
+    def on_neighbour(self, items: list[Item]) -> None:
+        """Fleet messages, judged by the core (``companion/core/fleet.py``)."""
+        self.neighbours.extend(Arrival("fleet", p, at, k) for k, p, at, _ in items)
+
+    def on_vehicle(self, key: str, alive: bool) -> None:
+        """A vehicle's liveliness token (``<prefix>/<id>/alive``) came or went."""
+        if not alive:
+            self.neighbours_lost.append(key.split("/")[-2])
+
+    def _listen_to_neighbours(self, bus: BusPort) -> None:
+        """Subscribe to the cells around the vehicle, again when it has moved to another."""
+        keys = self.core.subscriptions()
+        if keys == self.listening[0]:
+            return
+        for old in self.listening[1]:
+            old.undeclare()
+        listened = [bus.subscribe(k, self.on_neighbour, remote_only=True) for k in keys]
+        self.listening = (keys, listened)  # its own state is not a neighbour's
+
     # -- the control tick -----------------------------------------------------------------
 
     async def tick(self, vehicle: VehiclePort) -> TickOutputs:
@@ -230,9 +253,11 @@ class Daemon:
             self.sources_lost,
             self.results,
             self.parameters,
+            self.neighbours,
+            self.neighbours_lost,
         )
         self.reports, self.commands, self.sources_lost, self.results = [], [], [], []
-        self.parameters = []
+        self.parameters, self.neighbours, self.neighbours_lost = [], [], []
         now = self.clock()
         out = self.core.step(inputs, now)
         for change in out.changes:
@@ -271,8 +296,9 @@ class Daemon:
                 body = publication.body
                 if publication.topic == "status":
                     body = body | self._shell_status()
-                key = self.keys.topic(publication.topic)
+                key = publication.key or self.keys.topic(publication.topic)
                 self.bus.publish(key, json.dumps(body).encode(), publication.schema)
+            self._listen_to_neighbours(self.bus)
         if out.scene is not None:
             for sink in self.scene_sinks:
                 sink(out.scene)
@@ -376,6 +402,8 @@ class Daemon:
         for sensor in c.ros.sensors:
             bus.subscribe(c.ros.key(sensor), self.on_ros(sensor.name))
         bus.watch_liveliness(self.keys.obstacles, self.on_source)
+        if c.fleet.enabled:
+            bus.watch_liveliness(f"{c.vehicle.prefix}/*/alive", self.on_vehicle)
         bus.subscribe(self.keys.commands, self.on_command)
         bus.answer(self.keys.status, self._status_payload, output_schema("status"))
         while not await vehicle.wait_for_autopilot(c.mavlink.connect_timeout_s):

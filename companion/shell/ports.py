@@ -70,10 +70,20 @@ class VehiclePort(Protocol):
         ...
 
 
+class Subscription(Protocol):
+    def undeclare(self) -> None:
+        """No more deliveries from it."""
+        ...
+
+
 class BusPort(Protocol):
     """The network. Deliveries and answers run on the daemon's loop."""
 
-    def subscribe(self, key: str, deliver: Callable[[list[Item]], None]) -> None: ...
+    def subscribe(
+        self, key: str, deliver: Callable[[list[Item]], None], remote_only: bool = False
+    ) -> Subscription:
+        """``remote_only``: not what this process itself publishes there."""
+        ...
 
     def watch_liveliness(self, key: str, changed: Callable[[str, bool], None]) -> None: ...
 

@@ -22,8 +22,17 @@ from typing import Any
 import zenoh
 
 from companion.errors import ZenohError
-from companion.shell.ports import Item
+from companion.shell.ports import Item, Subscription
 from companion.shell.zenoh_session import AccessPolicy, ZenohConfig, open_session
+
+PUBLISHERS_KEPT = 32
+"""Publishers declared at once: a fleet vehicle's key changes with its cell, and the cells it
+left are undeclared, least recently used first."""
+
+
+@dataclass(frozen=True)
+class _Undeclare:
+    undeclare: Callable[[], None]
 
 
 @dataclass(frozen=True)
@@ -131,6 +140,8 @@ class ZenohLink:
         self._declared: list[Any] = []
         self._publishers: dict[str, Any] = {}
         self.inboxes: list[Inbox] = []
+        self.dropped_before = 0
+        """Dropped by inboxes since undeclared."""
 
     @classmethod
     async def open(
@@ -148,8 +159,15 @@ class ZenohLink:
             raise ZenohError(f"cannot open the Zenoh session ({config.mode}): {exc}") from exc
         return cls(session, keys, loop, clock)
 
-    def subscribe(self, key: str, deliver: Callable[[list[Item]], None], limit: int = 4096) -> None:
-        """Samples on ``key`` arrive at ``deliver`` on the loop, in batches."""
+    def subscribe(
+        self,
+        key: str,
+        deliver: Callable[[list[Item]], None],
+        remote_only: bool = False,
+        limit: int = 4096,
+    ) -> Subscription:
+        """Samples on ``key`` arrive at ``deliver`` on the loop, in batches, until the
+        subscription returned is undeclared; ``remote_only``: not this session's own."""
         inbox = Inbox(self.loop, limit, deliver)
 
         def on_sample(sample: zenoh.Sample) -> None:
@@ -157,8 +175,18 @@ class ZenohLink:
             extra = attachment.to_bytes() if attachment is not None else None
             inbox.push((str(sample.key_expr), sample.payload.to_bytes(), self.clock(), extra))
 
-        self._declared.append(self.session.declare_subscriber(key, on_sample))
+        origin = zenoh.Locality.REMOTE if remote_only else zenoh.Locality.ANY
+        subscriber: Any = self.session.declare_subscriber(key, on_sample, allowed_origin=origin)
+        self._declared.append(subscriber)
         self.inboxes.append(inbox)
+
+        def undeclare() -> None:
+            self._declared.remove(subscriber)
+            self.inboxes.remove(inbox)
+            self.dropped_before += inbox.dropped
+            subscriber.undeclare()
+
+        return _Undeclare(undeclare)
 
     def watch_liveliness(self, key: str, changed: Callable[[str, bool], None]) -> None:
         """``changed(key, alive)`` on the loop for each token on ``key`` (present ones first)."""
@@ -177,11 +205,15 @@ class ZenohLink:
 
     def publish(self, key: str, payload: bytes, schema: str) -> None:
         """Put JSON on ``key``, its encoding ``application/json;<schema>`` for tools to read."""
-        publisher = self._publishers.get(key)
+        publisher = self._publishers.pop(key, None)
         if publisher is None:
             publisher = self.session.declare_publisher(key, encoding=json_encoding(schema))
-            self._publishers[key] = publisher
             self._declared.append(publisher)
+            if len(self._publishers) >= PUBLISHERS_KEPT:  # the least recently used goes
+                oldest = self._publishers.pop(next(iter(self._publishers)))
+                self._declared.remove(oldest)
+                oldest.undeclare()
+        self._publishers[key] = publisher  # the most recently used last
         publisher.put(payload)
 
     def answer(self, key: str, reply: Callable[[], bytes], schema: str) -> None:
@@ -205,7 +237,7 @@ class ZenohLink:
     @property
     def dropped(self) -> int:
         """Samples dropped because the loop fell behind (oldest first)."""
-        return sum(inbox.dropped for inbox in self.inboxes)
+        return self.dropped_before + sum(inbox.dropped for inbox in self.inboxes)
 
     async def close(self) -> None:
         """Undeclare everything, then close the session (off the loop: it may take a moment)."""

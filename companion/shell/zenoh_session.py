@@ -165,15 +165,20 @@ class AccessPolicy:
     relays: tuple[str, ...] = ()
     ros: tuple[tuple[str, str], ...] = ()
     """``(sensor, key)``: ROS 2 topics outside the vehicle's keys, each put by its sensor."""
+    fleet: tuple[str, tuple[str, ...]] | None = None
+    """``(prefix, members)``: in a fleet, each member may put only its own state
+    (``<prefix>/cell/*/*/<member>/state``) and liveliness (``<prefix>/<member>/alive``)."""
 
     def rules(self, match_by: str) -> dict[str, Any]:
         """Zenoh's ``access_control`` section, default deny; ``match_by`` ``cert`` or ``user``."""
         v = self.vehicle_key
         attribute = "cert_common_names" if match_by == "cert" else "usernames"
         ros_names = [name for name, _ in self.ros]
+        prefix, members = self.fleet or ("", ())
         everyone = sorted(
-            {*self.commanders, *self.sensors, *self.readers, *self.relays, *ros_names}
+            {*self.commanders, *self.sensors, *self.readers, *self.relays, *ros_names, *members}
         )
+        cells = [f"{prefix}/cell/**", f"{prefix}/*/alive"] if self.fleet else []
 
         def rule(rule_id: str, flow: str, messages: list[str], keys: list[str]) -> dict[str, Any]:
             return {
@@ -194,7 +199,7 @@ class AccessPolicy:
                     "declare_liveliness_subscriber",
                     "liveliness_query",
                 ],
-                [f"{v}/status", f"{v}/tracks", f"{v}/alive"],
+                [f"{v}/status", f"{v}/tracks", f"{v}/alive", *cells],
             ),
             rule(
                 "outputs",
@@ -207,7 +212,7 @@ class AccessPolicy:
                     "declare_queryable",
                     "declare_liveliness_subscriber",
                 ],
-                [f"{v}/**", *(key for _, key in self.ros)],
+                [f"{v}/**", *(key for _, key in self.ros), *cells],
             ),
         ]
         subjects = [{"id": f"id-{name}", attribute: [name]} for name in everyone]
@@ -217,6 +222,12 @@ class AccessPolicy:
             keys = [f"{v}/cmd/{c}/*" for c in self.commanders if relay or c == name]
             keys += [f"{v}/obstacles/{s}" for s in self.sensors if relay or s == name]
             keys += [key for sensor, key in self.ros if relay or sensor == name]
+            keys += [
+                key
+                for m in members
+                if relay or m == name
+                for key in (f"{prefix}/cell/*/*/{m}/state", f"{prefix}/{m}/alive")
+            ]
             if keys:
                 rules.append(rule(f"put-{name}", "ingress", ["put", "liveliness_token"], keys))
                 policies.append({"rules": [f"put-{name}"], "subjects": [f"id-{name}"]})
