@@ -308,6 +308,8 @@ def run(
     ``on_step`` sees each physics step's time after every flight has moved; ``on_outputs``
     each tick's outputs (a fleet's bus carries them to the neighbours)."""
     began = time.monotonic()
+    due = [(f.next_event, i) for i, f in enumerate(flights)]  # a heap: the next of each flight
+    heapq.heapify(due)
     for k in range(round((STARTUP_S + time_limit_s) / PHYSICS_DT_S) + 1):
         t = k * PHYSICS_DT_S
         for flight in flights:
@@ -315,9 +317,11 @@ def run(
         if on_step is not None:
             on_step(t)
         horizon = t + PHYSICS_DT_S
-        while (now := min(f.next_event for f in flights)) < horizon:
-            flight = min(flights, key=lambda f: f.next_event)
+        while due[0][0] < horizon:
+            now, i = heapq.heappop(due)
+            flight = flights[i]
             out = flight.event(now)
+            heapq.heappush(due, (flight.next_event, i))
             if out is None:
                 continue
             if on_outputs is not None:

@@ -76,8 +76,9 @@ class Sensor:
         """What the sensor reports from ``position`` at world time ``t``, stamped ``stamp``."""
         spec, rng = self.spec, self.rng
         objects = []
-        for shape in self.world.shapes:
-            if shape.distance(position, t) > spec.range_m:
+        distances = self.world.shape_distances(position, t) if self.world.shapes else ()
+        for shape, distance in zip(self.world.shapes, distances, strict=True):
+            if distance > spec.range_m:
                 continue
             if not self._visible(position, yaw, shape.center_at(t)) or rng.random() < spec.dropout:
                 continue

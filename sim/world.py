@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 import numpy.typing as npt
@@ -193,9 +194,54 @@ class World:
         """Signed distance from each of ``p`` to the nearest obstacle surface at ``t``."""
         p = np.asarray(at, dtype=np.float64)
         nearest = np.full(p.shape[:-1], math.inf)
-        for shape in (*self.shapes, *((self.cells,) if self.cells is not None else ())):
-            nearest = np.minimum(nearest, shape.distance(p, t))
+        if self.shapes:
+            nearest = self.shape_distances(p, t).min(axis=-1)
+        if self.cells is not None:
+            nearest = np.minimum(nearest, self.cells.distance(p, t))
         return nearest
+
+    def shape_distances(self, at: npt.ArrayLike, t: float) -> FloatArray:
+        """Signed distance from each of ``p`` to each shape at ``t``: ``(..., shapes)``; the
+        cylinders and the boxes each in one numpy pass (a fleet's forest has hundreds)."""
+        p = np.asarray(at, dtype=np.float64)[..., None, :]
+        out = np.empty((*p.shape[:-2], len(self.shapes)))
+        k, centre, radius = self._cylinders
+        if len(k):
+            d = p - (centre + self._velocities[k] * t)
+            out[..., k] = np.hypot(d[..., 0], d[..., 1]) - radius
+        k, centre, half = self._boxes
+        if len(k):
+            q = np.abs(p - (centre + self._velocities[k] * t)) - half
+            outside = np.hypot(np.maximum(q[..., 0], 0.0), np.maximum(q[..., 1], 0.0))
+            out[..., k] = outside + np.minimum(q.max(axis=-1), 0.0)
+        for i, shape in enumerate(self.shapes):
+            if isinstance(shape, Polygon):
+                out[..., i] = shape.distance(p[..., 0, :], t)
+        return out
+
+    @cached_property
+    def _velocities(self) -> FloatArray:
+        return np.array(
+            [(0.0, 0.0) if isinstance(s, Polygon) else s.velocity for s in self.shapes]
+        ).reshape(-1, 2)
+
+    @cached_property
+    def _cylinders(self) -> tuple[npt.NDArray[np.intp], FloatArray, FloatArray]:
+        k = [i for i, s in enumerate(self.shapes) if isinstance(s, Cylinder)]
+        kept = [s for s in self.shapes if isinstance(s, Cylinder)]
+        centre = np.array([s.center for s in kept]).reshape(-1, 2)
+        return np.array(k, dtype=np.intp), centre, np.array([s.radius for s in kept])
+
+    @cached_property
+    def _boxes(self) -> tuple[npt.NDArray[np.intp], FloatArray, FloatArray]:
+        k = [i for i, s in enumerate(self.shapes) if isinstance(s, Box)]
+        kept = [s for s in self.shapes if isinstance(s, Box)]
+        centre = np.array([s.center for s in kept]).reshape(-1, 2)
+        return (
+            np.array(k, dtype=np.intp),
+            centre,
+            np.array([s.size for s in kept]).reshape(-1, 2) / 2,
+        )
 
     @property
     def moving(self) -> bool:

@@ -11,7 +11,7 @@ import sys
 from collections.abc import Sequence
 from typing import NoReturn
 
-from companion.cli import bench, certs, plan, run, service, sim
+from companion.cli import bench, certs, plan, router, run, service, sim
 from companion.errors import InputError
 
 
@@ -33,6 +33,7 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_parsers(commands)
     certs.add_parser(commands)
     service.add_parser(commands)
+    router.add_parser(commands)
     return parser
 
 

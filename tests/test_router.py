@@ -1,0 +1,73 @@
+"""``companion router`` on loopback: clients meet through it, routers mesh, and a client that
+names two routers goes on hearing through the second when the first is killed."""
+
+from __future__ import annotations
+
+import contextlib
+import queue
+import signal
+import subprocess
+import sys
+import threading
+from collections.abc import Iterator
+
+import zenoh
+
+from companion.shell.zenoh_session import ZenohConfig, free_local_port
+from tests.zenoh_helpers import endpoint, session
+
+
+@contextlib.contextmanager
+def router(port: int, *mesh: int) -> Iterator[subprocess.Popen[str]]:
+    """``companion router`` listening on ``port``, meshed with the routers on ``mesh``;
+    yielded once it says it listens."""
+    args = [sys.executable, "-m", "companion", "router", "--listen", endpoint(port)]
+    for other in mesh:
+        args += ["--connect", endpoint(other)]
+    with subprocess.Popen(args, stdout=subprocess.PIPE, text=True) as process:
+        try:
+            assert process.stdout is not None
+            line = process.stdout.readline()  # blocks until the router has opened its session
+            assert line.startswith("router listening on"), line
+            yield process
+        finally:
+            if process.poll() is None:
+                process.send_signal(signal.SIGTERM)
+            assert process.wait(10) == 0
+
+
+def received(s: zenoh.Session, key: str) -> queue.Queue[bytes]:
+    inbox: queue.Queue[bytes] = queue.Queue()
+    s.declare_subscriber(key, lambda sample: inbox.put(sample.payload.to_bytes()))
+    return inbox
+
+
+def keep_putting(s: zenoh.Session, key: str, stop: threading.Event) -> threading.Thread:
+    def put() -> None:
+        while not stop.wait(0.05):  # a publisher's period
+            s.put(key, b"state")
+
+    thread = threading.Thread(target=put, daemon=True)
+    thread.start()
+    return thread
+
+
+def test_vehicles_meet_through_meshed_routers_and_fail_over_to_the_second() -> None:
+    first, second = free_local_port(), free_local_port()
+    with router(first) as killed, router(second, first):
+        both = ZenohConfig(mode="client", connect=[endpoint(first), endpoint(second)])
+        only_second = ZenohConfig(mode="client", connect=[endpoint(second)])
+        with session(both) as vehicle, session(only_second) as neighbour:
+            inbox = received(vehicle, "fleet/cell/**")
+            stop = threading.Event()
+            putter = keep_putting(neighbour, "fleet/cell/0/0/b/state", stop)
+            try:
+                assert inbox.get(timeout=10) == b"state"  # across the mesh (or directly)
+                killed.send_signal(signal.SIGTERM)
+                assert killed.wait(10) == 0
+                while not inbox.empty():
+                    inbox.get_nowait()
+                assert inbox.get(timeout=15) == b"state", "heard again through the second"
+            finally:
+                stop.set()
+                putter.join(5)
