@@ -23,6 +23,7 @@ from pydantic import BaseModel
 from scipy.spatial.distance import pdist
 
 from companion.core.companion import Arrival, TickOutputs
+from companion.core.fleet import Cell, hears, parse_key
 from companion.shell.flight_log import FlightLog, FlightLogWriter
 from sim.companion_config import companion_config
 from sim.lockstep import Flight, run
@@ -133,24 +134,27 @@ def fly(
             last[0] = t
             on_progress(t, sum(f.finished for f in flights))
 
+    cells: list[Cell | None] = [None] * len(flights)  # where each listens: its last tick's cell
+
     def carry(sender: Flight, out: TickOutputs, now: float) -> None:
+        k = flights.index(sender)
+        tel = sender.core.telemetry
+        if sender.core.fleet is not None and tel.has_position:
+            cells[k] = sender.core.fleet.cell((float(tel.position[0]), float(tel.position[1])))
         for publication in out.publish:
-            if publication.key is None:
+            key = publication.key
+            parsed = parse_key(key) if key is not None else None
+            if key is None or parsed is None:
                 continue
             payload = json.dumps(publication.body).encode()
-            for receiver in flights:
-                fleet_of = receiver.core.fleet
-                if receiver is sender or fleet_of is None:
-                    continue
-                tel = receiver.core.telemetry
-                where = (float(tel.position[0]), float(tel.position[1]))
-                if not tel.has_position or not fleet_of.listens_to(where, publication.key):
+            for receiver, cell in zip(flights, cells, strict=True):
+                if receiver is sender or cell is None or not hears(cell, parsed[0]):
                     continue
                 t = receiver.timing
                 if receiver.rng.random() < t.report_loss:
                     continue
                 delay = t.latency(receiver.rng, t.report_latency_s, t.report_jitter_s)
-                receiver.deliver(Arrival("fleet", payload, now + delay, publication.key))
+                receiver.deliver(Arrival("fleet", payload, now + delay, key))
 
     run(flights, fleet.time_limit_s, on_step=step, on_outputs=carry)
     received = [

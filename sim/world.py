@@ -243,7 +243,7 @@ class World:
             np.array([s.size for s in kept]).reshape(-1, 2) / 2,
         )
 
-    @property
+    @cached_property
     def moving(self) -> bool:
         """Whether any obstacle moves (else a clearance does not depend on time)."""
         return any(s.velocity != (0.0, 0.0) for s in self.shapes if not isinstance(s, Polygon))

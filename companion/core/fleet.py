@@ -118,6 +118,11 @@ def around(cell: Cell) -> list[Cell]:
     return [(cell[0] + di, cell[1] + dj) for di in (-1, 0, 1) for dj in (-1, 0, 1)]
 
 
+def hears(listener: Cell, sender: Cell) -> bool:
+    """Whether a vehicle in cell ``listener`` is subscribed to cell ``sender`` (3 x 3 around)."""
+    return abs(listener[0] - sender[0]) <= 1 and abs(listener[1] - sender[1]) <= 1
+
+
 def neighbourhood(prefix: str, cell: Cell) -> list[str]:
     """The key expressions to subscribe to from ``cell``: one per cell around it."""
     return [f"{prefix}/{CELL_WORD}/{i}/{j}/*/state" for i, j in around(cell)]
@@ -297,10 +302,7 @@ class Fleet:
     def listens_to(self, position: Vector2, key: str) -> bool:
         """Whether a vehicle at ``position`` is subscribed to ``key`` (its 3 x 3 cells)."""
         parsed = parse_key(key)
-        if parsed is None:
-            return False
-        (i, j), (ci, cj) = parsed[0], self.cell(position)
-        return abs(i - ci) <= 1 and abs(j - cj) <= 1
+        return parsed is not None and hears(self.cell(position), parsed[0])
 
     def status(self, now: float) -> dict[str, Any]:
         return {
