@@ -8,8 +8,9 @@ well as raw bytes, which is where the findings of issue 17 were; it shrinks what
 Targets: the obstacle-report parser (ingest), the command parser and the whole core stepped
 with both (every setpoint finite and inside the governor's limits), and the config parser
 (TOML bytes and data), the ROS 2 decoder (CDR scans and clouds with bytes changed, cut
-or added), and the flight controller's range sensors (DISTANCE_SENSOR and OBSTACLE_DISTANCE
-fields of any JSON value). Each must answer with a value or its own one-line error, never raise.
+or added), the flight controller's range sensors (DISTANCE_SENSOR and OBSTACLE_DISTANCE
+fields of any JSON value), and a fleet's neighbours' state messages. Each must answer with a
+value or its own one-line error, never raise.
 
 ``pytest tests/test_fuzz.py`` runs it for ``COMPANION_FUZZ_SECONDS`` (default 40, shared by
 the targets); ``python -m tests.fuzzing --seconds 600`` runs it longer and prints the figures.
@@ -33,6 +34,7 @@ from hypothesis import strategies as st
 from companion.core.autopilot_sensors import DistanceSensor, ObstacleDistance
 from companion.core.companion import Arrival, Companion, TickInputs
 from companion.core.config import CoreConfig
+from companion.core.fleet import Fleet, FleetSection, FleetState
 from companion.core.ingest import Ingest, Rejection
 from companion.core.mission import Mode
 from companion.core.ros import LASER_SCAN, POINT_CLOUD, RosSection
@@ -221,6 +223,38 @@ def check_autopilot(message: tuple[str, bytes]) -> None:
     assert verdict is None or isinstance(verdict, ObstacleReport | Rejection)
 
 
+FLEET_FIELDS = sorted({*FleetState.model_fields, "schema"} - {"schema_name"})
+
+
+@st.composite
+def fleet_messages(draw: st.DrawFn) -> tuple[str, bytes]:
+    """A neighbour's state on a fleet key (or a key that is almost one): its fields with any
+    JSON value, sometimes plausible ones, or bytes that are not JSON."""
+    vehicle = draw(st.sampled_from(["b", "c", "a", "", "b/c", "*"]))
+    i, j = draw(st.integers(-2, 2)), draw(st.integers(-2, 2))
+    key = draw(st.sampled_from([f"fleet/cell/{i}/{j}/{vehicle}/state", f"fleet/{vehicle}/state"]))
+    plausible = st.one_of(
+        st.just([1.0, 2.0]),
+        st.just("companion.fleet_state/1"),
+        st.lists(st.tuples(numbers, numbers, numbers).map(list), max_size=40),
+    )
+    fields = draw(st.dictionaries(st.sampled_from(FLEET_FIELDS), st.one_of(plausible, json_values)))
+    payload = json.dumps(fields).encode() if draw(st.booleans()) else draw(st.binary(max_size=64))
+    return key, payload
+
+
+def check_fleet(messages: list[tuple[str, bytes]]) -> None:
+    """Each message taken or refused with a reason; the neighbours' tracks always finite."""
+    fleet = Fleet(FleetSection(enabled=True, max_neighbours=2), "b", "fleet")
+    for key, payload in messages:
+        verdict = fleet.take(key, payload, NOW)
+        assert verdict is None or isinstance(verdict, str)
+    for track in fleet.tracks(NOW + 0.2, (0.0, 0.0), 30.0):
+        assert all(math.isfinite(v) for v in (*track.position_m, *track.size_m))
+        assert track.sweep_m is not None
+        assert all(math.isfinite(v) for v in track.sweep_m)
+
+
 config_values = st.dictionaries(
     st.sampled_from(["vehicle", "control", "grid", "mavlink", "zenoh", "mission", "ingest", "x"]),
     st.dictionaries(st.text(max_size=14), json_values, max_size=4),
@@ -253,6 +287,7 @@ TARGETS: dict[str, tuple[Callable[..., None], st.SearchStrategy[Any]]] = {
     "config": (check_config, config_values),
     "ros": (check_ros, ros_messages()),
     "autopilot": (check_autopilot, autopilot_messages()),
+    "fleet": (check_fleet, st.lists(fleet_messages(), min_size=1, max_size=4)),
 }
 
 
