@@ -251,3 +251,27 @@ def test_two_vehicles_head_on_pass_each_other_when_they_share_the_sky() -> None:
 def test_two_vehicles_head_on_collide_when_they_share_nothing() -> None:
     flown = fleet.fly(HEAD_ON, Path("."), "realistic", cooperative=False)
     assert fleet.summarize_fleet(flown, "realistic").contacts >= 1
+
+
+def test_companion_sim_flies_a_fleet_file_in_lockstep_and_refuses_it_in_real_time(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from companion.cli import main
+
+    path = tmp_path / "head-on.toml"
+    path.write_text(
+        'name = "head-on"\ntime_limit_s = 40\n[vehicle]\naltitude_m = 5.0\n'
+        '[[vehicles]]\nid = "a"\nstart = [0.0, 0.0]\ngoal = [20.0, 0.0]\n'
+        '[[vehicles]]\nid = "b"\nstart = [20.0, 0.0]\ngoal = [0.0, 0.0]\n'
+    )
+    picture = tmp_path / "fleet.png"
+    assert (
+        main(["sim", "--scenario", str(path), "--lockstep", "--json", "--plot", str(picture)]) == 0
+    )
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["vehicles"] == 2
+    assert summary["reached"] == 2
+    assert summary["contacts"] == 0
+    assert picture.read_bytes().startswith(b"\x89PNG")
+    assert main(["sim", "--scenario", str(path)]) == 2
+    assert "fly it with --lockstep" in capsys.readouterr().err
