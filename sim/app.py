@@ -32,10 +32,12 @@ class SimOptions:
     """Where the autopilot's ground-station link sends (QGroundControl's 14550)."""
     serial: Path | None = None
     """The API link on a pseudo-terminal linked at this path (a UART), not on UDP."""
+    vehicle_id: str | None = None
+    """The vehicle's id in the keys (default ``drone<instance>``; a fleet's member's id)."""
 
     @property
     def vehicle(self) -> str:
-        return f"drone{self.instance}"
+        return self.vehicle_id or f"drone{self.instance}"
 
 
 def autopilot_config(scenario: Scenario, instance: int) -> AutopilotConfig:

@@ -25,7 +25,7 @@ from companion.core.fleet import (
 )
 from companion.core.rolling_grid import GridConfig, RollingGrid
 from companion.core.types import Telemetry
-from sim import fleet
+from sim import fleet, fleet_realtime
 from sim.fleet_scenarios import over_forest
 from sim.scenario import FLEETS, FleetScenario, ScenarioError, load, load_any
 
@@ -253,7 +253,7 @@ def test_two_vehicles_head_on_collide_when_they_share_nothing() -> None:
     assert fleet.summarize_fleet(flown, "realistic").contacts >= 1
 
 
-def test_companion_sim_flies_a_fleet_file_in_lockstep_and_refuses_it_in_real_time(
+def test_companion_sim_flies_a_fleet_file_in_lockstep_with_its_summary_and_picture(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     from companion.cli import main
@@ -273,5 +273,15 @@ def test_companion_sim_flies_a_fleet_file_in_lockstep_and_refuses_it_in_real_tim
     assert summary["reached"] == 2
     assert summary["contacts"] == 0
     assert picture.read_bytes().startswith(b"\x89PNG")
-    assert main(["sim", "--scenario", str(path)]) == 2
-    assert "fly it with --lockstep" in capsys.readouterr().err
+    assert main(["sim", "--scenario", str(path), "--view"]) == 2
+    assert "--view is for one vehicle" in capsys.readouterr().err
+
+
+def test_in_real_time_each_vehicle_its_own_companion_through_two_routers_one_killed() -> None:
+    outcome = fleet_realtime.fly(HEAD_ON, Path("."), first_instance=54, kill_router_after_s=3.0)
+    assert outcome.router_killed_at_s is not None
+    assert outcome.reached == 2
+    assert outcome.contacts == 0
+    assert outcome.collisions == 0
+    assert sorted(outcome.heard) == ["a", "b"]
+    assert all(taken > 50 and stale == 0 for taken, stale in outcome.heard.values())

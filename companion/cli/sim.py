@@ -73,6 +73,21 @@ def add_parsers(commands: Any) -> None:
         metavar="PORT",
         help="serve the live view on ws://127.0.0.1:PORT (default 8765; 0: any free port)",
     )
+    sim.add_argument(
+        "--routers",
+        type=int,
+        default=2,
+        choices=range(1, 9),
+        metavar="N",
+        help="a fleet in real time: the Zenoh routers it meets through (default 2)",
+    )
+    sim.add_argument(
+        "--kill-router-after",
+        type=_positive,
+        metavar="S",
+        help="a fleet in real time: kill the first router S seconds after the first vehicle "
+        "leaves its start",
+    )
     sim.set_defaults(run=run_sim)
 
     suite = commands.add_parser(
@@ -198,31 +213,31 @@ def run_sim(args: argparse.Namespace) -> int:
 
 
 def _run_fleet(args: argparse.Namespace, scenario: Any, path: Path) -> int:
-    """A fleet (``[[vehicles]]``): every vehicle's core in lockstep, the fleet's summary."""
-    from sim import fleet
-    from sim.fleet_plot import plot_fleet
-
-    if not args.lockstep:
-        raise InputError(
-            f"{scenario.name} is a fleet: fly it with --lockstep (in real time each vehicle is "
-            "its own companion run and simulator, connected through Zenoh routers: not built yet)"
-        )
+    """A fleet (``[[vehicles]]``): in lockstep every vehicle's core on one clock; in real time a
+    simulator and a ``companion run`` per vehicle, through Zenoh routers."""
     for given, option in ((args.view, "--view"), (args.log, "--log"), (args.speed, "--speed")):
         if given is not None:
             raise InputError(f"{option} is for one vehicle; a fleet gives its summary and picture")
-    plot = (args.plot or OUT / f"{scenario.name}.png").resolve()
     n = len(scenario.vehicles)
-    print(f"flying {scenario.name} ({n} vehicles, lockstep); Ctrl-C stops it", file=sys.stderr)
+    mode = "lockstep" if args.lockstep else f"real time, {args.routers} routers"
+    print(f"flying {scenario.name} ({n} vehicles, {mode}); Ctrl-C stops it", file=sys.stderr)
 
     def progress(t: float, finished: int) -> None:
         print(f"{t:6.1f} s  {finished}/{n} finished", file=sys.stderr, flush=True)
 
     try:
+        if not args.lockstep:
+            return _run_fleet_realtime(args, scenario, path, progress)
+        from sim import fleet
+
         flown = fleet.fly(scenario, path.parent, args.timing, on_progress=progress)
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
         return 130
+    from sim.fleet_plot import plot_fleet
+
     summary = fleet.summarize_fleet(flown, args.timing)
+    plot = (args.plot or OUT / f"{scenario.name}.png").resolve()
     plot.parent.mkdir(parents=True, exist_ok=True)
     plot_fleet(flown, summary, path.parent, plot)
     if args.json:
@@ -231,6 +246,21 @@ def _run_fleet(args: argparse.Namespace, scenario: Any, path: Path) -> int:
         print(fleet.describe_fleet(summary))
         print(f"picture: {plot}")
     return 0 if summary.success else 1
+
+
+def _run_fleet_realtime(args: argparse.Namespace, scenario: Any, path: Path, progress: Any) -> int:
+    import dataclasses
+
+    from sim import fleet_realtime
+
+    outcome = fleet_realtime.fly(
+        scenario, path.parent, args.instance, args.routers, args.kill_router_after, progress
+    )
+    if args.json:
+        print(json.dumps(dataclasses.asdict(outcome)))
+    else:
+        print(fleet_realtime.describe(outcome))
+    return 0 if outcome.success else 1
 
 
 def _open_view(port: int | None) -> Any:
