@@ -183,7 +183,8 @@ def test_the_core_publishes_on_its_cell_and_plans_around_a_neighbour() -> None:
     )
     arrival = Arrival("fleet", message("b", (0.0, 5.0)), 1.0, key_for("b", (0.0, 5.0)))
     out = core.step(TickInputs(flying, fleet=[arrival]), 1.0)
-    published = [p for p in out.publish if p.topic == "fleet"]
+    published = [p for p in out.publish if p.topic == "fleet_state"]
+    assert published[0].schema == published[0].body["schema"]
     assert [p.key for p in published] == ["fleet/cell/0/0/c/state"]
     assert published[0].body["vehicle"] == "c"
     assert core.status(1.0)["fleet"]["neighbours"] == 1
@@ -199,7 +200,7 @@ def test_a_fleet_config_that_would_not_hear_its_window_is_refused() -> None:
 
 def test_the_shipped_fleets_load_and_forest_50_is_what_its_generator_writes() -> None:
     names = sorted(p.stem for p in FLEETS.glob("*.toml"))
-    assert names == ["corridor-head-on", "crossing-columns", "forest-50", "swap-8"]
+    assert names == ["corridor-head-on", "crossing-columns", "forest-50", "swap-5", "swap-8"]
     for name in names:
         scenario, _ = load_any(FLEETS / f"{name}.toml")
         assert isinstance(scenario, FleetScenario)

@@ -594,7 +594,7 @@ class Companion:
                 path,
                 speed,
             )
-            out += (Publication("fleet", body, key),)
+            out += (Publication("fleet_state", body, key),)  # schema companion.fleet_state/1
         return out
 
     def _record(self, now: float, tick: Tick | None, sent: Setpoint | None) -> TickRecord | None:

@@ -38,7 +38,6 @@ from companion.core.section import Section
 from companion.core.types import TrackEstimate
 from companion.core.wire import Vector2, WireModel
 
-FLEET_SCHEMA = "companion.fleet_state/1"
 CELL_WORD = "cell"
 """The key level under the prefix that holds the fleet's cells (no vehicle may be named so)."""
 MAX_INTENT_POINTS = 32
