@@ -3,37 +3,16 @@ names two routers goes on hearing through the second when the first is killed.""
 
 from __future__ import annotations
 
-import contextlib
 import queue
 import signal
-import subprocess
-import sys
 import threading
-from collections.abc import Iterator
+from pathlib import Path
 
 import zenoh
 
 from companion.shell.zenoh_session import ZenohConfig, free_local_port
+from sim.fleet_realtime import router
 from tests.zenoh_helpers import endpoint, session
-
-
-@contextlib.contextmanager
-def router(port: int, *mesh: int) -> Iterator[subprocess.Popen[str]]:
-    """``companion router`` listening on ``port``, meshed with the routers on ``mesh``;
-    yielded once it says it listens."""
-    args = [sys.executable, "-m", "companion", "router", "--listen", endpoint(port)]
-    for other in mesh:
-        args += ["--connect", endpoint(other)]
-    with subprocess.Popen(args, stdout=subprocess.PIPE, text=True) as process:
-        try:
-            assert process.stdout is not None
-            line = process.stdout.readline()  # blocks until the router has opened its session
-            assert line.startswith("router listening on"), line
-            yield process
-        finally:
-            if process.poll() is None:
-                process.send_signal(signal.SIGTERM)
-            assert process.wait(10) == 0
 
 
 def received(s: zenoh.Session, key: str) -> queue.Queue[bytes]:
@@ -52,9 +31,12 @@ def keep_putting(s: zenoh.Session, key: str, stop: threading.Event) -> threading
     return thread
 
 
-def test_vehicles_meet_through_meshed_routers_and_fail_over_to_the_second() -> None:
+def test_vehicles_meet_through_meshed_routers_and_fail_over_to_the_second(tmp_path: Path) -> None:
     first, second = free_local_port(), free_local_port()
-    with router(first) as killed, router(second, first):
+    with (
+        router(first, [], tmp_path / "1.log") as killed,
+        router(second, [first], tmp_path / "2.log"),
+    ):
         both = ZenohConfig(mode="client", connect=[endpoint(first), endpoint(second)])
         only_second = ZenohConfig(mode="client", connect=[endpoint(second)])
         with session(both) as vehicle, session(only_second) as neighbour:
