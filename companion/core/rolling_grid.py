@@ -8,10 +8,10 @@ shifted with numpy slices, keeping the overlap and clearing what entered (Nav2's
 ``Costmap2D::updateOrigin``). The occupancy is the real obstacles' layers, painted in a
 configured order and combined by max: tracked objects inflated by the vehicle radius, a safety
 margin and ``k`` sigma of their position uncertainty (moving ones over their whole sweep to the
-predicted position, a neighbour's intent along its own sweep), point evidence younger than its
-decay time inflated the same way, and the geofence. Virtual obstacles are the planner's own
-memory, not obstacles: they are kept apart (:meth:`RollingGrid.virtual`), so the target, the
-route and the governor's braking never see them.
+predicted position, a neighbour's intent along its own sweep), point evidence younger than its decay time inflated the same way, and the
+geofence. Virtual obstacles are the planner's own memory, not obstacles: they are kept apart
+(:meth:`RollingGrid.virtual`), so the target, the route and the governor's braking never see
+them.
 """
 
 from __future__ import annotations
@@ -195,7 +195,10 @@ class RollingGrid:
         if not tracks:
             return
         c, r = self.config, self.resolution
-        grow = self.growth(tracks)
+        cov = np.array([t.covariance[:2, :2] for t in tracks], dtype=np.float64)
+        a, b, d = cov[:, 0, 0], cov[:, 0, 1], cov[:, 1, 1]
+        sigma = np.sqrt(np.maximum((a + d) / 2 + np.hypot((a - d) / 2, b), 0.0))
+        grow = self.radius + c.safety_margin_m + c.uncertainty_sigmas * sigma
         size = np.array([t.size_m for t in tracks], dtype=np.float64)
         half_n, half_e = size[:, 0] / 2 + grow, size[:, 1] / 2 + grow
         pn, pe = np.array([t.position_m for t in tracks], dtype=np.float64).T
@@ -233,15 +236,6 @@ class RollingGrid:
             inside &= (ys < self.cells)[:, :, None] & (xs < self.cells)[:, None, :]
             tt, yy, xx = np.nonzero(inside)
             grid[ys[tt, yy], xs[tt, xx]] = True
-
-    def growth(self, tracks: Sequence[TrackEstimate]) -> npt.NDArray[np.float64]:
-        """How far beyond its footprint each track is painted: the radius, the margin and
-        ``k`` sigma (its position covariance's largest eigenvalue) [m]."""
-        cov = np.array([t.covariance[:2, :2] for t in tracks], dtype=np.float64).reshape(-1, 2, 2)
-        a, b, d = cov[:, 0, 0], cov[:, 0, 1], cov[:, 1, 1]
-        sigma = np.sqrt(np.maximum((a + d) / 2 + np.hypot((a - d) / 2, b), 0.0))
-        grow = self.radius + self.config.safety_margin_m + self.config.uncertainty_sigmas * sigma
-        return np.asarray(grow, dtype=np.float64)
 
     def _inflated(self, cells: BoolGrid) -> BoolGrid:
         """``cells`` dilated by the disc of radius + margin: the disc's rows are runs of cells,
