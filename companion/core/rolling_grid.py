@@ -8,10 +8,10 @@ shifted with numpy slices, keeping the overlap and clearing what entered (Nav2's
 ``Costmap2D::updateOrigin``). The occupancy is the real obstacles' layers, painted in a
 configured order and combined by max: tracked objects inflated by the vehicle radius, a safety
 margin and ``k`` sigma of their position uncertainty (moving ones over their whole sweep to the
-predicted position, a neighbour's intent along its own sweep), point evidence younger than its decay time inflated the same way, and the
-geofence. Virtual obstacles are the planner's own memory, not obstacles: they are kept apart
-(:meth:`RollingGrid.virtual`), so the target, the route and the governor's braking never see
-them.
+predicted position, a neighbour's intent along its own sweep), point evidence younger than its
+decay time inflated the same way, and the geofence. Virtual obstacles are the planner's own
+memory, not obstacles: they are kept apart (:meth:`RollingGrid.virtual`), so the target, the
+route and the governor's braking never see them.
 """
 
 from __future__ import annotations
