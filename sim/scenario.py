@@ -310,7 +310,8 @@ def load_any(path: Path) -> tuple[Scenario | FleetScenario, World]:
             clearance = world.clearance(point, 0.0)
             if clearance < member.vehicle.radius_m:
                 raise ScenarioError(
-                    f"{path}: {name} = {list(point)} is inside or within the radius "
+                    f"{path}: {name} = {list(point)} is inside or within "
+                    f"{'its radius' if where else 'vehicle.radius_m'} "
                     f"({member.vehicle.radius_m} m) of an obstacle (clearance {clearance:.2f} m)"
                 )
     for a, b in itertools.combinations(members, 2):
