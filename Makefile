@@ -21,8 +21,14 @@ lint: setup
 	$(BIN)/ruff format --check .
 	$(BIN)/mypy
 
+# Two at a time (pytest-xdist), in two passes: first the tests on their own clock, then those on
+# the wall clock, so a real-time flight never shares the two cores with a lockstep run's full
+# load, only with another real-time flight (each takes its own ports and instance). A module's
+# group (its expensive fixture) stays on one worker. Either pass finding no tests fails (exit 5).
+XDIST = -n 2 --dist loadgroup
 test: lint
-	$(BIN)/pytest
+	$(BIN)/pytest -m own_clock $(XDIST)
+	$(BIN)/pytest -m "not own_clock" $(XDIST)
 
 # The package as users install it (README, "Running it as a service"): dist/companion-*.whl.
 DIST ?= dist

@@ -15,6 +15,8 @@ from sim.autopilot import (
 )
 from tests.stub_harness import POSITION_ONLY, Harness
 
+pytestmark = pytest.mark.own_clock
+
 
 def test_takeoff_climbs_to_the_takeoff_altitude_then_holds() -> None:
     h = Harness(takeoff_alt_m=4.0)

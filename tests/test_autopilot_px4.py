@@ -16,6 +16,8 @@ from sim import px4_params
 from sim.autopilot import ALTCTL, HOLD, LAND, OFFBOARD, POSCTL, RTL, TAKEOFF, Failure
 from tests.stub_harness import GCS_COMPID, GCS_SYSID, POSITION_ONLY, Harness
 
+pytestmark = pytest.mark.own_clock
+
 ACCEPTED = int(mavlink.MAV_RESULT_ACCEPTED)
 REJECTED = int(mavlink.MAV_RESULT_TEMPORARILY_REJECTED)
 HOME_AMSL = 488.0

@@ -17,6 +17,8 @@ from companion.core.wire import ObstacleReport
 from companion.errors import ConfigError
 from companion.shell.config import CompanionConfig
 
+pytestmark = pytest.mark.own_clock
+
 NOW = 500.0
 POSE = (10.0, 20.0, math.pi / 2)  # heading east
 

@@ -30,9 +30,11 @@ def on_the_autopilot(name: str, kind: str) -> Scenario:
     ("name", "kind", "mode", "instance"),
     [
         ("u-trap", "obstacle_distance", "realtime", 53),
-        ("forest", "obstacle_distance", "lockstep", 0),
-        ("u-trap", "obstacle_distance", "lockstep", 0),
-        ("forest", "distance_sensor", "lockstep", 0),  # one beam ahead is enough among trees
+        pytest.param("forest", "obstacle_distance", "lockstep", 0, marks=pytest.mark.own_clock),
+        pytest.param("u-trap", "obstacle_distance", "lockstep", 0, marks=pytest.mark.own_clock),
+        pytest.param(
+            "forest", "distance_sensor", "lockstep", 0, marks=pytest.mark.own_clock
+        ),  # one beam ahead is enough among trees
     ],
 )
 def test_a_flight_on_the_autopilots_range_sensor_alone_reaches_the_goal_without_contact(

@@ -13,6 +13,8 @@ from companion.cli import main
 from companion.study.movingai import parse_scenarios
 from tests.conftest import REPO, map_names
 
+pytestmark = pytest.mark.own_clock
+
 PNG = b"\x89PNG\r\n\x1a\n"
 
 

@@ -30,6 +30,8 @@ from sim import lockstep
 from sim.recording import header_for
 from sim.scenario import SHIPPED, load
 
+pytestmark = pytest.mark.own_clock
+
 CORE = Path(__file__).resolve().parents[1] / "companion" / "core"
 
 

@@ -11,6 +11,8 @@ from companion.study.config import StudyConfig
 from companion.tomlfile import load_toml
 from tests.conftest import REPO
 
+pytestmark = pytest.mark.own_clock
+
 
 def test_shipped_planner_config_is_the_defaults() -> None:
     assert load_toml(StudyConfig, REPO / "configs/planner.toml") == StudyConfig()

@@ -12,6 +12,8 @@ from companion.core.grid import Cell, Grid, components, connected
 from companion.errors import PlanningInputError
 from tests.strategies import assert_legal_path, grids_with_endpoints
 
+pytestmark = pytest.mark.own_clock
+
 
 @given(grids_with_endpoints())
 def test_path_stays_on_free_cells_inside_the_grid(case: tuple[Grid, Cell, Cell]) -> None:

@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from filterpy.kalman import KalmanFilter
 from hypothesis import given
 from hypothesis import strategies as st
 
 from companion.core.filter_bank import H_POSITION, H_VELOCITY, FilterBank, motion
+
+pytestmark = pytest.mark.own_clock
 
 Q = 0.5
 

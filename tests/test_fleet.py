@@ -239,6 +239,7 @@ HEAD_ON = FleetScenario.model_validate(
 )
 
 
+@pytest.mark.own_clock
 def test_two_vehicles_head_on_pass_each_other_when_they_share_the_sky() -> None:
     flown = fleet.fly(HEAD_ON, Path("."), "realistic")
     summary = fleet.summarize_fleet(flown, "realistic")
@@ -249,11 +250,13 @@ def test_two_vehicles_head_on_pass_each_other_when_they_share_the_sky() -> None:
     assert summary.received_per_vehicle_hz > 5.0  # each heard the other
 
 
+@pytest.mark.own_clock
 def test_two_vehicles_head_on_collide_when_they_share_nothing() -> None:
     flown = fleet.fly(HEAD_ON, Path("."), "realistic", cooperative=False)
     assert fleet.summarize_fleet(flown, "realistic").contacts >= 1
 
 
+@pytest.mark.own_clock
 def test_companion_sim_flies_a_fleet_file_in_lockstep_with_its_summary_and_picture(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

@@ -8,6 +8,8 @@ import pytest
 
 from tests.fuzzing import TARGETS, fuzz
 
+pytestmark = pytest.mark.own_clock
+
 SECONDS = float(os.environ.get("COMPANION_FUZZ_SECONDS", "40"))
 """In all, shared by the targets: 40 s in CI (which has 20 minutes for everything);
 ``python -m tests.fuzzing`` runs longer."""

@@ -5,11 +5,14 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
 from companion.core.governor import GovernorConfig, govern
 from companion.core.types import Geofence, Setpoint
+
+pytestmark = pytest.mark.own_clock
 
 CONFIG = GovernorConfig(max_speed_mps=3.0, max_vertical_mps=1.0, max_accel_mps2=2.0)
 FENCE = Geofence(-50.0, 50.0, -50.0, 50.0)

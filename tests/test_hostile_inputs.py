@@ -21,6 +21,8 @@ from companion.core.wire import DetectedObject, ObstacleReport
 from companion.errors import ConfigError
 from tests.test_mission import CALM
 
+pytestmark = pytest.mark.own_clock
+
 NOW = 1_000.0
 
 

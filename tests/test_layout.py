@@ -7,6 +7,8 @@ from pathlib import Path
 
 import pytest
 
+pytestmark = pytest.mark.own_clock
+
 PACKAGE = Path(__file__).resolve().parents[1] / "companion"
 LEAVES = {"companion.errors", "companion.textfile", "companion.tomlfile"}
 ALLOWED = {

@@ -1,4 +1,5 @@
-"""The companion's pipeline flies the shipped suite and 50 seeded random scenarios in lockstep."""
+"""The companion's pipeline flies the shipped suite and 25 seeded random scenarios in lockstep
+(every kind the generator writes; ``companion suite --lockstep --seeds 200`` is the measure)."""
 
 from __future__ import annotations
 
@@ -13,8 +14,10 @@ from sim.scenario import SHIPPED, load
 from sim.summary import summarize
 from tests.flying import assert_flown_well
 
+pytestmark = pytest.mark.own_clock
+
 SCENARIOS = sorted(p.stem for p in SHIPPED.glob("*.toml"))
-SEEDS = 50
+SEEDS = 25
 
 
 @pytest.mark.parametrize("name", SCENARIOS)

@@ -115,8 +115,10 @@ def test_mavproxy_arms_takes_off_switches_modes_and_sets_parameters(tmp_path: Pa
 
                 gcs.type("param set COM_LOW_BAT_ACT 3")  # INT32, sent bytewise as PX4 wants
                 await condition(lambda: ap.params["COM_LOW_BAT_ACT"] == 3, 5)
-                gcs.type("param show COM_LOW_BAT_ACT")
-                await gcs.expect(r"COM_LOW_BAT_ACT\s+3\b")  # the echo, read back
+                # read back from the autopilot (`param show` prints MAVProxy's cache, which the
+                # set's echo may not have reached yet)
+                gcs.type("param fetch COM_LOW_BAT_ACT")
+                await gcs.expect(r"COM_LOW_BAT_ACT = 3\b")
 
                 # The companion's MAVSDK heard it all as telemetry.
                 pv = await first(d.telemetry.subscribe_position_velocity_ned(), lambda p: True, 2)

@@ -8,6 +8,8 @@ import pytest
 
 from companion.core.mission import FLYING, Action, Inputs, Mission, Mode, step
 
+pytestmark = pytest.mark.own_clock
+
 CALM = Inputs(
     connected=True,
     healthy=True,

@@ -11,6 +11,8 @@ from companion.errors import MapFormatError
 from companion.study.movingai import parse_map, parse_scenarios
 from tests.conftest import map_names
 
+pytestmark = pytest.mark.own_clock
+
 SMALL = "type octile\nheight 2\nwidth 3\nmap\n.@T\nGSW\n"
 
 

@@ -14,6 +14,8 @@ import pytest
 from companion.study.movingai import benchmark_folder, locate, parse_map, parse_scenarios
 from tests.conftest import map_names
 
+pytestmark = pytest.mark.own_clock
+
 FOLDER = benchmark_folder()
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -11,6 +12,8 @@ from companion.core.descent import PlannerConfig
 from companion.core.grid import connected
 from companion.core.navigator import Navigator, NavigatorConfig, coarse_route, path_length_cells
 from companion.core.rolling_grid import GridConfig, RollingGrid
+
+pytestmark = pytest.mark.own_clock
 
 GRID = GridConfig(size_m=10.0, resolution_m=0.5)  # 20 x 20 cells
 

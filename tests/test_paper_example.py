@@ -20,6 +20,8 @@ from companion.core.potential import (
 from companion.study import paper_example
 from companion.study.planners import apf
 
+pytestmark = pytest.mark.own_clock
+
 # The paper's "Resultant Force" table, P_g column, as printed (six decimals). (1.5, 1.5) appears
 # twice in the paper; both rows are kept.
 PAPER_PG = [

@@ -17,6 +17,8 @@ from companion.study.planners import PLANNERS, dp, floyd, ga
 from tests.conftest import map_names
 from tests.strategies import assert_legal_path, grids_with_endpoints
 
+pytestmark = pytest.mark.own_clock
+
 EXACT = ("astar", "dijkstra", "floyd", "dp")
 SMALL_CELLS = 4096  # maps up to 64 x 64: every scenario row; larger maps: a sample
 SAMPLE_ROWS = 12

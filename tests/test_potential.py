@@ -19,6 +19,8 @@ from companion.core.potential import (
     repulsion,
 )
 
+pytestmark = pytest.mark.own_clock
+
 CONFIG = FieldConfig()
 
 

@@ -5,11 +5,15 @@ from __future__ import annotations
 import io
 from pathlib import Path
 
+import pytest
+
 from companion.cli.progress import ProgressBar
 from companion.core.record import TruthRecord
 from sim import suite
 from sim.scenario import load, resolve
 from tests.test_summary import log_of, tick
+
+pytestmark = pytest.mark.own_clock
 
 
 def test_off_a_terminal_a_line_comes_per_tenth_and_at_least_every_every_s() -> None:

@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from companion.core.proximity import obstacle_distance_fields, obstacle_distances
 from companion.core.scene import Window
+
+pytestmark = pytest.mark.own_clock
 
 
 def window_with(cells: list[tuple[int, int]]) -> Window:

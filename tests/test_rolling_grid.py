@@ -13,6 +13,8 @@ from scipy import ndimage
 from companion.core.rolling_grid import GridConfig, RollingGrid
 from companion.core.types import Evidence, Geofence, TrackEstimate
 
+pytestmark = pytest.mark.own_clock
+
 CONFIG = GridConfig(size_m=10.0, resolution_m=0.5)
 
 

@@ -29,9 +29,11 @@ def as_ros(name: str, kind: str, keys: str) -> Scenario:
     ("name", "kind", "keys", "mode", "instance"),
     [
         ("u-trap", "laser_scan", "rmw_zenoh", "realtime", 48),
-        ("forest", "point_cloud", "bridge", "lockstep", 0),
-        ("forest", "laser_scan", "rmw_zenoh", "lockstep", 0),
-        ("u-trap", "point_cloud", "bridge", "lockstep", 0),
+        pytest.param("forest", "point_cloud", "bridge", "lockstep", 0, marks=pytest.mark.own_clock),
+        pytest.param(
+            "forest", "laser_scan", "rmw_zenoh", "lockstep", 0, marks=pytest.mark.own_clock
+        ),
+        pytest.param("u-trap", "point_cloud", "bridge", "lockstep", 0, marks=pytest.mark.own_clock),
     ],
 )
 def test_a_flight_on_ros_2_lidar_data_alone_reaches_the_goal_without_contact(

@@ -11,6 +11,8 @@ import pytest
 from sim.scenario import SHIPPED, ScenarioError, load, resolve
 from tests.conftest import REPO
 
+pytestmark = pytest.mark.own_clock
+
 GOOD = """
 name = "t"
 time_limit_s = 30

@@ -118,6 +118,7 @@ def test_an_interrupted_flight_shuts_everything_down_and_reports(
     assert _udp_port_free(14540 + 30)  # and MAVSDK's
 
 
+@pytest.mark.own_clock
 def test_plot_redraws_a_saved_flight_log_with_the_same_summary(tmp_path: Path) -> None:
     flown = summary_of(
         companion("sim", "--lockstep", "--scenario", "symmetric", "--json", cwd=tmp_path)
@@ -144,6 +145,7 @@ def test_plot_redraws_a_saved_flight_log_with_the_same_summary(tmp_path: Path) -
         assert by_topic["/companion/pose"] == len([t for t in log.ticks if t.position])
 
 
+@pytest.mark.own_clock
 def test_suite_flies_a_folder_and_seeds_and_writes_table_csv_and_picture(tmp_path: Path) -> None:
     folder = tmp_path / "scenarios"
     folder.mkdir()
@@ -169,6 +171,7 @@ def test_suite_flies_a_folder_and_seeds_and_writes_table_csv_and_picture(tmp_pat
     assert len(list((tmp_path / "o" / "logs").glob("*.mcap"))) == 3
 
 
+@pytest.mark.own_clock
 @pytest.mark.parametrize(
     ("args", "says"),
     [
@@ -186,6 +189,7 @@ def test_bad_input_is_one_line_and_exit_2(args: list[str], says: str, tmp_path: 
     assert result.stderr.count("\n") == 1, result.stderr
 
 
+@pytest.mark.own_clock
 def test_a_file_that_is_not_a_flight_log_names_the_record(tmp_path: Path) -> None:
     flown = summary_of(
         companion("sim", "--lockstep", "--scenario", "paper-example", "--json", cwd=tmp_path)

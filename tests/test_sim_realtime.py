@@ -1,8 +1,11 @@
-"""Every shipped scenario through the real-time stack (the daemon, real MAVSDK 4 over UDP
-loopback, real Zenoh on 127.0.0.1) agrees with lockstep under ``realistic`` timing: the same
-outcome, no stall, and a flight time within ``TIME_TOLERANCE`` of lockstep's median over
-``LOCKSTEP_RUNS`` seeds (``tests/flying.py``).
+"""Shipped scenarios through the real-time stack (the daemon, real MAVSDK 4 over UDP loopback,
+real Zenoh on 127.0.0.1) agree with lockstep under ``realistic`` timing: the same outcome, no
+stall, and a flight time within ``TIME_TOLERANCE`` of lockstep's seeded spread
+(``tests/flying.py``).
 
+Two of them here, the paper's example and the moving obstacle (a mover predicted across the
+real clock), because CI has 20 minutes for everything: the others fly the same stack for a minute
+or more each (movingai-room nearly three), and ``companion suite`` flies them all in real time.
 ``u-trap``, the default scenario, is flown by the README's command in ``test_sim_command.py``.
 """
 
@@ -18,7 +21,7 @@ from sim.scenario import SHIPPED, load
 from sim.summary import summarize
 from tests.flying import assert_agrees_with_lockstep, assert_flown_well
 
-REAL_TIME = [p.stem for p in sorted(SHIPPED.glob("*.toml")) if p.stem != "u-trap"]
+REAL_TIME = ["paper-example", "moving-obstacle"]
 
 
 @pytest.mark.parametrize(("name", "instance"), [(n, 20 + i) for i, n in enumerate(REAL_TIME)])

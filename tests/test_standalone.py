@@ -1,4 +1,4 @@
-"""A clone with nothing beside it flies every shipped scenario and the seeded suite.
+"""A clone with nothing beside it flies the shipped Moving AI room and seeded map flights.
 
 The clone is the repository's tracked (and not ignored) files copied into a fresh folder with no
 ``shared`` folder anywhere above it, run from its own source tree.
@@ -6,7 +6,6 @@ The clone is the repository's tracked (and not ignored) files copied into a fres
 
 from __future__ import annotations
 
-import json
 import os
 import shutil
 import subprocess
@@ -16,6 +15,8 @@ from pathlib import Path
 import pytest
 
 from companion.study.movingai import benchmark_folder
+
+pytestmark = [pytest.mark.own_clock, pytest.mark.xdist_group("standalone")]  # one clone
 
 REPO = Path(__file__).resolve().parents[1]
 OUTSIDE = "/".join(("..", "shared"))  # the folder beside the repo that a clone does not have
@@ -79,22 +80,21 @@ def test_the_clone_runs_its_own_source(clone: Path) -> None:
     assert Path(done.stdout.strip()).is_relative_to(clone)
 
 
-def test_a_clone_flies_the_movingai_room_in_lockstep(clone: Path) -> None:
-    done = companion(clone, "sim", "--scenario", "movingai-room", "--lockstep", "--json")
-    assert done.returncode == 0, done.stderr
-    summary = json.loads(done.stdout)
-    assert summary["scenario"] == "movingai-room"
-    assert summary["reached"]
-    assert summary["collisions"] == 0
-
-
-def test_a_clone_flies_the_suite_with_seeded_map_flights(clone: Path) -> None:
-    out = clone / "suite-out"
-    done = companion(clone, "suite", "--lockstep", "--seeds", "3", "--out", str(out))
+def test_a_clone_flies_the_movingai_room_and_seeded_map_flights(
+    clone: Path, tmp_path: Path
+) -> None:
+    """The maps are the clone's own: the room's (``movingai:`` names the package's folder) and
+    seed 1's, a Moving AI random map."""
+    folder, out = tmp_path / "scenarios", tmp_path / "suite-out"
+    folder.mkdir()
+    shutil.copy(clone / "sim" / "scenarios" / "movingai-room.toml", folder)
+    done = companion(
+        clone, "suite", "--lockstep", "--scenarios", str(folder), "--seeds", "3", "--out", str(out)
+    )
     assert done.returncode == 0, done.stdout + done.stderr
     flown = {p.stem for p in (out / "logs").glob("*.mcap")}
-    assert {"movingai-room", "forest-s0", "trap-s2"} <= flown
-    assert any(name.endswith("-s1") and not name.startswith("forest") for name in flown)
+    assert flown == {"movingai-room", "forest-s0", "random-32-32-20-s1", "trap-s2"}
+    assert "| movingai-room | yes | 0 |" in done.stdout
     assert "targets met" in done.stdout
 
 

@@ -9,6 +9,8 @@ import pytest
 from companion.study.config import FloydConfig, StudyConfig
 from companion.study.sweep import Sample, Study, Sweep, random_problem, run
 
+pytestmark = pytest.mark.own_clock
+
 
 def fake_sample(planner: str, cells: int, time_ms: float) -> Sample:
     side = math.isqrt(cells)

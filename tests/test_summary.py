@@ -16,6 +16,8 @@ from sim.scenario import Scenario
 from sim.summary import summarize
 from sim.world import Box, World
 
+pytestmark = pytest.mark.own_clock
+
 SCENARIO = Scenario.model_validate(
     {
         "name": "wall",

@@ -36,6 +36,8 @@ from tests.aio import condition, run
 from tests.conftest import REPO
 from tests.systemd_machine import INSIDE, Machine, booted
 
+pytestmark = pytest.mark.xdist_group("systemd")  # one machine booted, on one worker
+
 SECURE_PATH = "/usr/local/sbin:/usr/local/bin:/usr/sbin:/usr/bin:/sbin:/bin"
 """The PATH sudo gives root on Debian (``secure_path``)."""
 UDP_INSTANCE, SERIAL_INSTANCE = 36, 37

@@ -10,6 +10,8 @@ from hypothesis import strategies as st
 from companion.core.tracker import Tracker, TrackerConfig
 from companion.core.wire import DetectedObject, ObstacleReport
 
+pytestmark = pytest.mark.own_clock
+
 
 def detection(n: float, e: float, sigma: float = 0.1) -> DetectedObject:
     v = sigma**2

@@ -12,6 +12,8 @@ from companion.core.types import Telemetry
 from companion.errors import ConfigError
 from companion.shell.config import CompanionConfig
 
+pytestmark = pytest.mark.own_clock
+
 
 def step(core: Companion, *parameters: tuple[str, float]) -> list[dict[str, object]]:
     out = core.step(TickInputs(Telemetry.unknown(), parameters=parameters), 1.0)

@@ -6,10 +6,13 @@ import itertools
 import math
 
 import numpy as np
+import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
 from sim.vehicle import Limits, Setpoint, State, step
+
+pytestmark = pytest.mark.own_clock
 
 LIMITS = Limits(max_speed_mps=3.0, max_climb_mps=2.0, max_descent_mps=1.0, max_accel_mps2=3.0)
 DT = 0.01

@@ -10,10 +10,13 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+import pytest
 
 from companion.core.record import TickRecord
 from sim import flight
 from sim.scenario import SHIPPED, AutopilotSpec, load
+
+pytestmark = pytest.mark.own_clock
 
 TAKEN_OFF_S = 12.0
 """By then the lockstep flight has armed, taken off and is navigating (about 9 s)."""

@@ -12,6 +12,8 @@ from hypothesis import strategies as st
 from companion.core.polygon import ConvexPolygon
 from sim.world import Box, CellMap, Cylinder, Polygon, World
 
+pytestmark = pytest.mark.own_clock
+
 BOX = Box(center=(10.0, 0.0), size=(2.0, 4.0))  # north 9..11, east -2..2
 CYLINDER = Cylinder(center=(0.0, 5.0), radius=1.0, velocity=(1.0, 0.0))
 TRIANGLE = Polygon(ConvexPolygon.from_vertices([(5.0, 5.0), (7.0, 5.0), (6.0, 8.0)]))
