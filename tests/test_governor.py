@@ -10,7 +10,11 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from companion.core.governor import GovernorConfig, govern
-from companion.core.types import Geofence, Setpoint
+from companion.core.pipeline import free_distance_of
+from companion.core.rolling_grid import GridConfig, RollingGrid
+from companion.core.types import Geofence, Setpoint, TrackEstimate
+
+pytestmark = pytest.mark.own_clock
 
 pytestmark = pytest.mark.own_clock
 
@@ -66,3 +70,77 @@ def test_it_keeps_the_braking_distance_to_what_is_ahead(free: float, speed: floa
     v = out.setpoint.velocity[0]
     assert v**2 / (2 * CONFIG.max_accel_mps2) <= max(free - CONFIG.braking_margin_m, 0.0) + 1e-9
     assert out.setpoint.position[0] == v * DT  # the target moves with the velocity, no further
+
+
+def test_from_inside_two_merged_margins_a_step_towards_either_obstacle_is_refused() -> None:
+    """Between two obstacles whose margins merge, the edge of the merged blob is nearer
+    towards either obstacle than sideways: judged by the blob's depth, a step towards one
+    looked outward (a fleet's vehicle walked into a tree so); judged by the obstacles'
+    clearance, only the step away from both is allowed."""
+    grid = RollingGrid(GridConfig(size_m=20.0), 0.4)
+    grid.recentre(0.0, 0.0)
+    tracks = [disc(0.0, 0.8), disc(0.0, -0.8)]
+    occupancy = grid.occupancy(tracks, 0.0)
+    x, y = grid.to_cell(0.1, 0.1)
+    assert occupancy[y, x], "inside both margins"
+    free = free_distance_of(grid, occupancy, 5.0, tracks, 0.0)
+    assert free(0.1, 0.1, 0.0, 1.0) == 0.0  # towards the eastern one
+    assert free(0.1, 0.1, 0.0, -1.0) == 0.0  # towards the western one
+    assert free(0.1, 0.1, 1.0, 0.0) > 0.0  # away from both
+
+
+def test_from_inside_a_movers_swept_margin_a_step_towards_its_path_is_refused() -> None:
+    """A mover is painted along its sweep to the horizon: the clearance is to that sweep, not
+    to where it is now (judged from its disc, 4 m away, the step looked free)."""
+    grid = RollingGrid(GridConfig(size_m=20.0, prediction_horizon_s=2.0), 0.4)
+    grid.recentre(0.0, 0.0)
+    mover = [disc(0.0, 4.0, velocity=(0.0, -2.0))]  # westward, swept to east = 0
+    occupancy = grid.occupancy(mover, 0.0)
+    x, y = grid.to_cell(0.5, 0.1)
+    assert occupancy[y, x], "inside the sweep's margin"
+    free = free_distance_of(grid, occupancy, 5.0, mover, 0.0)
+    assert free(0.5, 0.1, -1.0, 0.0) == 0.0  # towards its path
+    assert free(0.5, 0.1, 1.0, 0.0) > 0.0  # away from it
+
+
+def disc(north: float, east: float, velocity: tuple[float, float] = (0.0, 0.0)) -> TrackEstimate:
+    return TrackEstimate(
+        1,
+        (north, east),
+        velocity,
+        np.zeros((4, 4)),
+        (0.4, 0.4),
+        "circle",
+        True,
+        1.0,
+        5,
+        ("lidar",),
+        0.0,
+    )
+
+
+def test_from_inside_a_walls_margin_a_step_along_it_is_allowed_and_into_it_refused() -> None:
+    """A 30 m wall: along it the distance to it does not change (the corridor's stall when a
+    box was taken as its circumscribed circle)."""
+    grid = RollingGrid(GridConfig(size_m=20.0), 0.4)
+    grid.recentre(0.0, 0.0)
+    wall = TrackEstimate(
+        2,
+        (5.0, 1.1),
+        (0.0, 0.0),
+        np.zeros((4, 4)),
+        (30.0, 1.0),
+        "box",
+        True,
+        1.0,
+        5,
+        ("lidar",),
+        0.0,
+    )
+    occupancy = grid.occupancy([wall], 0.0)
+    x, y = grid.to_cell(0.1, 0.1)
+    assert occupancy[y, x], "inside the wall's margin"
+    free = free_distance_of(grid, occupancy, 5.0, [wall], 0.0)
+    assert free(0.1, 0.1, 1.0, 0.0) > 0.0  # along it
+    assert free(0.1, 0.1, 0.0, 1.0) == 0.0  # into it
+    assert free(0.1, 0.1, 0.0, -1.0) > 0.0  # away from it

@@ -121,7 +121,7 @@ class Pipeline:
                 reasons.append("obstacles_stale")
         top = self.governor.max_speed_mps
         reach = top * top / (2.0 * self.governor.max_accel_mps2) + self.governor.braking_margin_m
-        free = free_distance_of(self.grid, occupancy, reach + self.grid.resolution)
+        free = free_distance_of(self.grid, occupancy, reach + self.grid.resolution, tracks, now)
         governed = govern(
             candidate, position, self.last_velocity, free, self.governor, self.dt, self.geofence
         )
@@ -131,13 +131,20 @@ class Pipeline:
 
 
 def free_distance_of(
-    grid: RollingGrid, occupancy: npt.NDArray[np.bool_], reach_m: float
+    grid: RollingGrid,
+    occupancy: npt.NDArray[np.bool_],
+    reach_m: float,
+    tracks: Sequence[TrackEstimate] = (),
+    now: float = 0.0,
 ) -> FreeDistance:
     """``free(n, e, dn, de)``: metres free ahead, sampling the occupancy every half cell out to
     ``reach_m`` (beyond it nothing can matter this tick).
 
     From inside the inflated margin (not a collision: closer than radius + margin), a step
-    that goes no deeper into it is allowed, a cell at a time.
+    is allowed, a cell at a time, if it comes no nearer any obstacle whose margin it would be
+    in: judged per obstacle (each track's footprint, the remembered points), not by the depth
+    into the inflated blob, which merges several obstacles into one and so can look
+    outward towards one of them.
     """
     step = grid.resolution / 2
     distances = np.arange(step, reach_m + step, step)
@@ -156,15 +163,49 @@ def free_distance_of(
     def free(north: float, east: float, dn: float, de: float) -> float:
         x, y = grid.to_cell(north, east)
         if grid.inside((x, y)) and occupancy[y, x]:
-            # Inside the margin: a cell's step is allowed where the depth into it does not grow.
-            if "depth" not in lazy:  # only here, and once per tick: it is a full transform
-                lazy["depth"] = ndimage.distance_transform_edt(occupancy)
-            depth = lazy["depth"]
-            ax, ay = grid.to_cell(north + dn * grid.resolution, east + de * grid.resolution)
-            outward = not grid.inside((ax, ay)) or depth[ay, ax] <= depth[y, x]
-            return 2.0 * grid.resolution if outward else 0.0
+            # Inside the margin: a cell's step, unless it is nearer an obstacle it is close to.
+            if "points" not in lazy:  # only here, and once per tick: it is a full transform
+                empty = now - grid.point_stamps > grid.config.point_decay_s
+                lazy["points"] = (
+                    ndimage.distance_transform_edt(empty) * grid.resolution
+                    if not empty.all()
+                    else np.full(empty.shape, np.inf)
+                )
+                lazy["grow"] = grid.growth(tracks)
+                lazy["sweeps"] = grid.sweeps(tracks)
+            ahead = (north + dn * grid.resolution, east + de * grid.resolution)
+            ax, ay = grid.to_cell(*ahead)
+            if not grid.inside((ax, ay)):
+                return 2.0 * grid.resolution
+            margin = grid.radius + grid.config.safety_margin_m
+            sweeps = lazy["sweeps"]
+            here = np.append(clearances(tracks, sweeps, (north, east)), lazy["points"][y, x])
+            there = np.append(clearances(tracks, sweeps, ahead), lazy["points"][ay, ax])
+            painted = np.append(lazy["grow"], margin)
+            nearer = (there < here) & (there <= painted)  # deeper into some obstacle's margin
+            return 0.0 if nearer.any() else 2.0 * grid.resolution
         hits = occupied(north + dn * distances, east + de * distances)
         first = int(np.argmax(hits)) if hits.any() else len(distances)
         return float(distances[first - 1]) if first > 0 else 0.0
 
     return free
+
+
+def clearances(
+    tracks: Sequence[TrackEstimate], sweeps: npt.NDArray[np.float64], at: tuple[float, float]
+) -> npt.NDArray[np.float64]:
+    """Signed distance from ``at`` to each track's footprint swept along ``sweeps``
+    (:meth:`RollingGrid.sweeps`, as it is painted): a disc's or an axis-aligned box's, from the
+    nearest point of its sweep [m]."""
+    if not tracks:
+        return np.zeros(0)
+    d = np.asarray(at) - np.array([t.position_m for t in tracks], dtype=np.float64)
+    length2 = np.maximum((sweeps**2).sum(axis=1), 1e-12)
+    u = np.clip((d * sweeps).sum(axis=1) / length2, 0.0, 1.0)
+    off = d - u[:, None] * sweeps
+    half = np.array([t.size_m for t in tracks], dtype=np.float64) / 2
+    q = np.abs(off) - half
+    boxed = np.hypot(*np.maximum(q, 0.0).T) + np.minimum(q.max(axis=1), 0.0)
+    round_ = np.hypot(off[:, 0], off[:, 1]) - half[:, 0]
+    circle = np.array([t.shape == "circle" for t in tracks])
+    return np.asarray(np.where(circle, round_, boxed), dtype=np.float64)

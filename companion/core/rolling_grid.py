@@ -194,20 +194,12 @@ class RollingGrid:
         per size class (boxes padded to the next power of two), not one per track."""
         if not tracks:
             return
-        c, r = self.config, self.resolution
-        cov = np.array([t.covariance[:2, :2] for t in tracks], dtype=np.float64)
-        a, b, d = cov[:, 0, 0], cov[:, 0, 1], cov[:, 1, 1]
-        sigma = np.sqrt(np.maximum((a + d) / 2 + np.hypot((a - d) / 2, b), 0.0))
-        grow = self.radius + c.safety_margin_m + c.uncertainty_sigmas * sigma
+        r = self.resolution
+        grow = self.growth(tracks)
         size = np.array([t.size_m for t in tracks], dtype=np.float64)
         half_n, half_e = size[:, 0] / 2 + grow, size[:, 1] / 2 + grow
         pn, pe = np.array([t.position_m for t in tracks], dtype=np.float64).T
-        vn, ve = np.array([t.velocity_mps for t in tracks], dtype=np.float64).T
-        sweep = np.where(np.hypot(vn, ve) > 0.1, c.prediction_horizon_s, 0.0)
-        dn, de = vn * sweep, ve * sweep
-        given = [k for k, t in enumerate(tracks) if t.sweep_m is not None]
-        if given:
-            dn[given], de[given] = np.array([tracks[k].sweep_m for k in given]).T
+        dn, de = self.sweeps(tracks).T
         y0 = np.floor((np.minimum(pn, pn + dn) - half_n) / r).astype(np.int64) - self.origin[1]
         y1 = np.floor((np.maximum(pn, pn + dn) + half_n) / r).astype(np.int64) - self.origin[1]
         x0 = np.floor((np.minimum(pe, pe + de) - half_e) / r).astype(np.int64) - self.origin[0]
@@ -236,6 +228,27 @@ class RollingGrid:
             inside &= (ys < self.cells)[:, :, None] & (xs < self.cells)[:, None, :]
             tt, yy, xx = np.nonzero(inside)
             grid[ys[tt, yy], xs[tt, xx]] = True
+
+    def growth(self, tracks: Sequence[TrackEstimate]) -> npt.NDArray[np.float64]:
+        """How far beyond its footprint each track is painted: the radius, the margin and
+        ``k`` sigma (its position covariance's largest eigenvalue) [m]."""
+        cov = np.array([t.covariance[:2, :2] for t in tracks], dtype=np.float64).reshape(-1, 2, 2)
+        a, b, d = cov[:, 0, 0], cov[:, 0, 1], cov[:, 1, 1]
+        sigma = np.sqrt(np.maximum((a + d) / 2 + np.hypot((a - d) / 2, b), 0.0))
+        grow = self.radius + self.config.safety_margin_m + self.config.uncertainty_sigmas * sigma
+        return np.asarray(grow, dtype=np.float64)
+
+    def sweeps(self, tracks: Sequence[TrackEstimate]) -> npt.NDArray[np.float64]:
+        """Each track's sweep (north, east) from where it is to where it is painted to [m]: a
+        neighbour's own (its intent), else a mover's velocity over the prediction horizon,
+        else none."""
+        v = np.array([t.velocity_mps for t in tracks], dtype=np.float64).reshape(-1, 2)
+        moving = np.hypot(v[:, 0], v[:, 1]) > 0.1
+        sweep = v * np.where(moving, self.config.prediction_horizon_s, 0.0)[:, None]
+        for k, t in enumerate(tracks):
+            if t.sweep_m is not None:
+                sweep[k] = t.sweep_m
+        return sweep
 
     def _inflated(self, cells: BoolGrid) -> BoolGrid:
         """``cells`` dilated by the disc of radius + margin: the disc's rows are runs of cells,
