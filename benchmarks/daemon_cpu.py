@@ -30,9 +30,9 @@ def daemon_state() -> str | None:
 
     import zenoh
 
-    from companion.shell.zenoh_session import ZenohConfig, open_session
+    from companion.shell.zenoh_session import ZenohConfig, loopback, open_session
 
-    config = ZenohConfig(mode="client", connect=[f"tcp/127.0.0.1:{7447 + INSTANCE}"])
+    config = ZenohConfig(mode="client", connect=[loopback(7447 + INSTANCE)])
     with open_session(config) as session:
         for reply in session.get(f"fleet/drone{INSTANCE}/status", timeout=5.0):
             if isinstance(reply.ok, zenoh.Sample):

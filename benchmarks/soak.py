@@ -29,7 +29,7 @@ import zenoh
 
 from companion.core.wire import DetectedObject, ObstacleReport
 from companion.shell.config import as_toml
-from companion.shell.zenoh_session import ZenohConfig, free_local_port, open_session
+from companion.shell.zenoh_session import ZenohConfig, free_local_port, loopback, open_session
 from sim.app import SimOptions
 from sim.companion_config import companion_config
 from sim.realtime import SimThread
@@ -110,7 +110,7 @@ def main() -> None:
     duration = args.minutes * 60.0
     warm_up = min(WARM_UP_S, duration / 4)
     scenario, world = load(resolve("forest"))
-    endpoint = f"tcp/127.0.0.1:{free_local_port()}"
+    endpoint = loopback(free_local_port())
     with (
         tempfile.TemporaryDirectory() as folder,
         SimThread(SimOptions(INSTANCE, ZenohConfig(listen=[endpoint])), scenario, world) as sim,

@@ -12,7 +12,7 @@ import sys
 from pathlib import Path
 
 from companion.errors import InputError
-from companion.shell.zenoh_session import ZenohConfig
+from companion.shell.zenoh_session import ZenohConfig, loopback
 from sim.app import SimOptions, run
 from sim.scenario import resolve
 
@@ -48,7 +48,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.connect:
             zenoh = ZenohConfig(connect=[args.connect])
         else:
-            zenoh = ZenohConfig(listen=[f"tcp/127.0.0.1:{ZENOH_BASE_PORT + args.instance}"])
+            zenoh = ZenohConfig(listen=[loopback(ZENOH_BASE_PORT + args.instance)])
         asyncio.run(
             run(resolve(args.scenario), SimOptions(args.instance, zenoh, serial=args.serial))
         )

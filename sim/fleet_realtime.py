@@ -26,7 +26,7 @@ from pathlib import Path
 from companion.core.record import TruthRecord
 from companion.core.wire import DEFAULT_PREFIX
 from companion.shell.config import as_toml
-from companion.shell.zenoh_session import ZenohConfig, free_local_port, open_session
+from companion.shell.zenoh_session import ZenohConfig, free_local_port, loopback, open_session
 from sim.app import SimOptions
 from sim.companion_config import companion_config
 from sim.realtime import SimThread
@@ -36,10 +36,6 @@ REACHED_M = 1.0
 """A vehicle this near its goal and slower than ``REACHED_MPS`` has arrived (the truth's
 judgement: the companions' own logs are in their processes)."""
 REACHED_MPS = 0.3
-
-
-def endpoint(port: int) -> str:
-    return f"tcp/127.0.0.1:{port}"
 
 
 @dataclass
@@ -109,9 +105,9 @@ class Outcome:
 @contextlib.contextmanager
 def router(port: int, mesh: list[int], log: Path) -> Iterator[subprocess.Popen[str]]:
     """``companion router`` on ``port``, meshed with ``mesh``; yielded once it listens."""
-    args = [sys.executable, "-m", "companion", "router", "--listen", endpoint(port)]
+    args = [sys.executable, "-m", "companion", "router", "--listen", loopback(port)]
     for other in mesh:
-        args += ["--connect", endpoint(other)]
+        args += ["--connect", loopback(other)]
     with (
         log.open("w") as errors,
         subprocess.Popen(args, stdout=subprocess.PIPE, stderr=errors, text=True) as process,
@@ -161,7 +157,7 @@ def fly(
         companions: list[subprocess.Popen[bytes]] = []
         for k, (member, name) in enumerate(zip(members, names, strict=True)):
             instance = first_instance + k
-            mine = [endpoint(ports[(k + r) % routers]) for r in range(routers)]
+            mine = [loopback(ports[(k + r) % routers]) for r in range(routers)]
             client = {"mode": "client", "connect": mine, "listen": []}
             options = SimOptions(instance, ZenohConfig.model_validate(client), vehicle_id=name)
             stack.enter_context(SimThread(options, member, world, truth.of(k)))
@@ -209,7 +205,7 @@ def fly(
                 on_progress(now, len(truth.arrived))
             time.sleep(0.1)  # the judge runs on the simulators' threads; this only watches
         elapsed = time.monotonic() - began
-        heard = _heard(endpoint(ports[-1]), DEFAULT_PREFIX)
+        heard = _heard(loopback(ports[-1]), DEFAULT_PREFIX)
     return Outcome(
         len(members),
         len(truth.arrived),

@@ -23,7 +23,7 @@ from companion.core.scene import Scene
 from companion.errors import SimulationError
 from companion.shell.daemon import Daemon, serve
 from companion.shell.flight_log import FlightLog, FlightLogWriter
-from companion.shell.zenoh_session import ZenohConfig, free_local_port
+from companion.shell.zenoh_session import ZenohConfig, free_local_port, loopback
 from sim.app import SimOptions, Simulation
 from sim.companion_config import companion_config
 from sim.scenario import STARTUP_S, Scenario
@@ -121,7 +121,7 @@ async def flying(
     ``gcs_port``: where the autopilot's ground-station link sends. ``sections`` override the
     companion's configuration (``navigator={"cruise_speed_mps": 1}``).
     """
-    endpoint = f"tcp/127.0.0.1:{free_local_port()}"
+    endpoint = loopback(free_local_port())
     options = SimOptions(instance, ZenohConfig(listen=[endpoint]), gcs_port=gcs_port)
     thread = SimThread(options, scenario, world, log.truth if log is not None else None)
     with thread as sim:

@@ -10,9 +10,9 @@ from pathlib import Path
 
 import zenoh
 
-from companion.shell.zenoh_session import ZenohConfig, free_local_port
+from companion.shell.zenoh_session import ZenohConfig, free_local_port, loopback
 from sim.fleet_realtime import router
-from tests.zenoh_helpers import endpoint, session
+from tests.zenoh_helpers import session
 
 
 def received(s: zenoh.Session, key: str) -> queue.Queue[bytes]:
@@ -37,8 +37,8 @@ def test_vehicles_meet_through_meshed_routers_and_fail_over_to_the_second(tmp_pa
         router(first, [], tmp_path / "1.log") as killed,
         router(second, [first], tmp_path / "2.log"),
     ):
-        both = ZenohConfig(mode="client", connect=[endpoint(first), endpoint(second)])
-        only_second = ZenohConfig(mode="client", connect=[endpoint(second)])
+        both = ZenohConfig(mode="client", connect=[loopback(first), loopback(second)])
+        only_second = ZenohConfig(mode="client", connect=[loopback(second)])
         with session(both) as vehicle, session(only_second) as neighbour:
             inbox = received(vehicle, "fleet/cell/**")
             stop = threading.Event()

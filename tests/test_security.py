@@ -22,7 +22,7 @@ from companion.shell.certificates import identity, make_authority
 from companion.shell.config import CompanionConfig, load
 from companion.shell.daemon import Daemon
 from companion.shell.zenoh_link import ZenohLink
-from companion.shell.zenoh_session import ZenohConfig, free_local_port, open_session
+from companion.shell.zenoh_session import ZenohConfig, free_local_port, loopback, open_session
 from tests.aio import condition, run
 from tests.fakes import FakeVehicle
 from tests.test_daemon import FAST
@@ -110,7 +110,7 @@ def attempt(config: ZenohConfig) -> zenoh.Session | None:
 def test_only_the_named_identities_get_through(tmp_path: Path) -> None:
     async def main() -> None:
         async with bench(tmp_path) as b:
-            plain = ZenohConfig(mode="client", connect=[f"tcp/127.0.0.1:{b.port}"])
+            plain = ZenohConfig(mode="client", connect=[loopback(b.port)])
             no_certificate = ZenohConfig.model_validate(
                 {"mode": "client", "connect": [f"tls/127.0.0.1:{b.port}"]}
                 | {"tls_root_ca": str(b.certs / "ca.pem")}

@@ -12,7 +12,7 @@ import pytest
 import zenoh
 
 from companion.core.wire import ObstacleReport
-from companion.shell.zenoh_session import ZenohConfig, free_local_port, open_session
+from companion.shell.zenoh_session import ZenohConfig, free_local_port, loopback, open_session
 from sim.app import SimOptions, Simulation
 from sim.scenario import SensorSpec, load, resolve
 from sim.sensor import Sensor
@@ -77,7 +77,7 @@ def test_field_of_view_is_centred_on_the_heading() -> None:
 def test_reports_arrive_over_zenoh_well_formed_stamped_and_at_rate() -> None:
     port = free_local_port()
     scenario, world = load(resolve("forest"))
-    options = SimOptions(instance=6, zenoh=ZenohConfig(listen=[f"tcp/127.0.0.1:{port}"]))
+    options = SimOptions(instance=6, zenoh=ZenohConfig(listen=[loopback(port)]))
     received: list[tuple[float, bytes]] = []
     enough = threading.Event()
 
@@ -90,7 +90,7 @@ def test_reports_arrive_over_zenoh_well_formed_stamped_and_at_rate() -> None:
         async with Simulation(options, scenario, world) as sim:
             loop = asyncio.get_running_loop()
             session = await loop.run_in_executor(
-                None, open_session, ZenohConfig(connect=[f"tcp/127.0.0.1:{port}"])
+                None, open_session, ZenohConfig(connect=[loopback(port)])
             )
             subscriber = session.declare_subscriber(sim.key, on_sample)
             try:

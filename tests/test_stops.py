@@ -22,7 +22,7 @@ import zenoh
 from companion import __version__
 from companion.shell.config import as_toml
 from companion.shell.flight_log import read
-from companion.shell.zenoh_session import ZenohConfig, free_local_port, open_session
+from companion.shell.zenoh_session import ZenohConfig, free_local_port, loopback, open_session
 from sim.app import SimOptions
 from sim.companion_config import companion_config
 from sim.realtime import SimThread
@@ -73,7 +73,7 @@ def companion_run(tmp_path: Path, instance: int, endpoint: str) -> subprocess.Po
 @contextlib.asynccontextmanager
 async def service(tmp_path: Path, instance: int) -> AsyncIterator[Service]:
     """The simulator here, and the daemon as a separate process, flying."""
-    endpoint = f"tcp/127.0.0.1:{free_local_port()}"
+    endpoint = loopback(free_local_port())
     with simulator(instance, endpoint) as (_, sim):
         process = companion_run(tmp_path, instance, endpoint)
         s = Service(process, sim.server.autopilot, f"fleet/drone{instance}/status", endpoint)
@@ -154,7 +154,7 @@ def test_a_daemon_started_before_the_simulator_connects_when_it_comes(tmp_path: 
 
     async def main() -> None:
         instance = 23
-        endpoint = f"tcp/127.0.0.1:{free_local_port()}"
+        endpoint = loopback(free_local_port())
         process = companion_run(tmp_path, instance, endpoint)
         try:
             await asyncio.sleep(2.0)  # the fault: the simulator (and its endpoint) start later

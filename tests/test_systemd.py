@@ -27,7 +27,7 @@ import numpy as np
 import pytest
 
 from companion.shell.config import as_toml
-from companion.shell.zenoh_session import ZenohConfig, free_local_port
+from companion.shell.zenoh_session import ZenohConfig, free_local_port, loopback
 from sim.app import SimOptions
 from sim.companion_config import companion_config
 from sim.realtime import SimThread
@@ -107,7 +107,7 @@ class Flight:
 
     def __init__(self, machine: Machine, instance: int, serial: bool = False) -> None:
         scenario, world = load(resolve("u-trap"))
-        self.endpoint = f"tcp/127.0.0.1:{free_local_port()}"
+        self.endpoint = loopback(free_local_port())
         self.device = machine.folder / "dev" / "ttySIM0" if serial else None
         options = SimOptions(instance, ZenohConfig(listen=[self.endpoint]), serial=self.device)
         self.thread = SimThread(options, scenario, world)

@@ -7,19 +7,15 @@ from contextlib import contextmanager
 
 import zenoh
 
-from companion.shell.zenoh_session import ZenohConfig, open_session
-
-
-def endpoint(port: int) -> str:
-    return f"tcp/127.0.0.1:{port}"
+from companion.shell.zenoh_session import ZenohConfig, loopback, open_session
 
 
 def router_config(port: int) -> ZenohConfig:
-    return ZenohConfig(mode="router", listen=[endpoint(port)])
+    return ZenohConfig(mode="router", listen=[loopback(port)])
 
 
 def client_config(port: int) -> ZenohConfig:
-    return ZenohConfig(mode="client", connect=[endpoint(port)])
+    return ZenohConfig(mode="client", connect=[loopback(port)])
 
 
 @contextmanager

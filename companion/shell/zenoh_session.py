@@ -250,3 +250,8 @@ def free_local_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return int(s.getsockname()[1])
+
+
+def loopback(port: int) -> str:
+    """The Zenoh endpoint of ``port`` on 127.0.0.1 (TCP): loopback only, as everything here."""
+    return f"tcp/127.0.0.1:{port}"
