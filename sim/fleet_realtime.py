@@ -23,14 +23,18 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+import numpy.typing as npt
+
 from companion.core.record import TruthRecord
 from companion.core.wire import DEFAULT_PREFIX
 from companion.shell.config import as_toml
 from companion.shell.zenoh_session import ZenohConfig, free_local_port, loopback, open_session
 from sim.app import SimOptions
 from sim.companion_config import companion_config
+from sim.fleet import Separations
 from sim.realtime import SimThread
-from sim.scenario import STARTUP_S, FleetScenario, build_world
+from sim.scenario import STARTUP_S, FleetScenario, Scenario, build_world
 
 REACHED_M = 1.0
 """A vehicle this near its goal and slower than ``REACHED_MPS`` has arrived (the truth's
@@ -40,18 +44,26 @@ REACHED_MPS = 0.3
 
 @dataclass
 class Truth:
-    """The latest true position of every vehicle; separations judged as each moves."""
+    """Every vehicle's latest true position (its start until its simulator speaks), judged as
+    lockstep judges a fleet (:class:`sim.fleet.Separations`) each time one of them moves."""
 
-    names: list[str]
-    radii: list[float]
+    separations: Separations
+    positions: npt.NDArray[np.float64]
     goals: list[tuple[float, float]]
-    latest: dict[int, tuple[float, float]] = field(default_factory=dict)
-    closest_m: float = math.inf
-    contacts: list[tuple[float, str, str]] = field(default_factory=list)
+    radii: list[float]
     collisions: int = 0
     arrived: set[int] = field(default_factory=set)
-    inside: set[tuple[int, int]] = field(default_factory=set)
     lock: threading.Lock = field(default_factory=threading.Lock)
+
+    @classmethod
+    def of_fleet(cls, members: list[Scenario], names: list[str]) -> Truth:
+        radii = [m.vehicle.radius_m for m in members]
+        return cls(
+            Separations(np.array(radii), names),
+            np.array([m.vehicle.start for m in members], dtype=np.float64),
+            [m.goal.position for m in members],
+            radii,
+        )
 
     def of(self, k: int) -> Callable[[TruthRecord], None]:
         """What vehicle ``k``'s simulator calls with each physics step."""
@@ -65,22 +77,12 @@ class Truth:
         """A physics step of vehicle ``k`` (on its simulator's thread)."""
         n, e = record.position[0], record.position[1]
         with self.lock:
-            self.latest[k] = (n, e)
+            self.positions[k] = (n, e)
             if record.clearance_m < self.radii[k]:
                 self.collisions += 1
             if math.dist((n, e), self.goals[k]) < REACHED_M and record.speed_mps < REACHED_MPS:
                 self.arrived.add(k)
-            for j, (jn, je) in self.latest.items():
-                if j == k:
-                    continue
-                margin = math.hypot(n - jn, e - je) - self.radii[k] - self.radii[j]
-                self.closest_m = min(self.closest_m, margin)
-                pair = (min(j, k), max(j, k))
-                if margin < 0 and pair not in self.inside:
-                    self.contacts.append((record.t, self.names[pair[0]], self.names[pair[1]]))
-                    self.inside.add(pair)
-                elif margin >= 0:
-                    self.inside.discard(pair)
+            self.separations.judge(record.t, self.positions)
 
 
 @dataclass
@@ -146,7 +148,7 @@ def fly(
     world = build_world(fleet, base)
     members = fleet.members()
     names = [v.id for v in fleet.vehicles]
-    truth = Truth(names, [m.vehicle.radius_m for m in members], [m.goal.position for m in members])
+    truth = Truth.of_fleet(members, names)
     ports = [free_local_port() for _ in range(routers)]
     with tempfile.TemporaryDirectory(prefix="fleet-") as scratch, contextlib.ExitStack() as stack:
         folder = Path(scratch)
@@ -183,7 +185,7 @@ def fly(
         while time.monotonic() < deadline and len(truth.arrived) < len(members):
             now = time.monotonic() - began
             if departed is None and any(
-                math.dist(truth.latest.get(k, s), s) > 2.0 for k, s in enumerate(starts)
+                math.dist(truth.positions[k], s) > 2.0 for k, s in enumerate(starts)
             ):
                 departed = now
             if (
@@ -209,8 +211,8 @@ def fly(
     return Outcome(
         len(members),
         len(truth.arrived),
-        len(truth.contacts),
-        round(truth.closest_m, 3),
+        len(truth.separations.contacts),
+        round(truth.separations.closest_m, 3),
         truth.collisions,
         round(elapsed, 1),
         None if killed_at is None else round(killed_at, 1),

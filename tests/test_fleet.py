@@ -239,6 +239,18 @@ HEAD_ON = FleetScenario.model_validate(
 )
 
 
+def test_a_contact_is_counted_once_until_the_pair_parts() -> None:
+    """The one judge of lockstep and real time: closer than the sum of radii is a contact,
+    the same pair again only after it has parted."""
+    judge = fleet.Separations(np.array([0.5, 0.5, 0.5]), ["a", "b", "c"])
+    far = np.array([[0.0, 0.0], [5.0, 0.0], [0.0, 5.0]])
+    near = np.array([[0.0, 0.0], [0.9, 0.0], [0.0, 5.0]])  # a-b 0.1 m inside
+    for t, positions in enumerate([far, near, near, far, near]):
+        judge.judge(float(t), positions)
+    assert judge.contacts == [(1.0, "a", "b"), (4.0, "a", "b")]
+    assert judge.closest_m == pytest.approx(-0.1)
+
+
 @pytest.mark.own_clock
 def test_two_vehicles_head_on_pass_each_other_when_they_share_the_sky() -> None:
     flown = fleet.fly(HEAD_ON, Path("."), "realistic")
