@@ -21,9 +21,17 @@ from sim.optimal import optimal_length
 from sim.scenario import Scenario, build_world
 
 FAILSAFE_REASONS = frozenset(
-    {"obstacles_stale", "obstacles_lost", "non_finite", "outside_window", "no_free_cell", "no_path"}
+    {
+        "obstacles_stale",
+        "obstacles_lost",
+        "non_finite",
+        "outside_window",
+        "no_free_cell",
+        "no_path",
+        "fleet_isolated",
+    }
 )
-"""Reason codes of a degraded tick (pipeline.py, navigator.py, governor.py)."""
+"""Reason codes of a degraded tick (pipeline.py, navigator.py, governor.py, companion.py)."""
 FAILSAFE_STATES = frozenset({"failsafe_hold"})
 STALL_SPEED_MPS = 0.2
 STALL_DISTANCE_M = 1.0

@@ -139,6 +139,7 @@ class FakeBus:
         self.announced: list[str] = []
         self.published: list[tuple[str, bytes]] = []
         self.dropped = 0
+        self.reachable = True
 
     def subscribe(
         self, key: str, deliver: Callable[[list[Item]], None], remote_only: bool = False

@@ -90,6 +90,41 @@ def test_a_daemon_publishes_on_its_cell_hears_its_neighbours_and_follows_them_as
     run(main(), timeout=40)
 
 
+def test_a_client_whose_router_goes_is_isolated_and_holds_until_one_is_back() -> None:
+    """The router closed: Zenoh drops it from the client's session, the core is told, holds
+    and says ``fleet_isolated``; a router back on the same port, and it is not isolated."""
+    port = free_local_port()
+    config = CompanionConfig.model_validate({"vehicle": {"id": "c"}, "fleet": {"enabled": True}})
+
+    async def main() -> None:
+        with contextlib.ExitStack() as router:
+            router.enter_context(session(router_config(port)))
+            daemon = Daemon(config)
+            link = await ZenohLink.open(client_config(port), daemon.keys)
+            ready = asyncio.Event()
+            task = asyncio.create_task(daemon.run(FakeVehicle(), link, ready))
+            try:
+                await asyncio.wait_for(ready.wait(), 10.0)
+                fleet = daemon.core.fleet
+                assert fleet is not None
+                await condition(lambda: len(daemon.stats.ticks) > 5, 5.0)
+                assert link.reachable
+                assert not fleet.isolated
+                router.close()
+                await condition(lambda: fleet.isolated, 10.0)
+                assert not link.reachable
+                assert fleet.holding  # `when_isolated = "hold"`, the default
+                with session(router_config(port)):
+                    await condition(lambda: not fleet.isolated, 10.0)
+            finally:
+                task.cancel()
+                with contextlib.suppress(asyncio.CancelledError):
+                    await task
+                await link.close()
+
+    run(main(), timeout=40)
+
+
 def test_with_access_control_a_member_puts_only_its_own_state_and_no_one_else_any(
     tmp_path: Path,
 ) -> None:

@@ -89,8 +89,14 @@ def machine(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Machine]:
             if line.startswith("sudoedit"):
                 break
             if line.startswith("make "):  # on the host: the checkout's own build tools
+                # never set up again from the copy (a pyproject.toml edited since `make setup`
+                # would reinstall the running venv's package from this temporary folder)
+                keep = f"--old-file={venv}/.installed"
                 subprocess.run(
-                    [*shlex.split(line), f"VENV={venv}"], cwd=src, check=True, capture_output=True
+                    [*shlex.split(line), f"VENV={venv}", keep],
+                    cwd=src,
+                    check=True,
+                    capture_output=True,
                 )
                 continue
             m.run(as_root(line), timeout=600)

@@ -98,6 +98,8 @@ class TickInputs:
     """Neighbours' state messages (``companion/core/fleet.py``), by their full keys."""
     fleet_lost: Sequence[str] = ()
     """Neighbours whose liveliness ended."""
+    fleet_isolated: bool = False
+    """No router to hear the fleet through (a Zenoh client connected to none)."""
 
 
 OUTPUT_VERSION = 1
@@ -246,6 +248,7 @@ class Companion:
                 self.fleet.take(arrival.key, arrival.payload, arrival.at_s)
             for vehicle in inputs.fleet_lost:
                 self.fleet.lost(vehicle)
+            self.fleet.isolated = inputs.fleet_isolated
         acks = self._commands(inputs.commands, now) + tuple(
             self._tune(name, value) for name, value in inputs.parameters
         )
@@ -433,6 +436,8 @@ class Companion:
         if not self.telemetry.has_position:
             return None
         goal = self.goal if self.mission.mode == Mode.NAVIGATING else None
+        if self.fleet is not None and self.fleet.holding:
+            goal = None  # until a router is back: flying on among stale discs is the option
         self.tick_tracks = self.perception.tracker.estimates(now)
         if self.fleet is not None:
             reach = self.config.grid.size_m / math.sqrt(2)  # the window's corners
@@ -446,6 +451,8 @@ class Companion:
             now,
         )
         self.reasons = result.reasons
+        if self.fleet is not None and self.fleet.isolated:
+            self.reasons += ("fleet_isolated",)
         if result.decision is not None:
             self.local_goal = result.decision.local_goal
             self.goal_reached = result.decision.reached

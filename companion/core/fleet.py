@@ -84,6 +84,11 @@ class FleetSection(Section):
         description="the other vehicles' ids (and Zenoh identities); empty: any vehicle",
         max_length=1024,
     )
+    when_isolated: Literal["hold", "continue"] = Field(
+        "hold",
+        description="with no router to hear the fleet through: hold where it is until one is "
+        "back, or continue among its neighbours' stale discs",
+    )
 
 
 class FleetState(WireModel):
@@ -185,8 +190,15 @@ class Fleet:
         self.received = 0
         self.received_bytes = 0
         self.last_sent = -math.inf
+        self.isolated = False
+        """No router to hear the fleet through (the shell's word): the neighbours go stale."""
 
     # -- what comes in ------------------------------------------------------------------------
+
+    @property
+    def holding(self) -> bool:
+        """Isolated, and told to hold then (``when_isolated``)."""
+        return self.isolated and self.config.when_isolated == "hold"
 
     def take(self, key: str, payload: bytes, now: float) -> str | None:
         """Judge one message on a fleet key: None when taken, else why not (counted)."""
@@ -312,6 +324,7 @@ class Fleet:
             ),
             "received": self.received,
             "rejected": dict(self.rejected),
+            "isolated": self.isolated,
         }
 
 

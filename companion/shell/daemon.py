@@ -255,6 +255,7 @@ class Daemon:
             self.parameters,
             self.neighbours,
             self.neighbours_lost,
+            self.bus is not None and not self.bus.reachable,
         )
         self.reports, self.commands, self.sources_lost, self.results = [], [], [], []
         self.parameters, self.neighbours, self.neighbours_lost = [], [], []

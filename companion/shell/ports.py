@@ -99,3 +99,9 @@ class BusPort(Protocol):
     def dropped(self) -> int:
         """Samples dropped because the loop fell behind."""
         ...
+
+    @property
+    def reachable(self) -> bool:
+        """Whether others can be heard: a client needs a router; a peer or a router is on the
+        network by itself."""
+        ...

@@ -131,9 +131,12 @@ class ZenohLink:
         keys: Keys,
         loop: asyncio.AbstractEventLoop,
         clock: Callable[[], float] = time.time,
+        client: bool = False,
     ) -> None:
-        """``clock`` stamps each sample's arrival, in zenoh's thread: the daemon's one clock."""
+        """``clock`` stamps each sample's arrival, in zenoh's thread: the daemon's one clock;
+        ``client``: the session is a client, which hears others through a router only."""
         self.session = session
+        self.client = client
         self.clock = clock
         self.keys = keys
         self.loop = loop
@@ -157,7 +160,7 @@ class ZenohLink:
             session = await loop.run_in_executor(None, open_session, config, policy)
         except zenoh.ZError as exc:
             raise ZenohError(f"cannot open the Zenoh session ({config.mode}): {exc}") from exc
-        return cls(session, keys, loop, clock)
+        return cls(session, keys, loop, clock, client=config.mode == "client")
 
     def subscribe(
         self,
@@ -238,6 +241,11 @@ class ZenohLink:
     def dropped(self) -> int:
         """Samples dropped because the loop fell behind (oldest first)."""
         return self.dropped_before + sum(inbox.dropped for inbox in self.inboxes)
+
+    @property
+    def reachable(self) -> bool:
+        """A client with no router hears no one (Zenoh drops a router as its link closes)."""
+        return not self.client or bool(self.session.info.routers_zid())
 
     async def close(self) -> None:
         """Undeclare everything, then close the session (off the loop: it may take a moment)."""
