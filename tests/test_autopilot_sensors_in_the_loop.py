@@ -29,7 +29,7 @@ def on_the_autopilot(name: str, kind: str) -> Scenario:
 @pytest.mark.parametrize(
     ("name", "kind", "mode", "instance"),
     [
-        ("u-trap", "obstacle_distance", "realtime", 53),
+        ("u-trap", "obstacle_distance", "realtime", 11),
         pytest.param("forest", "obstacle_distance", "lockstep", 0, marks=pytest.mark.own_clock),
         pytest.param("u-trap", "obstacle_distance", "lockstep", 0, marks=pytest.mark.own_clock),
         pytest.param(

@@ -182,7 +182,7 @@ def test_a_pilot_taking_over_in_posctl_stops_the_stream_until_resume() -> None:
 
     async def takeover() -> None:
         with GroundStation() as gs:
-            async with flying("u-trap", 40, gcs_port=gs.port) as f:
+            async with flying("u-trap", 26, gcs_port=gs.port) as f:
                 gs.connect(40)
                 await navigating(f, speed=1.0)
                 d, ap, loop = f.daemon, f.truth, asyncio.get_running_loop()
@@ -216,7 +216,7 @@ def test_a_low_battery_return_is_noticed_and_named() -> None:
     autopilot = {"params": {"COM_LOW_BAT_ACT": 3, "SIM_BAT_DRAIN": 14.0, "SIM_BAT_MIN_PCT": 0}}
 
     async def battery() -> None:
-        async with flying("u-trap", 41, autopilot=autopilot) as f:
+        async with flying("u-trap", 27, autopilot=autopilot) as f:
             d, ap = f.daemon, f.truth
             await navigating(f, speed=0.5)
             await condition(lambda: d.core.mission.mode == Mode.HOLDING, 20.0)
@@ -239,7 +239,7 @@ def test_a_lost_position_brakes_and_holds() -> None:
     async def gps() -> None:
         with GroundStation() as gs:
             autopilot = {"params": {"SYS_FAILURE_EN": 1}}
-            async with flying("u-trap", 42, autopilot=autopilot, gcs_port=gs.port) as f:
+            async with flying("u-trap", 28, autopilot=autopilot, gcs_port=gs.port) as f:
                 gs.connect(42)
                 d, ap, loop = f.daemon, f.truth, asyncio.get_running_loop()
                 await navigating(f, speed=1.0)
@@ -270,7 +270,7 @@ def test_the_ground_station_sees_the_companion_and_tunes_it_in_flight() -> None:
 
     async def watch() -> None:
         with GroundStation() as gs:
-            async with flying("forest", 52, gcs_port=gs.port) as f:
+            async with flying("forest", 29, gcs_port=gs.port) as f:
                 gs.connect(52)
                 await navigating(f, speed=1.0)
                 loop = asyncio.get_running_loop()

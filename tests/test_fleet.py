@@ -326,7 +326,7 @@ def test_companion_sim_flies_a_fleet_file_in_lockstep_with_its_summary_and_pictu
 
 
 def test_in_real_time_each_vehicle_its_own_companion_through_two_routers_one_killed() -> None:
-    outcome = fleet_realtime.fly(HEAD_ON, Path("."), first_instance=54, kill_router_after_s=3.0)
+    outcome = fleet_realtime.fly(HEAD_ON, Path("."), first_instance=18, kill_router_after_s=3.0)
     assert outcome.router_killed_at_s is not None
     assert outcome.reached == 2
     assert outcome.contacts == 0

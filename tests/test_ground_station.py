@@ -18,7 +18,7 @@ from tests.aio import condition, drone, first, run
 from tests.ground_station import GroundStation
 
 HOME_AMSL = 488.0
-INSTANCE = 43
+INSTANCE = 7
 
 
 def test_a_ground_station_flies_the_stub_while_the_companions_link_carries_on() -> None:

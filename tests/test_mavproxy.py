@@ -20,7 +20,7 @@ from sim.autopilot import AutopilotConfig
 from sim.udp_links import AutopilotServer
 from tests.aio import condition, drone, first, run
 
-INSTANCE = 46
+INSTANCE = 8
 MAVPROXY = Path(sys.executable).with_name("mavproxy.py")
 
 

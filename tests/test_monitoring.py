@@ -17,7 +17,7 @@ from tests.aio import run
 from tests.flying import flying
 
 README = Path(__file__).parents[1] / "README.md"
-INSTANCE = 47
+INSTANCE = 9
 
 
 def readme_command() -> list[str]:

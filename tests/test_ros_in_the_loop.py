@@ -28,7 +28,7 @@ def as_ros(name: str, kind: str, keys: str) -> Scenario:
 @pytest.mark.parametrize(
     ("name", "kind", "keys", "mode", "instance"),
     [
-        ("u-trap", "laser_scan", "rmw_zenoh", "realtime", 48),
+        ("u-trap", "laser_scan", "rmw_zenoh", "realtime", 10),
         pytest.param("forest", "point_cloud", "bridge", "lockstep", 0, marks=pytest.mark.own_clock),
         pytest.param(
             "forest", "laser_scan", "rmw_zenoh", "lockstep", 0, marks=pytest.mark.own_clock

@@ -94,11 +94,13 @@ def _udp_port_free(port: int) -> bool:
     return True
 
 
-@pytest.mark.parametrize("stop", [signal.SIGINT, signal.SIGTERM], ids=["ctrl-c", "sigterm"])
+@pytest.mark.parametrize(
+    ("stop", "instance"), [(signal.SIGINT, 30), (signal.SIGTERM, 12)], ids=["ctrl-c", "sigterm"]
+)
 def test_an_interrupted_flight_shuts_everything_down_and_reports(
-    stop: signal.Signals, tmp_path: Path
+    stop: signal.Signals, instance: int, tmp_path: Path
 ) -> None:
-    args = [COMPANION, "sim", "--scenario", "forest", "--json", "--instance", "30"]
+    args = [COMPANION, "sim", "--scenario", "forest", "--json", "--instance", str(instance)]
     process = subprocess.Popen(
         args, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
     )
@@ -114,8 +116,8 @@ def test_an_interrupted_flight_shuts_everything_down_and_reports(
     assert summary["scenario"] == "forest"
     assert not summary["reached"]
     assert Path(summary["plot"]).read_bytes().startswith(PNG)
-    assert _udp_port_free(14580 + 30)  # the simulator's MAVLink port is released
-    assert _udp_port_free(14540 + 30)  # and MAVSDK's
+    assert _udp_port_free(14580 + instance)  # the simulator's MAVLink port is released
+    assert _udp_port_free(14540 + instance)  # and MAVSDK's
 
 
 @pytest.mark.own_clock

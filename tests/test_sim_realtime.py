@@ -24,7 +24,7 @@ from tests.flying import assert_agrees_with_lockstep, assert_flown_well
 REAL_TIME = ["paper-example", "moving-obstacle"]
 
 
-@pytest.mark.parametrize(("name", "instance"), [(n, 20 + i) for i, n in enumerate(REAL_TIME)])
+@pytest.mark.parametrize(("name", "instance"), [(n, 24 + i) for i, n in enumerate(REAL_TIME)])
 def test_shipped_scenario_flies_in_real_time_and_agrees_with_lockstep(
     name: str, instance: int, movingai: Path, tmp_path: Path
 ) -> None:
