@@ -182,8 +182,9 @@ def test_a_pilot_taking_over_in_posctl_stops_the_stream_until_resume() -> None:
 
     async def takeover() -> None:
         with GroundStation() as gs:
-            async with flying("u-trap", 26, gcs_port=gs.port) as f:
-                gs.connect(40)
+            instance = 26
+            async with flying("u-trap", instance, gcs_port=gs.port) as f:
+                gs.connect(instance)
                 await navigating(f, speed=1.0)
                 d, ap, loop = f.daemon, f.truth, asyncio.get_running_loop()
                 gs.sticks = (0, 0, 500, 0)
@@ -239,8 +240,9 @@ def test_a_lost_position_brakes_and_holds() -> None:
     async def gps() -> None:
         with GroundStation() as gs:
             autopilot = {"params": {"SYS_FAILURE_EN": 1}}
-            async with flying("u-trap", 28, autopilot=autopilot, gcs_port=gs.port) as f:
-                gs.connect(42)
+            instance = 28
+            async with flying("u-trap", instance, autopilot=autopilot, gcs_port=gs.port) as f:
+                gs.connect(instance)
                 d, ap, loop = f.daemon, f.truth, asyncio.get_running_loop()
                 await navigating(f, speed=1.0)
                 inject = mavlink.MAV_CMD_INJECT_FAILURE
@@ -270,8 +272,9 @@ def test_the_ground_station_sees_the_companion_and_tunes_it_in_flight() -> None:
 
     async def watch() -> None:
         with GroundStation() as gs:
-            async with flying("forest", 29, gcs_port=gs.port) as f:
-                gs.connect(52)
+            instance = 29
+            async with flying("forest", instance, gcs_port=gs.port) as f:
+                gs.connect(instance)
                 await navigating(f, speed=1.0)
                 loop = asyncio.get_running_loop()
 

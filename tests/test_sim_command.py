@@ -94,6 +94,12 @@ def _udp_port_free(port: int) -> bool:
     return True
 
 
+AS_FROM_A_TERMINAL = (
+    "import os, signal, sys; signal.signal(signal.SIGINT, signal.SIG_DFL); "
+    "os.execv(sys.argv[1], sys.argv[1:])"
+)
+
+
 @pytest.mark.parametrize(
     ("stop", "instance"), [(signal.SIGINT, 30), (signal.SIGTERM, 12)], ids=["ctrl-c", "sigterm"]
 )
@@ -101,6 +107,9 @@ def test_an_interrupted_flight_shuts_everything_down_and_reports(
     stop: signal.Signals, instance: int, tmp_path: Path
 ) -> None:
     args = [COMPANION, "sim", "--scenario", "forest", "--json", "--instance", str(instance)]
+    # As from a terminal: SIGINT at its default (a pytest-xdist worker ignores it, and an ignored
+    # signal stays ignored across exec, so Python would install no KeyboardInterrupt for it).
+    args = [sys.executable, "-c", AS_FROM_A_TERMINAL, *args]
     process = subprocess.Popen(
         args, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
     )
