@@ -165,11 +165,11 @@ def free_distance_of(
         if grid.inside((x, y)) and occupancy[y, x]:
             # Inside the margin: a cell's step, unless it is nearer an obstacle it is close to.
             if "points" not in lazy:  # only here, and once per tick: it is a full transform
-                empty = now - grid.point_stamps > grid.config.point_decay_s
+                fresh = grid.points(now)
                 lazy["points"] = (
-                    ndimage.distance_transform_edt(empty) * grid.resolution
-                    if not empty.all()
-                    else np.full(empty.shape, np.inf)
+                    ndimage.distance_transform_edt(~fresh) * grid.resolution
+                    if fresh.any()
+                    else np.full(fresh.shape, np.inf)
                 )
                 lazy["grow"] = grid.growth(tracks)
                 lazy["sweeps"] = grid.sweeps(tracks)
@@ -178,9 +178,9 @@ def free_distance_of(
             if not grid.inside((ax, ay)):
                 return 2.0 * grid.resolution
             margin = grid.radius + grid.config.safety_margin_m
-            sweeps = lazy["sweeps"]
-            here = np.append(clearances(tracks, sweeps, (north, east)), lazy["points"][y, x])
-            there = np.append(clearances(tracks, sweeps, ahead), lazy["points"][ay, ax])
+            to_tracks = clearances(tracks, lazy["sweeps"], np.array([(north, east), ahead]))
+            here = np.append(to_tracks[0], lazy["points"][y, x])
+            there = np.append(to_tracks[1], lazy["points"][ay, ax])
             painted = np.append(lazy["grow"], margin)
             nearer = (there < here) & (there <= painted)  # deeper into some obstacle's margin
             return 0.0 if nearer.any() else 2.0 * grid.resolution
@@ -192,20 +192,19 @@ def free_distance_of(
 
 
 def clearances(
-    tracks: Sequence[TrackEstimate], sweeps: npt.NDArray[np.float64], at: tuple[float, float]
+    tracks: Sequence[TrackEstimate], sweeps: npt.NDArray[np.float64], at: npt.NDArray[np.float64]
 ) -> npt.NDArray[np.float64]:
-    """Signed distance from ``at`` to each track's footprint swept along ``sweeps``
-    (:meth:`RollingGrid.sweeps`, as it is painted): a disc's or an axis-aligned box's, from the
-    nearest point of its sweep [m]."""
-    if not tracks:
-        return np.zeros(0)
-    d = np.asarray(at) - np.array([t.position_m for t in tracks], dtype=np.float64)
+    """Signed distance from each point of ``at`` (P, 2) to each track's footprint swept along
+    ``sweeps`` (:meth:`RollingGrid.sweeps`, as it is painted): a disc's or an axis-aligned
+    box's, from the nearest point of its sweep [m], (P, T)."""
+    d = at[:, None, :] - np.array([t.position_m for t in tracks], dtype=np.float64).reshape(-1, 2)
     length2 = np.maximum((sweeps**2).sum(axis=1), 1e-12)
-    u = np.clip((d * sweeps).sum(axis=1) / length2, 0.0, 1.0)
-    off = d - u[:, None] * sweeps
-    half = np.array([t.size_m for t in tracks], dtype=np.float64) / 2
+    u = np.clip((d * sweeps).sum(axis=2) / length2, 0.0, 1.0)
+    off = d - u[:, :, None] * sweeps
+    half = np.array([t.size_m for t in tracks], dtype=np.float64).reshape(-1, 2) / 2
     q = np.abs(off) - half
-    boxed = np.hypot(*np.maximum(q, 0.0).T) + np.minimum(q.max(axis=1), 0.0)
-    round_ = np.hypot(off[:, 0], off[:, 1]) - half[:, 0]
-    circle = np.array([t.shape == "circle" for t in tracks])
+    out = np.maximum(q, 0.0)
+    boxed = np.hypot(out[..., 0], out[..., 1]) + np.minimum(q.max(axis=2), 0.0)
+    round_ = np.hypot(off[..., 0], off[..., 1]) - half[:, 0]
+    circle = np.array([t.shape == "circle" for t in tracks], dtype=np.bool_)
     return np.asarray(np.where(circle, round_, boxed), dtype=np.float64)

@@ -164,6 +164,10 @@ class RollingGrid:
         """The remembered virtual obstacles still in force."""
         return np.asarray(now - self.virtual_stamps <= self.config.virtual_decay_s)
 
+    def points(self, now: float) -> BoolGrid:
+        """The cells of point evidence still in force (younger than its decay time)."""
+        return np.asarray(now - self.point_stamps <= self.config.point_decay_s)
+
     def forget_virtual(self) -> None:
         self.virtual_stamps[:] = -math.inf
 
@@ -177,8 +181,7 @@ class RollingGrid:
             if layer == "tracks":
                 self._paint_tracks(grid, tracks)
             elif layer == "points":
-                fresh = now - self.point_stamps <= c.point_decay_s
-                grid |= self._inflated(fresh)
+                grid |= self._inflated(self.points(now))
             elif layer == "geofence" and self.geofence is not None:
                 n, e = self.centres()
                 fence = self.geofence
