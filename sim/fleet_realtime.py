@@ -50,19 +50,16 @@ class Truth:
     separations: Separations
     positions: npt.NDArray[np.float64]
     goals: list[tuple[float, float]]
-    radii: list[float]
     collisions: int = 0
     arrived: set[int] = field(default_factory=set)
     lock: threading.Lock = field(default_factory=threading.Lock)
 
     @classmethod
     def of_fleet(cls, members: list[Scenario], names: list[str]) -> Truth:
-        radii = [m.vehicle.radius_m for m in members]
         return cls(
-            Separations(np.array(radii), names),
+            Separations(np.array([m.vehicle.radius_m for m in members]), names),
             np.array([m.vehicle.start for m in members], dtype=np.float64),
             [m.goal.position for m in members],
-            radii,
         )
 
     def of(self, k: int) -> Callable[[TruthRecord], None]:
@@ -78,7 +75,7 @@ class Truth:
         n, e = record.position[0], record.position[1]
         with self.lock:
             self.positions[k] = (n, e)
-            if record.clearance_m < self.radii[k]:
+            if record.clearance_m < self.separations.radii[k]:
                 self.collisions += 1
             if math.dist((n, e), self.goals[k]) < REACHED_M and record.speed_mps < REACHED_MPS:
                 self.arrived.add(k)

@@ -23,12 +23,12 @@ from companion.core.fleet import (
     parse_key,
     state_key,
 )
-from companion.core.mission import Mode
 from companion.core.rolling_grid import GridConfig, RollingGrid
 from companion.core.types import Telemetry
 from sim import fleet, fleet_realtime
 from sim.fleet_scenarios import over_forest
 from sim.scenario import FLEETS, FleetScenario, ScenarioError, load, load_any
+from tests.test_hostile_inputs import flying, navigating
 
 CONFIG = FleetSection(enabled=True)
 
@@ -196,16 +196,11 @@ def test_the_core_publishes_on_its_cell_and_plans_around_a_neighbour() -> None:
 def test_with_no_router_it_holds_or_flies_on_as_configured_and_says_so(
     policy: str, flies_on: bool
 ) -> None:
-    config = {"vehicle": {"id": "c"}, "mission": {"goal": [20.0, 0.0]}}
-    core = Companion(
-        CoreConfig.model_validate(config | {"fleet": {"enabled": True, "when_isolated": policy}})
-    )
-    core.mission = replace(core.mission, mode=Mode.NAVIGATING)
-    core.last_data_stamp = 0.0  # obstacle data fresh at these times
+    core = navigating(vehicle={"id": "c"}, fleet={"enabled": True, "when_isolated": policy})
 
     def speed_after(ticks: range, isolated: bool) -> float:
         for k in ticks:
-            out = core.step(TickInputs(offboard(0.05 * k), fleet_isolated=isolated), 0.05 * k)
+            out = core.step(TickInputs(flying(0.05 * k), fleet_isolated=isolated), 0.05 * k)
         assert out.setpoint is not None
         return float(np.hypot(*out.setpoint.velocity[:2]))
 
@@ -214,13 +209,6 @@ def test_with_no_router_it_holds_or_flies_on_as_configured_and_says_so(
     assert core.status(0.4)["fleet"]["isolated"]
     assert speed_after(range(8, 16), isolated=False) > 0.2  # a router again: on its way
     assert "fleet_isolated" not in core.status(0.8)["reasons"]
-
-
-def offboard(at: float) -> Telemetry:
-    """In the air in OFFBOARD at the origin, its position arrived ``at``."""
-    return Telemetry(
-        np.array([0.0, 0.0, -5.0]), np.zeros(3), 0.0, True, "OFFBOARD", True, True, True, at
-    )
 
 
 def test_a_fleet_config_that_would_not_hear_its_window_is_refused() -> None:

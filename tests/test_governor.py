@@ -13,8 +13,7 @@ from companion.core.governor import GovernorConfig, govern
 from companion.core.pipeline import free_distance_of
 from companion.core.rolling_grid import GridConfig, RollingGrid
 from companion.core.types import Geofence, Setpoint, TrackEstimate
-
-pytestmark = pytest.mark.own_clock
+from tests.test_rolling_grid import track
 
 pytestmark = pytest.mark.own_clock
 
@@ -79,7 +78,7 @@ def test_from_inside_two_merged_margins_a_step_towards_either_obstacle_is_refuse
     clearance, only the step away from both is allowed."""
     grid = RollingGrid(GridConfig(size_m=20.0), 0.4)
     grid.recentre(0.0, 0.0)
-    tracks = [disc(0.0, 0.8), disc(0.0, -0.8)]
+    tracks = [track(0.0, 0.8, size=0.4), track(0.0, -0.8, size=0.4)]
     occupancy = grid.occupancy(tracks, 0.0)
     x, y = grid.to_cell(0.1, 0.1)
     assert occupancy[y, x], "inside both margins"
@@ -94,29 +93,13 @@ def test_from_inside_a_movers_swept_margin_a_step_towards_its_path_is_refused() 
     to where it is now (judged from its disc, 4 m away, the step looked free)."""
     grid = RollingGrid(GridConfig(size_m=20.0, prediction_horizon_s=2.0), 0.4)
     grid.recentre(0.0, 0.0)
-    mover = [disc(0.0, 4.0, velocity=(0.0, -2.0))]  # westward, swept to east = 0
+    mover = [track(0.0, 4.0, (0.0, -2.0), size=0.4)]  # westward, swept to east = 0
     occupancy = grid.occupancy(mover, 0.0)
     x, y = grid.to_cell(0.5, 0.1)
     assert occupancy[y, x], "inside the sweep's margin"
     free = free_distance_of(grid, occupancy, 5.0, mover, 0.0)
     assert free(0.5, 0.1, -1.0, 0.0) == 0.0  # towards its path
     assert free(0.5, 0.1, 1.0, 0.0) > 0.0  # away from it
-
-
-def disc(north: float, east: float, velocity: tuple[float, float] = (0.0, 0.0)) -> TrackEstimate:
-    return TrackEstimate(
-        1,
-        (north, east),
-        velocity,
-        np.zeros((4, 4)),
-        (0.4, 0.4),
-        "circle",
-        True,
-        1.0,
-        5,
-        ("lidar",),
-        0.0,
-    )
 
 
 def test_from_inside_a_walls_margin_a_step_along_it_is_allowed_and_into_it_refused() -> None:

@@ -134,8 +134,8 @@ def free_distance_of(
     grid: RollingGrid,
     occupancy: npt.NDArray[np.bool_],
     reach_m: float,
-    tracks: Sequence[TrackEstimate] = (),
-    now: float = 0.0,
+    tracks: Sequence[TrackEstimate],
+    now: float,
 ) -> FreeDistance:
     """``free(n, e, dn, de)``: metres free ahead, sampling the occupancy every half cell out to
     ``reach_m`` (beyond it nothing can matter this tick).
