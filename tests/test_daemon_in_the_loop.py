@@ -265,6 +265,20 @@ def test_a_lost_position_brakes_and_holds() -> None:
     run(gps(), timeout=120)
 
 
+TELEMETRY_AGE_S = 0.1
+"""How old the position a scene was planned from may be when the scene is made (telemetry's
+period and its way through MAVSDK, with room for a loaded machine)."""
+
+
+async def true_clearances(f: Flying, samples: list[tuple[float, float]]) -> None:
+    """Append the vehicle's true clearance with its time (the simulator's loop clock), 50 times a
+    second: an OBSTACLE_DISTANCE is judged against the truth when it was made, not when heard."""
+    while True:
+        n, e, _ = f.truth.state.position
+        samples.append((f.truth.time, f.world.clearance((float(n), float(e)), 0.0)))
+        await asyncio.sleep(0.02)  # nothing moves in the forest: the vehicle's own motion only
+
+
 def test_the_ground_station_sees_the_companion_and_tunes_it_in_flight() -> None:
     """The companion's heartbeat (component 196), OBSTACLE_DISTANCE (72 sectors from the planning
     window) and STATUSTEXT reach the ground station through the autopilot, as PX4 forwards them;
@@ -281,14 +295,18 @@ def test_the_ground_station_sees_the_companion_and_tunes_it_in_flight() -> None:
                 def heard(match: Callable[[Any], bool], since: int | None = None) -> Awaitable[Any]:
                     return loop.run_in_executor(None, gs.wait, match, 5.0, since)
 
-                errors = []
+                samples: list[tuple[float, float]] = []
+                sampling = asyncio.create_task(true_clearances(f, samples))
+                beyond, errors = [], []
                 for _ in range(10):
                     message = await heard(lambda m: m.get_type() == "OBSTACLE_DISTANCE")
-                    n, e, _ = f.truth.state.position
-                    truth = f.world.clearance((float(n), float(e)), 0.0)  # nothing moves
+                    made = message.time_usec / 1e6 + time.monotonic() - time.time()  # loop clock
+                    then = [c for t, c in samples if made - TELEMETRY_AGE_S <= t <= made]
                     seen = nearest_m(list(message.distances), message.max_distance)
-                    if truth < message.max_distance / 100 - 1.0:
-                        errors.append(seen - truth)
+                    if then and max(then) < message.max_distance / 100 - 1.0:
+                        beyond.append(seen - max(then))  # past the farthest the truth was
+                        errors.append(seen - then[-1])
+                sampling.cancel()
                 beat = await heard(lambda m: m.get_type() == "HEARTBEAT" and from_companion(m))
 
                 def value(name: bytes) -> Callable[[Any], bool]:
@@ -318,7 +336,7 @@ def test_the_ground_station_sees_the_companion_and_tunes_it_in_flight() -> None:
                 texts = [m.text for m in list(gs.heard) if m.get_type() == "STATUSTEXT"]
         cell = 0.25  # the planning window's resolution
         assert len(errors) >= 5
-        assert max(errors) <= cell, errors  # never farther than a cell beyond the truth
+        assert max(beyond) <= cell, beyond  # never farther than a cell beyond the truth then
         assert statistics.median(abs(x) for x in errors) <= cell, errors
         # nearer than the truth by up to the tracks' 2-sigma inflation: conservative
         assert "companion: state takeoff -> navigating: takeoff al" in texts  # 50 chars
