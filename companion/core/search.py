@@ -2,22 +2,28 @@
 
 Expands nodes in order of ``f = g + h`` (Hart, Nilsson & Raphael 1968); with ``h = 0`` it is
 Dijkstra (1959). Ties on ``f`` go to the larger ``g`` (deeper first), then to insertion order,
-so the result is deterministic. Both are optimal with a consistent heuristic.
+so the result is deterministic. Both are optimal with a consistent heuristic. The search runs
+compiled (``compiled.py``); its heap keeps each entry's key and node side by side in one row, so
+a sift touches one cache line per level.
 """
 
 from __future__ import annotations
 
-import heapq
 import math
-from collections.abc import Callable
 
-from companion.core.grid import MOVES, STEP_COSTS, Cell, Grid, move_masks
+import numpy as np
+import numpy.typing as npt
+
+from companion.core.compiled import compiled, inlined
+from companion.core.grid import MOVES, BoolGrid, Cell, Grid
 from companion.core.planning import PlanResult, check_endpoints
 
-Heuristic = Callable[[int, int, int, int], float]
-"""``h(x, y, goal_x, goal_y)`` in cells."""
+SQRT2 = math.sqrt(2.0)
+SQRT2_MINUS_2 = SQRT2 - 2.0
+STEPS = np.array(MOVES)
+"""The moves ``(dx, dy)`` in the order a node's successors are pushed."""
 
-SQRT2_MINUS_2 = math.sqrt(2.0) - 2.0
+FloatArray = npt.NDArray[np.float64]
 
 
 def octile(x: int, y: int, gx: int, gy: int) -> float:
@@ -26,60 +32,117 @@ def octile(x: int, y: int, gx: int, gy: int) -> float:
     return dx + dy + SQRT2_MINUS_2 * min(dx, dy)
 
 
-def zero(x: int, y: int, gx: int, gy: int) -> float:
-    """No heuristic: Dijkstra."""
-    return 0.0
-
-
-def search(grid: Grid, start: Cell, goal: Cell, name: str, heuristic: Heuristic) -> PlanResult:
-    """Shortest 8-connected path without corner cutting, or ``unreachable``."""
+def search(grid: Grid, start: Cell, goal: Cell, name: str, weight: float) -> PlanResult:
+    """Shortest 8-connected path without corner cutting, or ``unreachable``; the heuristic is
+    ``weight`` times :func:`octile` (1: A*, 0: Dijkstra)."""
     check_endpoints(grid, start, goal)
-    width = grid.width
-    masks = move_masks(grid.blocked).ravel().tolist()
-    offsets = [dy * width + dx for dx, dy in MOVES]
-    moves = list(zip(range(8), offsets, STEP_COSTS, strict=True))
-    gx, gy = goal
-    source, target = start[1] * width + start[0], goal[1] * width + goal[0]
-    cost = {source: 0.0}
-    parent = {source: -1}
-    closed = bytearray(grid.cells)
-    heap = [(heuristic(start[0], start[1], gx, gy), 0.0, 0, source)]
-    pushed = expanded = 0
-    while heap:
-        _, neg_g, _, node = heapq.heappop(heap)
-        if closed[node]:
-            continue
-        closed[node] = 1
-        if node == target:
-            break
-        expanded += 1
-        g = -neg_g
-        mask = masks[node]
-        for bit, offset, step in moves:
-            if not mask >> bit & 1:
-                continue
-            nxt = node + offset
-            new = g + step
-            if closed[nxt] or new >= cost.get(nxt, math.inf):
-                continue
-            cost[nxt] = new
-            parent[nxt] = node
-            pushed += 1
-            y, x = divmod(nxt, width)
-            heapq.heappush(heap, (new + heuristic(x, y, gx, gy), -new, pushed, nxt))
-    stats = {"nodes_expanded": expanded, "nodes_pushed": pushed}
-    if not closed[target]:
+    blocked = np.ascontiguousarray(grid.blocked)
+    path, expanded, pushed = _search(blocked, np.array([*start, *goal], dtype=np.int64), weight)
+    stats = {"nodes_expanded": int(expanded), "nodes_pushed": int(pushed)}
+    if path.shape[0] == 0:
         detail = "no path joins start and goal (the search exhausted the reachable cells)"
         return PlanResult(name, False, (start,), "unreachable", detail, stats=stats)
-    path = []
-    node = target
-    while node != -1:
-        y, x = divmod(node, width)
-        path.append((x, y))
-        node = parent[node]
-    return PlanResult(name, True, tuple(reversed(path)), stats=stats)
+    return PlanResult(name, True, tuple((int(x), int(y)) for x, y in path), stats=stats)
 
 
 def astar(grid: Grid, start: Cell, goal: Cell) -> PlanResult:
     """A*: optimal with the octile heuristic, consistent for 8 moves costing 1 and sqrt 2."""
-    return search(grid, start, goal, "astar", octile)
+    return search(grid, start, goal, "astar", 1.0)
+
+
+@inlined
+def _before(heap: FloatArray, i: int, j: int) -> bool:
+    """Entry ``i`` pops before entry ``j``: lower ``f``, then higher ``g``, then pushed first."""
+    for k in range(3):
+        if heap[i, k] != heap[j, k]:
+            return bool(heap[i, k] < heap[j, k])
+    return False
+
+
+@inlined
+def _swap(heap: FloatArray, i: int, j: int) -> None:
+    for k in range(4):
+        heap[i, k], heap[j, k] = heap[j, k], heap[i, k]
+
+
+@compiled("Tuple((int64[:, ::1], int64, int64))(boolean[:, ::1], int64[::1], float64)")
+def _search(
+    blocked: BoolGrid, ends: npt.NDArray[np.int64], weight: float
+) -> tuple[npt.NDArray[np.int64], int, int]:
+    """:func:`search` on ``blocked`` from ``ends[:2]`` to ``ends[2:]``: the path's ``(x, y)``
+    rows (none if unreachable), nodes expanded, nodes pushed. A heap row is ``f, -g, order,
+    node``."""
+    height, width = blocked.shape
+    gx, gy = ends[2], ends[3]
+    cost = np.full(height * width, np.inf)
+    parent = np.full(height * width, -1, dtype=np.int64)
+    closed = np.zeros(height * width, dtype=np.bool_)
+    source, target = ends[1] * width + ends[0], gy * width + gx
+    cost[source] = 0.0
+    heap = np.empty((1024, 4))
+    dx, dy = abs(ends[0] - gx), abs(ends[1] - gy)
+    heap[0, 0] = weight * (dx + dy + SQRT2_MINUS_2 * min(dx, dy))
+    heap[0, 1], heap[0, 2], heap[0, 3] = 0.0, 0.0, source
+    size, pushed, expanded = 1, 0, 0
+    while size > 0:
+        g, node = -heap[0, 1], int(heap[0, 3])
+        size -= 1
+        heap[0] = heap[size]
+        i = 0
+        while 2 * i + 1 < size:  # sift the last entry down from the top
+            m = 2 * i + 1
+            if m + 1 < size and _before(heap, m + 1, m):
+                m += 1
+            if not _before(heap, m, i):
+                break
+            _swap(heap, m, i)
+            i = m
+        if closed[node]:
+            continue
+        closed[node] = True
+        if node == target:
+            break
+        expanded += 1
+        y, x = node // width, node % width
+        for k in range(8):
+            sx, sy = STEPS[k, 0], STEPS[k, 1]
+            nx, ny = x + sx, y + sy
+            if not (0 <= nx < width and 0 <= ny < height) or blocked[ny, nx]:
+                continue
+            step = 1.0
+            if sx != 0 and sy != 0:
+                if blocked[y, nx] or blocked[ny, x]:
+                    continue
+                step = SQRT2
+            near = ny * width + nx
+            new = g + step
+            if closed[near] or new >= cost[near]:
+                continue
+            cost[near] = new
+            parent[near] = node
+            pushed += 1
+            if size == heap.shape[0]:
+                grown = np.empty((2 * size, 4))
+                grown[:size] = heap
+                heap = grown
+            dx, dy = abs(nx - gx), abs(ny - gy)
+            heap[size, 0] = new + weight * (dx + dy + SQRT2_MINUS_2 * min(dx, dy))
+            heap[size, 1], heap[size, 2], heap[size, 3] = -new, pushed, near
+            i = size
+            size += 1
+            while i > 0 and _before(heap, i, (i - 1) // 2):  # sift the new entry up
+                _swap(heap, i, (i - 1) // 2)
+                i = (i - 1) // 2
+    if not closed[target]:
+        return np.empty((0, 2), dtype=np.int64), expanded, pushed
+    steps = 0
+    node = target
+    while node != source:
+        node = parent[node]
+        steps += 1
+    path = np.empty((steps + 1, 2), dtype=np.int64)
+    node = target
+    for i in range(steps, -1, -1):
+        path[i, 0], path[i, 1] = node % width, node // width
+        node = parent[node]
+    return path, expanded, pushed

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from companion.core.grid import Cell, Grid
 from companion.core.planning import PlanResult
-from companion.core.search import search, zero
+from companion.core.search import search
 from companion.study.config import StudyConfig
 
 NAME = "dijkstra"
@@ -12,4 +12,4 @@ NAME = "dijkstra"
 
 def plan(grid: Grid, start: Cell, goal: Cell, config: StudyConfig | None = None) -> PlanResult:
     """Shortest path by Dijkstra (the config has nothing for it)."""
-    return search(grid, start, goal, NAME, zero)
+    return search(grid, start, goal, NAME, 0.0)
