@@ -112,7 +112,7 @@ def test_local_connectivity_test_agrees_with_labelling(pattern: int) -> None:
     blocked[2, 2] = True
     labels = components(blocked)
     expected = len({labels[y, x] for x, y in neighbours}) <= 1 and bool(neighbours)
-    assert descent.keeps_neighbours_connected(occupied, (2, 2)) == expected
+    assert descent.keeps_neighbours_connected(occupied, 2, 2) == expected
 
 
 def test_a_virtual_obstacle_never_cuts_the_vehicle_off_from_the_goal() -> None:
@@ -131,5 +131,5 @@ def test_a_virtual_obstacle_never_cuts_the_vehicle_off_from_the_goal() -> None:
     assert result.reached
     assert result.virtual_obstacles[0] == (5, 1)
     assert result.path[1] == (4, 1)
-    assert result.stats["relabels"] >= 1
+    assert result.stats["pocket_floods"] >= 1
     assert_legal_path(grid, result.path)

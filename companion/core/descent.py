@@ -7,20 +7,29 @@ has fled, which here is simply the next strictly descending step.
 
 Two guarantees the paper leaves implicit:
 - A virtual obstacle never cuts the vehicle off from the goal. A cell whose free neighbours stay
-  connected around it is blocked at once (a local test); otherwise the free space is relabelled and
-  the vehicle may only leave towards the goal's side.
+  connected around it is blocked at once (a local test); otherwise floods from its neighbours and
+  from the goal (``grid.joined``) find which side still leads there, and the vehicle leaves that
+  way.
 - It terminates. Between escapes every move strictly lowers ``P``; each escape removes a free cell.
   So with budgets as large as the free space, the goal is always reached when it is reachable.
+
+The descent runs compiled (``compiled.py``): a step reads nine cells, which Python did in
+microseconds and machine code does in nanoseconds.
 """
 
 from __future__ import annotations
 
+import numpy as np
+import numpy.typing as npt
 from pydantic import Field
 
-from companion.core.grid import BoolGrid, Cell, Grid, components
+from companion.core.compiled import compiled
+from companion.core.grid import MOVES, BoolGrid, Cell, Grid, connected, joined_to_last
 from companion.core.planning import PlanResult, check_endpoints
-from companion.core.potential import FieldConfig, PotentialField
+from companion.core.potential import FieldConfig, PotentialField, raise_field
 from companion.core.section import Section
+
+Int64Array = npt.NDArray[np.int64]
 
 
 class DescentConfig(Section):
@@ -41,37 +50,54 @@ class PlannerConfig(Section):
 
 NAME = "apf"
 
-_RING: tuple[tuple[int, int], ...] = (
-    (-1, -1),
-    (0, -1),
-    (1, -1),
-    (1, 0),
-    (1, 1),
-    (0, 1),
-    (-1, 1),
-    (-1, 0),
-)
-"""The 8 neighbours in cyclic order: consecutive entries are 4-adjacent."""
+RING = np.array([(-1, -1), (0, -1), (1, -1), (1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0)])
+"""The 8 neighbours ``(dx, dy)`` in cyclic order: consecutive entries are 4-adjacent."""
+STEPS = np.array(MOVES)
+"""The moves ``(dx, dy)`` in the order the descent tries them (ties go to the first)."""
+
+REACHED, OUT_OF_STEPS, OUT_OF_VIRTUAL = 0, 1, 2
+"""How the compiled descent ended."""
 
 
-def keeps_neighbours_connected(occupied: BoolGrid, cell: Cell) -> bool:
-    """True if ``cell``'s free neighbours stay connected to each other without ``cell``.
+@compiled("boolean(boolean[:, ::1], int64, int64)")
+def keeps_neighbours_connected(occupied: BoolGrid, x: int, y: int) -> bool:
+    """True if cell ``(x, y)``'s free neighbours stay connected to each other without it.
 
-    Then blocking ``cell`` disconnects nothing anywhere (every path through it can go round).
-    A corner neighbour that touches ``cell`` only diagonally across two blocked cells is not a
+    Then blocking the cell disconnects nothing anywhere (every path through it can go round).
+    A corner neighbour that touches the cell only diagonally across two blocked cells is not a
     neighbour at all (no corner cutting) and is ignored.
     """
-    x, y = cell
     height, width = occupied.shape
-    free = [
-        0 <= x + dx < width and 0 <= y + dy < height and not occupied[y + dy, x + dx]
-        for dx, dy in _RING
-    ]
+    free = np.zeros(8, dtype=np.bool_)
+    for i in range(8):
+        nx, ny = x + RING[i, 0], y + RING[i, 1]
+        free[i] = 0 <= nx < width and 0 <= ny < height and not occupied[ny, nx]
     for i in range(0, 8, 2):  # corners sit at even indices
-        if not free[i - 1] and not free[i + 1]:
+        if not free[i - 1] and not free[(i + 1) % 8]:
             free[i] = False
-    runs = sum(1 for i in range(8) if free[i] and not free[i - 1])
-    return runs == 1 or (runs == 0 and all(free))
+    runs = 0
+    for i in range(8):
+        if free[i] and not free[i - 1]:
+            runs += 1
+    return runs == 1 or (runs == 0 and bool(free.all()))
+
+
+@compiled("int64(float64[:, ::1], int64[:, ::1], int64)")
+def _lowest(potential: npt.NDArray[np.float64], options: Int64Array, n: int) -> int:
+    """The first of the ``n`` options with the lowest potential."""
+    best = 0
+    for i in range(1, n):
+        if potential[options[i, 1], options[i, 0]] < potential[options[best, 1], options[best, 0]]:
+            best = i
+    return best
+
+
+@compiled("int64[:, ::1](int64[:, ::1])")
+def _grown(rows: Int64Array) -> Int64Array:
+    """``rows`` in an array of twice the length."""
+    out = np.empty((2 * rows.shape[0], rows.shape[1]), dtype=np.int64)
+    out[: rows.shape[0]] = rows
+    return out
 
 
 def plan(
@@ -84,8 +110,7 @@ def plan(
     config = config or PlannerConfig()
     descent = config.descent
     check_endpoints(grid, start, goal)
-    labels = components(grid.blocked)
-    if labels[start[1], start[0]] != labels[goal[1], goal[0]]:
+    if not connected(grid.blocked, start, goal):
         return PlanResult(
             NAME,
             False,
@@ -93,58 +118,117 @@ def plan(
             "unreachable",
             "no path joins start and goal (checked before descending)",
         )
-
-    occupied = grid.blocked.copy()
+    occupied = np.ascontiguousarray(grid.blocked).copy()
     field = PotentialField.build(occupied, goal, config.field)
-    potential = field.total
-    path = [start]
-    visited = {start}
-    virtual: list[Cell] = []
-    updated = relabels = 0
-    cell = start
-    while cell != goal:
-        if len(path) > descent.max_steps:
-            return _failed(path, virtual, field, f"{descent.max_steps} steps taken", updated)
-        options = [n for n, _ in grid.neighbours(cell, occupied)]
-        best = min(options, key=lambda n: potential[n[1], n[0]])
-        if potential[best[1], best[0]] >= potential[cell[1], cell[0]] or best in visited:
-            if len(virtual) >= descent.max_virtual_obstacles:
-                return _failed(
-                    path, virtual, field, f"{len(virtual)} virtual obstacles placed", updated
-                )
-            if not keeps_neighbours_connected(occupied, cell):
-                relabels += 1
-                occupied[cell[1], cell[0]] = True
-                cut = components(occupied)
-                goal_side = cut[goal[1], goal[0]]
-                options = [n for n in options if cut[n[1], n[0]] == goal_side]
-            occupied[cell[1], cell[0]] = True
-            virtual.append(cell)
-            updated += field.add_obstacle(cell)
-            best = min(options, key=lambda n: potential[n[1], n[0]])
-        cell = best
-        path.append(cell)
-        visited.add(cell)
-    return PlanResult(
-        NAME,
-        True,
-        tuple(path),
-        virtual_obstacles=tuple(virtual),
-        stats={"field_updates": updated, "relabels": relabels},
-        field=potential,
+    c = config.field
+    path, virtual, ended, updated, floods = _descend(
+        occupied,
+        field.distance,
+        field.total,
+        np.array([*start, *goal], dtype=np.int64),
+        np.array([descent.max_steps, descent.max_virtual_obstacles], dtype=np.int64),
+        c.p_max,
+        c.attraction_gain,
     )
-
-
-def _failed(
-    path: list[Cell], virtual: list[Cell], field: PotentialField, why: str, updated: int
-) -> PlanResult:
+    cells = tuple((int(x), int(y)) for x, y in path)
+    placed = tuple((int(x), int(y)) for x, y in virtual)
+    if ended == REACHED:
+        stats = {"field_updates": int(updated), "pocket_floods": int(floods)}
+        return PlanResult(
+            NAME, True, cells, virtual_obstacles=placed, stats=stats, field=field.total
+        )
+    why = (
+        f"{descent.max_steps} steps taken"
+        if ended == OUT_OF_STEPS
+        else f"{len(placed)} virtual obstacles placed"
+    )
     return PlanResult(
         NAME,
         False,
-        tuple(path),
+        cells,
         "budget_exhausted",
         f"descent budget exhausted: {why} (raise [descent] limits in the config)",
-        tuple(virtual),
-        {"field_updates": updated},
+        placed,
+        {"field_updates": int(updated)},
         field.total,
     )
+
+
+@compiled(
+    "Tuple((int64[:, ::1], int64[:, ::1], int64, int64, int64))"
+    "(boolean[:, ::1], float32[:, ::1], float64[:, ::1], int64[::1], int64[::1], float64, float64)"
+)
+def _descend(
+    occupied: BoolGrid,
+    distance: npt.NDArray[np.float32],
+    potential: npt.NDArray[np.float64],
+    ends: Int64Array,
+    budgets: Int64Array,
+    p_max: float,
+    gain: float,
+) -> tuple[Int64Array, Int64Array, int, int, int]:
+    """The paper's descent on ``potential`` (raised in place by each virtual obstacle).
+
+    ``ends`` is start then goal ``(x, y, x, y)``, ``budgets`` steps then virtual obstacles.
+    Returns the path, the virtual obstacles, how it ended, the field's updated cells and how many
+    escapes needed floods to find the goal's side.
+    """
+    height, width = occupied.shape
+    x, y, goal_x, goal_y = ends[0], ends[1], ends[2], ends[3]
+    max_steps, max_virtual = budgets[0], budgets[1]
+    visited = np.zeros((height, width), dtype=np.bool_)
+    path = np.empty((1024, 2), dtype=np.int64)
+    virtual = np.empty((64, 2), dtype=np.int64)
+    options = np.empty((8, 2), dtype=np.int64)
+    cells = np.empty((9, 2), dtype=np.int64)  # a flood's seeds, then the goal
+    steps, placed, updated, floods = 0, 0, 0, 0
+    path[0, 0], path[0, 1] = x, y
+    visited[y, x] = True
+    ended = REACHED
+    while x != goal_x or y != goal_y:
+        if steps >= max_steps:
+            ended = OUT_OF_STEPS
+            break
+        n = 0  # the legal moves, in STEPS' order
+        for k in range(8):
+            dx, dy = STEPS[k, 0], STEPS[k, 1]
+            nx, ny = x + dx, y + dy
+            if not (0 <= nx < width and 0 <= ny < height) or occupied[ny, nx]:
+                continue
+            if dx != 0 and dy != 0 and (occupied[y, nx] or occupied[ny, x]):
+                continue
+            options[n, 0], options[n, 1] = nx, ny
+            n += 1
+        best = _lowest(potential, options, n)
+        bx, by = options[best, 0], options[best, 1]
+        if potential[by, bx] >= potential[y, x] or visited[by, bx]:
+            if placed >= max_virtual:
+                ended = OUT_OF_VIRTUAL
+                break
+            if not keeps_neighbours_connected(occupied, x, y):
+                floods += 1
+                occupied[y, x] = True
+                cells[:n] = options[:n]
+                cells[n, 0], cells[n, 1] = goal_x, goal_y
+                goal_side = joined_to_last(occupied, cells[: n + 1], True)  # the cell was joined
+                kept = 0
+                for i in range(n):
+                    if goal_side[i]:
+                        options[kept] = options[i]
+                        kept += 1
+                n = kept
+            occupied[y, x] = True
+            if placed == virtual.shape[0]:
+                virtual = _grown(virtual)
+            virtual[placed, 0], virtual[placed, 1] = x, y
+            placed += 1
+            updated += raise_field(distance, potential, x, y, goal_x, goal_y, p_max, gain)
+            best = _lowest(potential, options, n)
+            bx, by = options[best, 0], options[best, 1]
+        x, y = bx, by
+        steps += 1
+        if steps == path.shape[0]:
+            path = _grown(path)
+        path[steps, 0], path[steps, 1] = x, y
+        visited[y, x] = True
+    return path[: steps + 1].copy(), virtual[:placed].copy(), ended, updated, floods

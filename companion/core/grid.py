@@ -18,6 +18,8 @@ import numpy as np
 import numpy.typing as npt
 from scipy import ndimage
 
+from companion.core.compiled import compiled, inlined
+
 Cell = tuple[int, int]
 BoolGrid = npt.NDArray[np.bool_]
 
@@ -129,6 +131,130 @@ def components(blocked: BoolGrid) -> npt.NDArray[np.int32]:
 
 def connected(blocked: BoolGrid, a: Cell, b: Cell) -> bool:
     """True if free cells ``a`` and ``b`` are joined by a legal path."""
-    labels = components(blocked)
-    la = labels[a[1], a[0]]
-    return bool(la != 0 and la == labels[b[1], b[0]])
+    return joined(blocked, [a], b)[0]
+
+
+def joined(blocked: BoolGrid, seeds: Sequence[Cell], goal: Cell, known: bool = False) -> list[bool]:
+    """Which of the free ``seeds`` (at most 15) are joined to the free ``goal`` by a legal path.
+
+    Floods from the seeds (and, unless ``known``, from the goal) take turns, one cell each;
+    floods that meet are one region, a region whose floods run dry is closed. They stop once the
+    goal's region is found and every other region is closed; with ``known`` (the goal is joined
+    to some seed: the descent's invariant) also once a single region is left open, which must
+    then hold the goal. The work is about the size of the smaller regions, not of the grid: a
+    pocket beside a wall costs its own cells, and no labels are made.
+    """
+    if not 0 < len(seeds) < 16:
+        raise ValueError(f"{len(seeds)} seeds: joined() floods 1 to 15 at once")
+    cells = np.array([*seeds, goal], dtype=np.int64)
+    return [bool(j) for j in joined_to_last(np.ascontiguousarray(blocked), cells, known)]
+
+
+@inlined
+def _region(root: npt.NDArray[np.int64], f: int) -> int:
+    """The region flood ``f`` belongs to (union-find's root)."""
+    while root[f] != f:
+        f = root[f]
+    return f
+
+
+@inlined
+def _open(
+    root: npt.NDArray[np.int64],
+    head: npt.NDArray[np.int64],
+    tail: npt.NDArray[np.int64],
+    region: int,
+) -> bool:
+    """Some flood of ``region`` has cells left to visit."""
+    for f in range(root.shape[0]):  # noqa: SIM110 (numba compiles the loop, not a generator)
+        if _region(root, f) == region and head[f] < tail[f]:
+            return True
+    return False
+
+
+@inlined
+def _goal_region(
+    root: npt.NDArray[np.int64],
+    head: npt.NDArray[np.int64],
+    tail: npt.NDArray[np.int64],
+    reached: int,
+    known: bool,
+) -> int:
+    """The goal's region if the floods say it yet, else -1. ``reached`` is the flood that
+    marked the goal's cell (-1: none). The answer is settled when every other seed region is
+    closed, or the goal's is; with ``known``, also when one seed region alone is open."""
+    seeds = root.shape[0] - 1
+    if reached >= 0:
+        goal = _region(root, reached)
+        if not _open(root, head, tail, goal):
+            return goal
+        for s in range(seeds):
+            r = _region(root, s)
+            if r != goal and _open(root, head, tail, r):
+                return -1
+        return goal
+    if not known:
+        return -1
+    alone = -1
+    for s in range(seeds):
+        r = _region(root, s)
+        if _open(root, head, tail, r):
+            if alone >= 0 and r != alone:
+                return -1
+            alone = r
+    return alone
+
+
+@compiled("boolean[:](boolean[:, ::1], int64[:, ::1], boolean)")
+def joined_to_last(
+    blocked: BoolGrid, cells: npt.NDArray[np.int64], known: bool
+) -> npt.NDArray[np.bool_]:
+    """:func:`joined` for compiled callers: which of ``cells[:-1]`` are joined to ``cells[-1]``
+    (``(x, y)`` rows)."""
+    height, width = blocked.shape
+    floods = cells.shape[0]
+    seeds = floods - 1
+    goal_at = cells[seeds, 1] * width + cells[seeds, 0]
+    mark = np.zeros(height * width, dtype=np.int8)  # 1 + the flood that reached the cell first
+    queue = np.empty((floods, height * width), dtype=np.int32)
+    head = np.zeros(floods, dtype=np.int64)
+    tail = np.zeros(floods, dtype=np.int64)
+    root = np.arange(floods)  # union-find: floods that met are one region
+    for f in range(floods if not known else seeds):
+        at = cells[f, 1] * width + cells[f, 0]
+        if mark[at]:
+            root[_region(root, f)] = _region(root, mark[at] - 1)
+            continue
+        mark[at] = f + 1
+        queue[f, 0] = at
+        tail[f] = 1
+    goal = _goal_region(root, head, tail, mark[goal_at] - 1, known)
+    flooding = True
+    while goal < 0 and flooding:
+        flooding = changed = False  # only a flood run dry, two met or the goal reached can settle
+        for f in range(floods):
+            if head[f] == tail[f]:
+                continue
+            flooding = True
+            at = queue[f, head[f]]
+            head[f] += 1
+            y, x = at // width, at % width
+            for nx, ny in ((x + 1, y), (x - 1, y), (x, y + 1), (x, y - 1)):
+                if not (0 <= nx < width and 0 <= ny < height) or blocked[ny, nx]:
+                    continue
+                near = ny * width + nx
+                if mark[near] == 0:
+                    mark[near] = f + 1
+                    queue[f, tail[f]] = near
+                    tail[f] += 1
+                    changed |= near == goal_at
+                elif _region(root, mark[near] - 1) != _region(root, f):
+                    root[_region(root, mark[near] - 1)] = _region(root, f)
+                    changed = True
+            changed |= head[f] == tail[f]
+        if changed:
+            goal = _goal_region(root, head, tail, mark[goal_at] - 1, known)
+    out = np.empty(seeds, dtype=np.bool_)
+    for s in range(seeds):
+        out[s] = _region(root, s) == goal
+    return out

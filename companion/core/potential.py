@@ -22,9 +22,9 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 from pydantic import Field
-from scipy import ndimage
 
-from companion.core.grid import FOUR_CONNECTED, BoolGrid, Cell
+from companion.core.compiled import compiled
+from companion.core.grid import BoolGrid, Cell
 from companion.core.polygon import ConvexPolygon
 from companion.core.section import Section
 
@@ -122,10 +122,90 @@ def obstacle_distance(occupied: BoolGrid) -> npt.NDArray[np.float32]:
 
     float32 holds these whole numbers exactly (below 2**24) and infinity, at half the memory.
     """
-    if not occupied.any():
-        return np.full(occupied.shape, np.inf, dtype=np.float32)
-    d = ndimage.distance_transform_cdt(~occupied, metric=FOUR_CONNECTED)  # taxicab
-    return d.astype(np.float32)
+    return _taxicab(np.ascontiguousarray(occupied))
+
+
+@compiled("float32[:, ::1](boolean[:, ::1])")
+def _taxicab(occupied: BoolGrid) -> npt.NDArray[np.float32]:
+    """The taxicab distance transform as two 1-D ones (the L1 metric separates): the distance
+    along each column (a pass down and one up, row by row so a pass runs over whole rows at
+    once), then ``min over x' of column distance + |x - x'|`` along each row, the same two
+    passes on the transpose."""
+    height, width = occupied.shape
+    far = np.int32(height + width)  # beyond any distance on the grid: no obstacle
+    column = np.empty((height, width), dtype=np.int32)
+    for x in range(width):
+        column[0, x] = 0 if occupied[0, x] else far
+    for y in range(1, height):
+        for x in range(width):
+            column[y, x] = 0 if occupied[y, x] else min(column[y - 1, x] + 1, far)
+    for y in range(height - 2, -1, -1):
+        for x in range(width):
+            column[y, x] = min(column[y, x], column[y + 1, x] + 1)
+    d = np.ascontiguousarray(column.T)
+    for x in range(1, width):
+        for y in range(height):
+            d[x, y] = min(d[x, y], d[x - 1, y] + 1)
+    for x in range(width - 2, -1, -1):
+        for y in range(height):
+            d[x, y] = min(d[x, y], d[x + 1, y] + 1)
+    out = np.empty((height, width), dtype=np.float32)
+    for y in range(height):
+        for x in range(width):
+            out[y, x] = np.inf if d[x, y] >= far else d[x, y]
+    return out
+
+
+@compiled("float64[:, ::1](float32[:, ::1], int64, int64, float64, float64)")
+def _potential(
+    distance: npt.NDArray[np.float32], goal_x: int, goal_y: int, p_max: float, gain: float
+) -> FloatArray:
+    """``P = p_max / (1 + 2 d) + C |p - p_goal|`` at every cell, in one pass."""
+    height, width = distance.shape
+    total = np.empty((height, width))
+    for y in range(height):
+        dy2 = float(y - goal_y) ** 2
+        for x in range(width):
+            dx = float(x - goal_x)
+            total[y, x] = p_max / (2.0 * distance[y, x] + 1.0) + gain * math.sqrt(dy2 + dx * dx)
+    return total
+
+
+@compiled("int64(float32[:, ::1], float64[:, ::1], int64, int64, int64, int64, float64, float64)")
+def raise_field(
+    distance: npt.NDArray[np.float32],
+    total: FloatArray,
+    x: int,
+    y: int,
+    goal_x: int,
+    goal_y: int,
+    p_max: float,
+    gain: float,
+) -> int:
+    """:meth:`PotentialField.add_obstacle`'s update: a flood from the new obstacle over the cells
+    whose distance it lowers. A lowered cell has a neighbour one step nearer the obstacle that is
+    lowered too (``d[w'] >= d[w] - 1 > |w - v| - 1 = |w' - v|``), so the flood finds them all
+    and touches nothing else."""
+    height, width = distance.shape
+    queue = np.empty(height * width, dtype=np.int64)
+    distance[y, x] = 0.0
+    total[y, x] = p_max + gain * math.sqrt((y - goal_y) ** 2 + (x - goal_x) ** 2)
+    queue[0] = y * width + x
+    head, tail = 0, 1
+    while head < tail:
+        cy, cx = queue[head] // width, queue[head] % width
+        head += 1
+        for nx, ny in ((cx + 1, cy), (cx - 1, cy), (cx, cy + 1), (cx, cy - 1)):
+            if not (0 <= nx < width and 0 <= ny < height):
+                continue
+            l1 = abs(nx - x) + abs(ny - y)
+            if l1 < distance[ny, nx]:
+                distance[ny, nx] = l1
+                dy, dx = float(ny - goal_y), float(nx - goal_x)
+                total[ny, nx] = p_max / (2.0 * l1 + 1.0) + gain * math.sqrt(dy * dy + dx * dx)
+                queue[tail] = ny * width + nx
+                tail += 1
+    return tail
 
 
 @dataclass(eq=False)
@@ -140,12 +220,10 @@ class PotentialField:
 
     @classmethod
     def build(cls, occupied: BoolGrid, goal: Cell, config: FieldConfig) -> PotentialField:
-        """One distance transform; the arrays are computed in place (fresh pages are costly)."""
+        """One distance transform, then ``P`` from it in one pass."""
         distance = obstacle_distance(occupied)
-        total = np.multiply(distance, 2.0, dtype=np.float64)
-        total += 1.0
-        np.divide(config.p_max, total, out=total)  # p_max / (1 + 2 d)
-        total += attraction(occupied.shape, goal, config.attraction_gain)
+        c = config
+        total = _potential(distance, goal[0], goal[1], c.p_max, c.attraction_gain)
         return cls(config, goal, distance, total)
 
     @property
@@ -154,25 +232,9 @@ class PotentialField:
         return repulsion(2.0 * self.distance, self.config.p_max)
 
     def add_obstacle(self, cell: Cell) -> int:
-        """Occupy ``cell`` (a virtual obstacle) and raise the field where its repulsion is higher.
-
-        Only cells nearer to ``cell`` than to every other obstacle change. They lie within the
-        current largest distance of ``cell`` (a changed cell has ``|w - v|_1 < d[w] <= max d``),
-        so the update touches that window only. Returns how many cells changed.
-        """
-        x, y = cell
-        height, width = self.distance.shape
-        reach = self.distance.max()
-        r = width + height if math.isinf(reach) else int(reach)
-        x0, x1 = max(x - r, 0), min(x + r + 1, width)
-        y0, y1 = max(y - r, 0), min(y + r + 1, height)
-        dx = np.abs(np.arange(x0, x1, dtype=np.float64) - x)
-        dy = np.abs(np.arange(y0, y1, dtype=np.float64) - y)
-        l1 = dy[:, None] + dx[None, :]
-        window = self.distance[y0:y1, x0:x1]
-        closer = l1 < window
-        window[closer] = l1[closer]
-        p = repulsion(2.0 * l1[closer], self.config.p_max)
-        pull = attraction((y1 - y0, x1 - x0), self.goal, self.config.attraction_gain, (x0, y0))
-        self.total[y0:y1, x0:x1][closer] = p + pull[closer]
-        return int(np.count_nonzero(closer))
+        """Occupy ``cell`` (a virtual obstacle) and raise the field where its repulsion is higher;
+        only cells nearer to ``cell`` than to every other obstacle change. Returns how many."""
+        c = self.config
+        return int(
+            raise_field(self.distance, self.total, *cell, *self.goal, c.p_max, c.attraction_gain)
+        )
