@@ -147,7 +147,7 @@ def tracks_near(draw: st.DrawFn) -> list[TrackEstimate]:
                 (draw(coordinate), draw(coordinate)),
                 (draw(speed), draw(speed)),
                 cov,
-                (size[0], size[0]) if shape == "circle" else size,
+                size,  # a circle's radius is half its first size, whatever its second says
                 shape,
                 True,
                 1.0,

@@ -37,6 +37,7 @@ from pydantic import Field
 from scipy import ndimage
 
 from companion.core import descent
+from companion.core.compiled import compiled
 from companion.core.descent import PlannerConfig
 from companion.core.grid import Cell, Grid, components
 from companion.core.planning import PlanResult
@@ -354,10 +355,7 @@ def nearest_free(occupancy: BoolGrid, cell: Cell) -> Cell:
 def line_free(occupancy: BoolGrid, a: Cell, b: Cell) -> bool:
     """True if every cell the segment from ``a`` to ``b`` passes (sampled at 1/3 cell) is free."""
     steps = max(abs(b[0] - a[0]), abs(b[1] - a[1])) * 3 + 1
-    t = np.linspace(0.0, 1.0, steps)
-    xs = np.rint(a[0] + t * (b[0] - a[0])).astype(np.int64)
-    ys = np.rint(a[1] + t * (b[1] - a[1])).astype(np.int64)
-    return not bool(occupancy[ys, xs].any())
+    return _sampled_free(np.ascontiguousarray(occupancy), *a, *b, steps, True)
 
 
 def visible_carrot(
@@ -382,12 +380,27 @@ def segment_free(occupancy: BoolGrid, a: tuple[float, float], b: tuple[float, fl
     """True if every cell the segment between two points (window cells, fractional) passes,
     sampled every third of a cell, is free."""
     steps = math.ceil(max(abs(b[0] - a[0]), abs(b[1] - a[1])) * 3) + 1
-    t = np.linspace(0.0, 1.0, steps)
-    xs = np.floor(a[0] + t * (b[0] - a[0])).astype(np.int64)
-    ys = np.floor(a[1] + t * (b[1] - a[1])).astype(np.int64)
-    h, w = occupancy.shape
-    inside = (xs >= 0) & (xs < w) & (ys >= 0) & (ys < h)
-    return bool(inside.all()) and not bool(occupancy[ys, xs].any())
+    return _sampled_free(np.ascontiguousarray(occupancy), *a, *b, steps, False)
+
+
+@compiled("boolean(boolean[:, ::1], float64, float64, float64, float64, int64, boolean)")
+def _sampled_free(
+    occupancy: BoolGrid, ax: float, ay: float, bx: float, by: float, steps: int, centred: bool
+) -> bool:
+    """The ``steps`` points evenly from ``a`` to ``b`` (``numpy.linspace``'s) all on free cells
+    of the window: cell centres at whole coordinates (``centred``: rounded), or cell corners
+    (floored)."""
+    height, width = occupancy.shape
+    step = 1.0 / (steps - 1) if steps > 1 else 0.0
+    for i in range(steps):
+        t = 1.0 if 0 < i == steps - 1 else i * step
+        x, y = ax + t * (bx - ax), ay + t * (by - ay)
+        cx, cy = (
+            (int(np.rint(x)), int(np.rint(y))) if centred else (int(np.floor(x)), int(np.floor(y)))
+        )
+        if not (0 <= cx < width and 0 <= cy < height) or occupancy[cy, cx]:
+            return False
+    return True
 
 
 def toward(start: Cell, target: Cell, cells: float) -> Cell:

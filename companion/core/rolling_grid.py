@@ -24,6 +24,7 @@ import numpy as np
 import numpy.typing as npt
 from pydantic import Field, model_validator
 
+from companion.core.compiled import compiled
 from companion.core.section import Section
 from companion.core.types import Evidence, Geofence, TrackEstimate
 
@@ -92,11 +93,14 @@ class RollingGrid:
         self.virtual_stamps: StampGrid = np.full(shape, -math.inf)
         inflate = (vehicle_radius_m + config.safety_margin_m) / config.resolution_m
         r = math.ceil(inflate)
-        self._disc_rows = [
-            (dy, math.isqrt(math.floor(inflate**2 - dy * dy)))
-            for dy in range(-r, r + 1)
-            if dy * dy <= inflate**2
-        ]
+        self._disc_rows = np.array(
+            [
+                (dy, math.isqrt(math.floor(inflate**2 - dy * dy)))
+                for dy in range(-r, r + 1)
+                if dy * dy <= inflate**2
+            ],
+            dtype=np.int64,
+        )
         """The inflation disc ``x^2 + y^2 <= inflate^2`` as rows: offset and half-width."""
 
     # -- frames -------------------------------------------------------------------------------
@@ -193,44 +197,20 @@ class RollingGrid:
 
     def _paint_tracks(self, grid: BoolGrid, tracks: Sequence[TrackEstimate]) -> None:
         """Every track's footprint, swept from now to the horizon when it moves, grown by the
-        radius, the margin and ``k`` sigma (its covariance's largest eigenvalue). One numpy pass
-        per size class (boxes padded to the next power of two), not one per track."""
+        radius, the margin and ``k`` sigma (its covariance's largest eigenvalue)."""
         if not tracks:
             return
-        r = self.resolution
         grow = self.growth(tracks)
-        size = np.array([t.size_m for t in tracks], dtype=np.float64)
-        half_n, half_e = size[:, 0] / 2 + grow, size[:, 1] / 2 + grow
-        pn, pe = np.array([t.position_m for t in tracks], dtype=np.float64).T
-        dn, de = self.sweeps(tracks).T
-        y0 = np.floor((np.minimum(pn, pn + dn) - half_n) / r).astype(np.int64) - self.origin[1]
-        y1 = np.floor((np.maximum(pn, pn + dn) + half_n) / r).astype(np.int64) - self.origin[1]
-        x0 = np.floor((np.minimum(pe, pe + de) - half_e) / r).astype(np.int64) - self.origin[0]
-        x1 = np.floor((np.maximum(pe, pe + de) + half_e) / r).astype(np.int64) - self.origin[0]
-        seen = (y1 >= 0) & (y0 < self.cells) & (x1 >= 0) & (x0 < self.cells)
-        side = np.minimum(np.maximum(y1 - y0, x1 - x0) + 1, self.cells)
-        size_class = np.ceil(np.log2(np.maximum(side, 8))).astype(np.int64)
-        circle = np.array([t.shape == "circle" for t in tracks])
-        for k in np.unique(size_class[seen]):
-            i = np.nonzero(seen & (size_class == k))[0]
-            span = np.arange(min(2**k, self.cells))  # a box wider than the window: its cells
-            ys = np.clip(y0[i, None], 0, None) + span  # (T, S): rows of each track's box
-            xs = np.clip(x0[i, None], 0, None) + span
-            n = ((self.origin[1] + ys + 0.5) * r - pn[i, None])[:, :, None]
-            e = ((self.origin[0] + xs + 0.5) * r - pe[i, None])[:, None, :]
-            tn, te = dn[i, None, None], de[i, None, None]
-            length2 = tn * tn + te * te
-            t = np.clip((n * tn + e * te) / np.where(length2 > 0, length2, 1.0), 0.0, 1.0)
-            on, oe = n - t * tn, e - t * te  # offset from the nearest point of the sweep
-            hn, he, g = half_n[i, None, None], half_e[i, None, None], grow[i, None, None]
-            round_ = on**2 + oe**2 <= hn**2
-            qn = np.maximum(np.abs(on) - (hn - g), 0.0)
-            qe = np.maximum(np.abs(oe) - (he - g), 0.0)
-            boxed = qn**2 + qe**2 <= g**2 + 1e-12  # a box grown by ``grow``, corners rounded
-            inside = np.where(circle[i, None, None], round_, boxed)
-            inside &= (ys < self.cells)[:, :, None] & (xs < self.cells)[:, None, :]
-            tt, yy, xx = np.nonzero(inside)
-            grid[ys[tt, yy], xs[tt, xx]] = True
+        size = np.array([t.size_m for t in tracks], dtype=np.float64).reshape(-1, 2)
+        shapes = np.empty((len(tracks), 8), dtype=np.float64)
+        shapes[:, 0:2] = np.array([t.position_m for t in tracks], dtype=np.float64)
+        shapes[:, 2:4] = self.sweeps(tracks)
+        shapes[:, 4] = size[:, 0] / 2 + grow
+        shapes[:, 5] = size[:, 1] / 2 + grow
+        shapes[:, 6] = grow
+        shapes[:, 7] = [t.shape == "circle" for t in tracks]
+        origin = np.array(self.origin, dtype=np.int64)
+        _paint(grid, shapes, origin, self.resolution)
 
     def growth(self, tracks: Sequence[TrackEstimate]) -> npt.NDArray[np.float64]:
         """How far beyond its footprint each track is painted: the radius, the margin and
@@ -254,24 +234,60 @@ class RollingGrid:
         return sweep
 
     def _inflated(self, cells: BoolGrid) -> BoolGrid:
-        """``cells`` dilated by the disc of radius + margin: the disc's rows are runs of cells,
-        so it is the union over its rows of a run-length dilation along x (prefix sums) shifted
-        by the row's offset; four times faster than ``ndimage.binary_dilation`` at 160^2."""
-        size = self.cells
-        sums = np.zeros((size, size + 1), dtype=np.int32)
-        np.cumsum(cells, axis=1, out=sums[:, 1:])
-        x = np.arange(size)
-        out = np.zeros_like(cells)
-        runs: dict[int, BoolGrid] = {}
-        for dy, w in self._disc_rows:
-            if w not in runs:
-                lo, hi = np.clip(x - w, 0, size), np.clip(x + w + 1, 0, size)
-                runs[w] = sums[:, hi] - sums[:, lo] > 0
-            if dy >= 0:
-                out[dy:] |= runs[w][: size - dy]
-            else:
-                out[:dy] |= runs[w][-dy:]
-        return out
+        """``cells`` dilated by the disc of radius + margin."""
+        return _dilated(np.ascontiguousarray(cells), self._disc_rows)
+
+
+@compiled("boolean[:, ::1](boolean[:, ::1], int64[:, ::1])")
+def _dilated(cells: BoolGrid, rows: npt.NDArray[np.int64]) -> BoolGrid:
+    """Every set cell stamps the disc, given as ``rows`` of offset and half-width: the work is
+    the set cells' discs, not the window (point evidence covers a few hundred cells of 25 600)."""
+    height, width = cells.shape
+    out = np.zeros((height, width), dtype=np.bool_)
+    for y in range(height):
+        for x in range(width):
+            if not cells[y, x]:
+                continue
+            for k in range(rows.shape[0]):
+                row, half = y + rows[k, 0], rows[k, 1]
+                if 0 <= row < height:
+                    out[row, max(x - half, 0) : min(x + half + 1, width)] = True
+    return out
+
+
+@compiled("void(boolean[:, ::1], float64[:, ::1], int64[::1], float64)")
+def _paint(
+    grid: BoolGrid, shapes: npt.NDArray[np.float64], origin: npt.NDArray[np.int64], r: float
+) -> None:
+    """:meth:`RollingGrid._paint_tracks` cell by cell over each footprint's bounding box: a row
+    of ``shapes`` is north, east, sweep north, sweep east, half sizes (north, east) grown, the
+    growth, and 1 for a circle. A cell is painted when its centre is within the footprint
+    (a disc, or a box with corners rounded by the growth) of the sweep's nearest point."""
+    cells = grid.shape[0]
+    for k in range(shapes.shape[0]):
+        pn, pe, tn, te, hn, he, g, circle = shapes[k]
+        if circle:
+            he = hn  # a disc's radius is its first half size, as the governor reads it
+        y0 = int(np.floor((min(pn, pn + tn) - hn) / r)) - origin[1]
+        y1 = int(np.floor((max(pn, pn + tn) + hn) / r)) - origin[1]
+        x0 = int(np.floor((min(pe, pe + te) - he) / r)) - origin[0]
+        x1 = int(np.floor((max(pe, pe + te) + he) / r)) - origin[0]
+        length2 = tn * tn + te * te
+        scale = length2 if length2 > 0 else 1.0
+        for y in range(max(y0, 0), min(y1, cells - 1) + 1):
+            n = (origin[1] + y + 0.5) * r - pn
+            for x in range(max(x0, 0), min(x1, cells - 1) + 1):
+                e = (origin[0] + x + 0.5) * r - pe
+                t = min(max((n * tn + e * te) / scale, 0.0), 1.0)
+                on, oe = n - t * tn, e - t * te  # offset from the sweep's nearest point
+                if circle:
+                    inside = on**2 + oe**2 <= hn**2
+                else:
+                    qn = max(abs(on) - (hn - g), 0.0)
+                    qe = max(abs(oe) - (he - g), 0.0)
+                    inside = qn**2 + qe**2 <= g**2 + 1e-12
+                if inside:
+                    grid[y, x] = True
 
 
 def _shifted(layer: StampGrid, shift: tuple[int, int]) -> StampGrid:
