@@ -5,10 +5,10 @@ private ``/tmp`` and ``/var/tmp`` (systemd's boot empties ``/tmp``) and a cgroup
 exec ``/lib/systemd/systemd --system``, booted to ``basic.target`` only (the image's own
 services, a database among them, stay off: they would meet another run's). It shares the host's
 network, so the service reaches the simulator on 127.0.0.1. On top, every directory an
-installation writes (``/etc``, ``/opt``, ``/usr/local``, ``/var/lib``) is an overlay whose upper
-layer is this test's folder: the install is real inside, the host's files are never touched, and
-two runs on one machine never meet. The
-test's folder is seen inside at ``/mnt`` (so its ``work`` folder at ``/mnt/work``).
+installation writes (``/etc``, ``/opt``, ``/usr/local``, ``/var/lib``, ``/var/cache``) is an
+overlay whose upper layer is this test's folder: the install is real inside, the host's files are
+never touched, and two runs on one machine never meet. The test's folder is seen inside at
+``/mnt`` (so its ``work`` folder at ``/mnt/work``).
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ from pathlib import Path
 
 import pytest
 
-OVERLAID = ("/etc", "/opt", "/usr/local", "/var/lib")
+OVERLAID = ("/etc", "/opt", "/usr/local", "/var/lib", "/var/cache")
 INSIDE = Path("/mnt/work")
 """Where the test's folder is seen inside the machine."""
 

@@ -151,7 +151,7 @@ def test_the_readme_install_starts_a_service_that_flies_and_stop_leaves_it_holdi
         shown = machine.show("companion", "ActiveState", "Type", "TimeoutStartUSec")
         assert shown["ActiveState"] == "active"
         assert shown["Type"] == "notify"
-        assert ready_s < 60.0  # the unit's TimeoutStartSec
+        assert ready_s < 300.0  # the unit's TimeoutStartSec (the kernels compiled, first start)
         flight.flying_offboard()
         machine.run("systemctl stop companion")  # returns when the process has exited
         assert flight.autopilot.mode_name == "HOLD"

@@ -23,5 +23,6 @@ def compiled(signature: str) -> Callable[[Kernel], Kernel]:
 
 
 def inlined(fn: Kernel) -> Kernel:
-    """A helper of kernels, compiled into each caller (no call of its own)."""
-    return cast(Kernel, numba.njit(inline="always")(fn))
+    """A helper of kernels, compiled with its first caller for the types it is called with
+    (LLVM inlines it there)."""
+    return cast(Kernel, numba.njit(cache=True, nogil=True)(fn))

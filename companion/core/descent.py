@@ -96,7 +96,9 @@ def _lowest(potential: npt.NDArray[np.float64], options: Int64Array, n: int) -> 
 def _grown(rows: Int64Array) -> Int64Array:
     """``rows`` in an array of twice the length."""
     out = np.empty((2 * rows.shape[0], rows.shape[1]), dtype=np.int64)
-    out[: rows.shape[0]] = rows
+    for i in range(rows.shape[0]):  # element by element: numba compiles a slice copy slowly
+        for k in range(rows.shape[1]):
+            out[i, k] = rows[i, k]
     return out
 
 
@@ -208,13 +210,14 @@ def _descend(
             if not keeps_neighbours_connected(occupied, x, y):
                 floods += 1
                 occupied[y, x] = True
-                cells[:n] = options[:n]
+                for i in range(n):
+                    cells[i, 0], cells[i, 1] = options[i, 0], options[i, 1]
                 cells[n, 0], cells[n, 1] = goal_x, goal_y
                 goal_side = joined_to_last(occupied, cells[: n + 1], True)  # the cell was joined
                 kept = 0
                 for i in range(n):
                     if goal_side[i]:
-                        options[kept] = options[i]
+                        options[kept, 0], options[kept, 1] = options[i, 0], options[i, 1]
                         kept += 1
                 n = kept
             occupied[y, x] = True
@@ -231,4 +234,4 @@ def _descend(
             path = _grown(path)
         path[steps, 0], path[steps, 1] = x, y
         visited[y, x] = True
-    return path[: steps + 1].copy(), virtual[:placed].copy(), ended, updated, floods
+    return path[: steps + 1], virtual[:placed], ended, updated, floods

@@ -142,7 +142,10 @@ def _taxicab(occupied: BoolGrid) -> npt.NDArray[np.float32]:
     for y in range(height - 2, -1, -1):
         for x in range(width):
             column[y, x] = min(column[y, x], column[y + 1, x] + 1)
-    d = np.ascontiguousarray(column.T)
+    d = np.empty((width, height), dtype=np.int32)  # the transpose, so a pass runs over rows
+    for y in range(height):
+        for x in range(width):
+            d[x, y] = column[y, x]
     for x in range(1, width):
         for y in range(height):
             d[x, y] = min(d[x, y], d[x - 1, y] + 1)

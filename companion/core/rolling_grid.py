@@ -251,7 +251,8 @@ def _dilated(cells: BoolGrid, rows: npt.NDArray[np.int64]) -> BoolGrid:
             for k in range(rows.shape[0]):
                 row, half = y + rows[k, 0], rows[k, 1]
                 if 0 <= row < height:
-                    out[row, max(x - half, 0) : min(x + half + 1, width)] = True
+                    for column in range(max(x - half, 0), min(x + half + 1, width)):
+                        out[row, column] = True
     return out
 
 

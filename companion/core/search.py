@@ -65,6 +65,16 @@ def _swap(heap: FloatArray, i: int, j: int) -> None:
         heap[i, k], heap[j, k] = heap[j, k], heap[i, k]
 
 
+@compiled("float64[:, ::1](float64[:, ::1])")
+def _grown(heap: FloatArray) -> FloatArray:
+    """``heap`` in an array of twice the rows."""
+    out = np.empty((2 * heap.shape[0], heap.shape[1]))
+    for i in range(heap.shape[0]):
+        for k in range(heap.shape[1]):
+            out[i, k] = heap[i, k]
+    return out
+
+
 @compiled("Tuple((int64[:, ::1], int64, int64))(boolean[:, ::1], int64[::1], float64)")
 def _search(
     blocked: BoolGrid, ends: npt.NDArray[np.int64], weight: float
@@ -87,7 +97,8 @@ def _search(
     while size > 0:
         g, node = -heap[0, 1], int(heap[0, 3])
         size -= 1
-        heap[0] = heap[size]
+        for k in range(4):  # element by element: numba compiles a row copy for seconds
+            heap[0, k] = heap[size, k]
         i = 0
         while 2 * i + 1 < size:  # sift the last entry down from the top
             m = 2 * i + 1
@@ -122,9 +133,7 @@ def _search(
             parent[near] = node
             pushed += 1
             if size == heap.shape[0]:
-                grown = np.empty((2 * size, 4))
-                grown[:size] = heap
-                heap = grown
+                heap = _grown(heap)
             dx, dy = abs(nx - gx), abs(ny - gy)
             heap[size, 0] = new + weight * (dx + dy + SQRT2_MINUS_2 * min(dx, dy))
             heap[size, 1], heap[size, 2], heap[size, 3] = -new, pushed, near
