@@ -7,9 +7,8 @@ has fled, which here is simply the next strictly descending step.
 
 Two guarantees the paper leaves implicit:
 - A virtual obstacle never cuts the vehicle off from the goal. A cell whose free neighbours stay
-  connected around it is blocked at once (a local test); otherwise floods from its neighbours and
-  from the goal (``grid.joined``) find which side still leads there, and the vehicle leaves that
-  way.
+  connected around it is blocked at once (a local test); otherwise floods from its neighbours
+  (``grid.goal_side``) find which side still leads there, and the vehicle leaves that way.
 - It terminates. Between escapes every move strictly lowers ``P``; each escape removes a free cell.
   So with budgets as large as the free space, the goal is always reached when it is reachable.
 
@@ -24,7 +23,7 @@ import numpy.typing as npt
 from pydantic import Field
 
 from companion.core.compiled import compiled
-from companion.core.grid import MOVES, BoolGrid, Cell, Grid, connected, joined_to_last
+from companion.core.grid import MOVES, BoolGrid, Cell, Grid, connected, goal_side_of
 from companion.core.planning import PlanResult, check_endpoints
 from companion.core.potential import FieldConfig, PotentialField, raise_field
 from companion.core.section import Section
@@ -213,7 +212,7 @@ def _descend(
                 for i in range(n):
                     cells[i, 0], cells[i, 1] = options[i, 0], options[i, 1]
                 cells[n, 0], cells[n, 1] = goal_x, goal_y
-                goal_side = joined_to_last(occupied, cells[: n + 1], True)  # the cell was joined
+                goal_side = goal_side_of(occupied, cells[: n + 1])
                 kept = 0
                 for i in range(n):
                     if goal_side[i]:

@@ -19,6 +19,8 @@ import numpy.typing as npt
 from scipy import ndimage
 
 from companion.core.compiled import compiled, inlined
+from companion.core.heap import pop as heap_pop
+from companion.core.heap import push as heap_push
 
 Cell = tuple[int, int]
 BoolGrid = npt.NDArray[np.bool_]
@@ -130,24 +132,68 @@ def components(blocked: BoolGrid) -> npt.NDArray[np.int32]:
 
 
 def connected(blocked: BoolGrid, a: Cell, b: Cell) -> bool:
-    """True if free cells ``a`` and ``b`` are joined by a legal path."""
-    return joined(blocked, [a], b)[0]
+    """True if free cells ``a`` and ``b`` are joined by a legal path.
+
+    Two greedy floods, one from each end, take turns, each visiting next its cell nearest the
+    other end, and stop when they meet (joined) or one runs out of cells (not). In the open
+    they meet after about a straight line's cells, where labelling visits the whole grid.
+    """
+    return bool(_connected(np.ascontiguousarray(blocked), a[0], a[1], b[0], b[1]))
 
 
-def joined(blocked: BoolGrid, seeds: Sequence[Cell], goal: Cell, known: bool = False) -> list[bool]:
-    """Which of the free ``seeds`` (at most 15) are joined to the free ``goal`` by a legal path.
+@compiled("boolean(boolean[:, ::1], int64, int64, int64, int64)")
+def _connected(blocked: BoolGrid, ax: int, ay: int, bx: int, by: int) -> bool:
+    height, width = blocked.shape
+    mark = np.zeros(height * width, dtype=np.int8)  # 1: reached from a, 2: from b
+    ends = ((ax, ay, bx, by), (bx, by, ax, ay))
+    heaps = [np.empty((256, 4)), np.empty((256, 4))]
+    sizes = [1, 1]
+    for side in range(2):
+        x, y, tx, ty = ends[side]
+        mark[y * width + x] = side + 1
+        heaps[side][0, 0], heaps[side][0, 1] = 0.0, 0.0
+        heaps[side][0, 2], heaps[side][0, 3] = 0.0, y * width + x
+    pushed = 0
+    while sizes[0] > 0 and sizes[1] > 0:
+        for side in range(2):
+            heap = heaps[side]
+            at = int(heap[0, 3])
+            heap_pop(heap, sizes[side])
+            sizes[side] -= 1
+            y, x = at // width, at % width
+            tx, ty = ends[side][2], ends[side][3]
+            for nx, ny in ((x + 1, y), (x - 1, y), (x, y + 1), (x, y - 1)):
+                if not (0 <= nx < width and 0 <= ny < height) or blocked[ny, nx]:
+                    continue
+                near = ny * width + nx
+                if mark[near] == 2 - side:
+                    return True  # the other end's flood was here
+                if mark[near] == 0:
+                    mark[near] = side + 1
+                    pushed += 1
+                    key = abs(nx - tx) + abs(ny - ty)
+                    heap = heap_push(heap, sizes[side], key, 0.0, pushed, near)
+                    sizes[side] += 1
+            heaps[side] = heap
+            if sizes[side] == 0:
+                break
+    return ax == bx and ay == by
 
-    Floods from the seeds (and, unless ``known``, from the goal) take turns, one cell each;
-    floods that meet are one region, a region whose floods run dry is closed. They stop once the
-    goal's region is found and every other region is closed; with ``known`` (the goal is joined
-    to some seed: the descent's invariant) also once a single region is left open, which must
-    then hold the goal. The work is about the size of the smaller regions, not of the grid: a
-    pocket beside a wall costs its own cells, and no labels are made.
+
+def goal_side(blocked: BoolGrid, seeds: Sequence[Cell], goal: Cell) -> list[bool]:
+    """Which of the free ``seeds`` (1 to 15) are joined to ``goal``, which must be joined to one
+    of them at least (the descent's cell was: its neighbours are the seeds, the cell now blocked).
+
+    Floods from the seeds take turns, one cell each; floods that meet are one region, a region
+    whose floods run dry is closed. They stop once the region that reached the goal's cell is
+    the only one left open, or a single region is left open at all, which must then hold the
+    goal. The work is about the size of the smaller regions, not of the grid: a pocket beside a
+    wall costs its own cells, and no labels are made.
     """
     if not 0 < len(seeds) < 16:
-        raise ValueError(f"{len(seeds)} seeds: joined() floods 1 to 15 at once")
+        raise ValueError(f"{len(seeds)} seeds: goal_side() floods 1 to 15 at once")
     cells = np.array([*seeds, goal], dtype=np.int64)
-    return [bool(j) for j in joined_to_last(np.ascontiguousarray(blocked), cells, known)]
+    return [bool(j) for j in goal_side_of(np.ascontiguousarray(blocked), cells)]
 
 
 @inlined
@@ -178,49 +224,36 @@ def _goal_region(
     head: npt.NDArray[np.int64],
     tail: npt.NDArray[np.int64],
     reached: int,
-    known: bool,
 ) -> int:
-    """The goal's region if the floods say it yet, else -1. ``reached`` is the flood that
-    marked the goal's cell (-1: none). The answer is settled when every other seed region is
-    closed, or the goal's is; with ``known``, also when one seed region alone is open."""
-    seeds = root.shape[0] - 1
-    if reached >= 0:
-        goal = _region(root, reached)
-        if not _open(root, head, tail, goal):
-            return goal
-        for s in range(seeds):
-            r = _region(root, s)
-            if r != goal and _open(root, head, tail, r):
-                return -1
-        return goal
-    if not known:
-        return -1
+    """The goal's region once the floods say it, else -1. ``reached`` is the flood that marked
+    the goal's cell (-1: none yet): its region is the goal's once every other is closed or it
+    is; before, a region left open alone is."""
+    goal = _region(root, reached) if reached >= 0 else -1
+    if goal >= 0 and not _open(root, head, tail, goal):
+        return goal  # all of the goal's region is known: no other can hold it
     alone = -1
-    for s in range(seeds):
+    for s in range(root.shape[0]):
         r = _region(root, s)
-        if _open(root, head, tail, r):
-            if alone >= 0 and r != alone:
+        if r != goal and _open(root, head, tail, r):
+            if goal >= 0 or (alone >= 0 and r != alone):
                 return -1
             alone = r
-    return alone
+    return goal if goal >= 0 else alone
 
 
-@compiled("boolean[:](boolean[:, ::1], int64[:, ::1], boolean)")
-def joined_to_last(
-    blocked: BoolGrid, cells: npt.NDArray[np.int64], known: bool
-) -> npt.NDArray[np.bool_]:
-    """:func:`joined` for compiled callers: which of ``cells[:-1]`` are joined to ``cells[-1]``
-    (``(x, y)`` rows)."""
+@compiled("boolean[:](boolean[:, ::1], int64[:, ::1])")
+def goal_side_of(blocked: BoolGrid, cells: npt.NDArray[np.int64]) -> npt.NDArray[np.bool_]:
+    """:func:`goal_side` for compiled callers: ``cells`` are the seeds then the goal, ``(x, y)``
+    rows."""
     height, width = blocked.shape
-    floods = cells.shape[0]
-    seeds = floods - 1
+    seeds = cells.shape[0] - 1
     goal_at = cells[seeds, 1] * width + cells[seeds, 0]
     mark = np.zeros(height * width, dtype=np.int8)  # 1 + the flood that reached the cell first
-    queue = np.empty((floods, height * width), dtype=np.int32)
-    head = np.zeros(floods, dtype=np.int64)
-    tail = np.zeros(floods, dtype=np.int64)
-    root = np.arange(floods)  # union-find: floods that met are one region
-    for f in range(floods if not known else seeds):
+    queue = np.empty((seeds, height * width), dtype=np.int32)
+    head = np.zeros(seeds, dtype=np.int64)
+    tail = np.zeros(seeds, dtype=np.int64)
+    root = np.arange(seeds)  # union-find: floods that met are one region
+    for f in range(seeds):
         at = cells[f, 1] * width + cells[f, 0]
         if mark[at]:
             root[_region(root, f)] = _region(root, mark[at] - 1)
@@ -228,11 +261,11 @@ def joined_to_last(
         mark[at] = f + 1
         queue[f, 0] = at
         tail[f] = 1
-    goal = _goal_region(root, head, tail, mark[goal_at] - 1, known)
+    goal = _goal_region(root, head, tail, mark[goal_at] - 1)
     flooding = True
     while goal < 0 and flooding:
         flooding = changed = False  # only a flood run dry, two met or the goal reached can settle
-        for f in range(floods):
+        for f in range(seeds):
             if head[f] == tail[f]:
                 continue
             flooding = True
@@ -253,7 +286,7 @@ def joined_to_last(
                     changed = True
             changed |= head[f] == tail[f]
         if changed:
-            goal = _goal_region(root, head, tail, mark[goal_at] - 1, known)
+            goal = _goal_region(root, head, tail, mark[goal_at] - 1)
     out = np.empty(seeds, dtype=np.bool_)
     for s in range(seeds):
         out[s] = _region(root, s) == goal

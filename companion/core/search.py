@@ -3,8 +3,7 @@
 Expands nodes in order of ``f = g + h`` (Hart, Nilsson & Raphael 1968); with ``h = 0`` it is
 Dijkstra (1959). Ties on ``f`` go to the larger ``g`` (deeper first), then to insertion order,
 so the result is deterministic. Both are optimal with a consistent heuristic. The search runs
-compiled (``compiled.py``); its heap keeps each entry's key and node side by side in one row, so
-a sift touches one cache line per level.
+compiled (``compiled.py``) on the heap of ``heap.py``.
 """
 
 from __future__ import annotations
@@ -14,8 +13,10 @@ import math
 import numpy as np
 import numpy.typing as npt
 
-from companion.core.compiled import compiled, inlined
+from companion.core.compiled import compiled
 from companion.core.grid import MOVES, BoolGrid, Cell, Grid
+from companion.core.heap import pop as heap_pop
+from companion.core.heap import push as heap_push
 from companion.core.planning import PlanResult, check_endpoints
 
 SQRT2 = math.sqrt(2.0)
@@ -50,31 +51,6 @@ def astar(grid: Grid, start: Cell, goal: Cell) -> PlanResult:
     return search(grid, start, goal, "astar", 1.0)
 
 
-@inlined
-def _before(heap: FloatArray, i: int, j: int) -> bool:
-    """Entry ``i`` pops before entry ``j``: lower ``f``, then higher ``g``, then pushed first."""
-    for k in range(3):
-        if heap[i, k] != heap[j, k]:
-            return bool(heap[i, k] < heap[j, k])
-    return False
-
-
-@inlined
-def _swap(heap: FloatArray, i: int, j: int) -> None:
-    for k in range(4):
-        heap[i, k], heap[j, k] = heap[j, k], heap[i, k]
-
-
-@compiled("float64[:, ::1](float64[:, ::1])")
-def _grown(heap: FloatArray) -> FloatArray:
-    """``heap`` in an array of twice the rows."""
-    out = np.empty((2 * heap.shape[0], heap.shape[1]))
-    for i in range(heap.shape[0]):
-        for k in range(heap.shape[1]):
-            out[i, k] = heap[i, k]
-    return out
-
-
 @compiled("Tuple((int64[:, ::1], int64, int64))(boolean[:, ::1], int64[::1], float64)")
 def _search(
     blocked: BoolGrid, ends: npt.NDArray[np.int64], weight: float
@@ -89,25 +65,15 @@ def _search(
     closed = np.zeros(height * width, dtype=np.bool_)
     source, target = ends[1] * width + ends[0], gy * width + gx
     cost[source] = 0.0
-    heap = np.empty((1024, 4))
     dx, dy = abs(ends[0] - gx), abs(ends[1] - gy)
-    heap[0, 0] = weight * (dx + dy + SQRT2_MINUS_2 * min(dx, dy))
-    heap[0, 1], heap[0, 2], heap[0, 3] = 0.0, 0.0, source
+    heap = heap_push(
+        np.empty((1024, 4)), 0, weight * (dx + dy + SQRT2_MINUS_2 * min(dx, dy)), 0.0, 0.0, source
+    )
     size, pushed, expanded = 1, 0, 0
     while size > 0:
         g, node = -heap[0, 1], int(heap[0, 3])
+        heap_pop(heap, size)
         size -= 1
-        for k in range(4):  # element by element: numba compiles a row copy for seconds
-            heap[0, k] = heap[size, k]
-        i = 0
-        while 2 * i + 1 < size:  # sift the last entry down from the top
-            m = 2 * i + 1
-            if m + 1 < size and _before(heap, m + 1, m):
-                m += 1
-            if not _before(heap, m, i):
-                break
-            _swap(heap, m, i)
-            i = m
         if closed[node]:
             continue
         closed[node] = True
@@ -132,16 +98,10 @@ def _search(
             cost[near] = new
             parent[near] = node
             pushed += 1
-            if size == heap.shape[0]:
-                heap = _grown(heap)
             dx, dy = abs(nx - gx), abs(ny - gy)
-            heap[size, 0] = new + weight * (dx + dy + SQRT2_MINUS_2 * min(dx, dy))
-            heap[size, 1], heap[size, 2], heap[size, 3] = -new, pushed, near
-            i = size
+            f = new + weight * (dx + dy + SQRT2_MINUS_2 * min(dx, dy))
+            heap = heap_push(heap, size, f, -new, pushed, near)
             size += 1
-            while i > 0 and _before(heap, i, (i - 1) // 2):  # sift the new entry up
-                _swap(heap, i, (i - 1) // 2)
-                i = (i - 1) // 2
     if not closed[target]:
         return np.empty((0, 2), dtype=np.int64), expanded, pushed
     steps = 0
