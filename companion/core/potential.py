@@ -53,16 +53,12 @@ class FieldConfig(Section):
     )
 
 
-def attraction(
-    shape: tuple[int, int], goal: Cell, gain: float, corner: Cell = (0, 0)
-) -> FloatArray:
-    """``P_g = C * |p - p_goal|`` at every cell centre (the centres' half-offsets cancel).
-
-    ``shape`` cells from ``corner``: the whole grid by default, or a window of it.
-    """
+def attraction(shape: tuple[int, int], goal: Cell, gain: float) -> FloatArray:
+    """``P_g = C * |p - p_goal|`` at every cell centre (the centres' half-offsets cancel), as
+    numpy arrays: the formula the compiled field is checked against."""
     height, width = shape
-    dx = np.arange(corner[0], corner[0] + width, dtype=np.float64) - goal[0]
-    dy = np.arange(corner[1], corner[1] + height, dtype=np.float64) - goal[1]
+    dx = np.arange(width, dtype=np.float64) - goal[0]
+    dy = np.arange(height, dtype=np.float64) - goal[1]
     pull = np.add.outer(dy * dy, dx * dx)
     np.sqrt(pull, out=pull)
     pull *= gain
