@@ -13,6 +13,8 @@ from collections.abc import Callable
 from typing import Any, TypeVar, cast
 
 import numba
+import numpy as np
+import numpy.typing as npt
 
 Kernel = TypeVar("Kernel", bound=Callable[..., Any])
 
@@ -26,3 +28,14 @@ def inlined(fn: Kernel) -> Kernel:
     """A helper of kernels, compiled with its first caller for the types it is called with
     (LLVM inlines it there)."""
     return cast(Kernel, numba.njit(cache=True, nogil=True)(fn))
+
+
+@inlined
+def doubled(rows: npt.NDArray[Any]) -> npt.NDArray[Any]:
+    """``rows`` at the start of an array of twice as many rows, for a buffer that grows.
+    Element by element: numba compiles a slice copy for seconds."""
+    out = np.empty((2 * rows.shape[0], rows.shape[1]), dtype=rows.dtype)
+    for i in range(rows.shape[0]):
+        for k in range(rows.shape[1]):
+            out[i, k] = rows[i, k]
+    return out

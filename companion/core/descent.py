@@ -22,8 +22,8 @@ import numpy as np
 import numpy.typing as npt
 from pydantic import Field
 
-from companion.core.compiled import compiled
-from companion.core.grid import MOVES, BoolGrid, Cell, Grid, connected, goal_side_of
+from companion.core.compiled import compiled, doubled
+from companion.core.grid import STEPS, BoolGrid, Cell, Grid, connected, goal_side_of, legal_move
 from companion.core.planning import PlanResult, check_endpoints
 from companion.core.potential import FieldConfig, PotentialField, raise_field
 from companion.core.section import Section
@@ -51,9 +51,6 @@ NAME = "apf"
 
 RING = np.array([(-1, -1), (0, -1), (1, -1), (1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0)])
 """The 8 neighbours ``(dx, dy)`` in cyclic order: consecutive entries are 4-adjacent."""
-STEPS = np.array(MOVES)
-"""The moves ``(dx, dy)`` in the order the descent tries them (ties go to the first)."""
-
 REACHED, OUT_OF_STEPS, OUT_OF_VIRTUAL = 0, 1, 2
 """How the compiled descent ended."""
 
@@ -89,16 +86,6 @@ def _lowest(potential: npt.NDArray[np.float64], options: Int64Array, n: int) -> 
         if potential[options[i, 1], options[i, 0]] < potential[options[best, 1], options[best, 0]]:
             best = i
     return best
-
-
-@compiled("int64[:, ::1](int64[:, ::1])")
-def _grown(rows: Int64Array) -> Int64Array:
-    """``rows`` in an array of twice the length."""
-    out = np.empty((2 * rows.shape[0], rows.shape[1]), dtype=np.int64)
-    for i in range(rows.shape[0]):  # element by element: numba compiles a slice copy slowly
-        for k in range(rows.shape[1]):
-            out[i, k] = rows[i, k]
-    return out
 
 
 def plan(
@@ -180,8 +167,7 @@ def _descend(
     visited = np.zeros((height, width), dtype=np.bool_)
     path = np.empty((1024, 2), dtype=np.int64)
     virtual = np.empty((64, 2), dtype=np.int64)
-    options = np.empty((8, 2), dtype=np.int64)
-    cells = np.empty((9, 2), dtype=np.int64)  # a flood's seeds, then the goal
+    options = np.empty((9, 2), dtype=np.int64)  # the legal moves (and the goal, for a flood)
     steps, placed, updated, floods = 0, 0, 0, 0
     path[0, 0], path[0, 1] = x, y
     visited[y, x] = True
@@ -190,16 +176,11 @@ def _descend(
         if steps >= max_steps:
             ended = OUT_OF_STEPS
             break
-        n = 0  # the legal moves, in STEPS' order
+        n = 0  # in MOVES' order: ties go to the first
         for k in range(8):
-            dx, dy = STEPS[k, 0], STEPS[k, 1]
-            nx, ny = x + dx, y + dy
-            if not (0 <= nx < width and 0 <= ny < height) or occupied[ny, nx]:
-                continue
-            if dx != 0 and dy != 0 and (occupied[y, nx] or occupied[ny, x]):
-                continue
-            options[n, 0], options[n, 1] = nx, ny
-            n += 1
+            if legal_move(occupied, x, y, STEPS[k, 0], STEPS[k, 1]):
+                options[n, 0], options[n, 1] = x + STEPS[k, 0], y + STEPS[k, 1]
+                n += 1
         best = _lowest(potential, options, n)
         bx, by = options[best, 0], options[best, 1]
         if potential[by, bx] >= potential[y, x] or visited[by, bx]:
@@ -209,10 +190,8 @@ def _descend(
             if not keeps_neighbours_connected(occupied, x, y):
                 floods += 1
                 occupied[y, x] = True
-                for i in range(n):
-                    cells[i, 0], cells[i, 1] = options[i, 0], options[i, 1]
-                cells[n, 0], cells[n, 1] = goal_x, goal_y
-                goal_side = goal_side_of(occupied, cells[: n + 1])
+                options[n, 0], options[n, 1] = goal_x, goal_y
+                goal_side = goal_side_of(occupied, options[: n + 1])
                 kept = 0
                 for i in range(n):
                     if goal_side[i]:
@@ -221,7 +200,7 @@ def _descend(
                 n = kept
             occupied[y, x] = True
             if placed == virtual.shape[0]:
-                virtual = _grown(virtual)
+                virtual = doubled(virtual)
             virtual[placed, 0], virtual[placed, 1] = x, y
             placed += 1
             updated += raise_field(distance, potential, x, y, goal_x, goal_y, p_max, gain)
@@ -230,7 +209,7 @@ def _descend(
         x, y = bx, by
         steps += 1
         if steps == path.shape[0]:
-            path = _grown(path)
+            path = doubled(path)
         path[steps, 0], path[steps, 1] = x, y
         visited[y, x] = True
     return path[: steps + 1], virtual[:placed], ended, updated, floods

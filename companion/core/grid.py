@@ -39,6 +39,8 @@ MOVES: tuple[tuple[int, int], ...] = (
     (-1, -1),
 )
 """The 8 neighbour offsets (dx, dy), straight moves first."""
+STEPS = np.array(MOVES)
+""":data:`MOVES` as an array, for compiled code."""
 
 
 @dataclass(frozen=True, eq=False)
@@ -95,6 +97,17 @@ class Grid:
 
 
 STEP_COSTS: tuple[float, ...] = tuple(SQRT2 if dx and dy else 1.0 for dx, dy in MOVES)
+
+
+@inlined
+def legal_move(blocked: BoolGrid, x: int, y: int, dx: int, dy: int) -> bool:
+    """:meth:`Grid.neighbours`' rule for compiled code: the move from ``(x, y)`` by ``(dx, dy)``
+    stays inside, lands on a free cell and cuts no blocked corner."""
+    height, width = blocked.shape
+    nx, ny = x + dx, y + dy
+    if not (0 <= nx < width and 0 <= ny < height) or blocked[ny, nx]:
+        return False
+    return dx == 0 or dy == 0 or not (blocked[y, nx] or blocked[ny, x])
 
 
 def move_masks(blocked: BoolGrid) -> npt.NDArray[np.uint8]:

@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from companion.core.compiled import compiled, inlined
+from companion.core.compiled import compiled, doubled, inlined
 
 Heap = npt.NDArray[np.float64]
 
@@ -31,11 +31,7 @@ def _swap(heap: Heap, i: int, j: int) -> None:
 def push(heap: Heap, size: int, key: float, tie: float, order: float, node: int) -> Heap:
     """Add an entry to the ``size`` in ``heap``; returns the heap (a larger one when it grew)."""
     if size == heap.shape[0]:
-        grown = np.empty((2 * size, 4))
-        for i in range(size):  # element by element: numba compiles a slice copy for seconds
-            for k in range(4):
-                grown[i, k] = heap[i, k]
-        heap = grown
+        heap = doubled(heap)
     heap[size, 0], heap[size, 1], heap[size, 2], heap[size, 3] = key, tie, order, node
     i = size
     while i > 0 and _before(heap, i, (i - 1) // 2):

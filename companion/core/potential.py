@@ -23,7 +23,7 @@ import numpy as np
 import numpy.typing as npt
 from pydantic import Field
 
-from companion.core.compiled import compiled
+from companion.core.compiled import compiled, inlined
 from companion.core.grid import BoolGrid, Cell
 from companion.core.polygon import ConvexPolygon
 from companion.core.section import Section
@@ -155,6 +155,12 @@ def _taxicab(occupied: BoolGrid) -> npt.NDArray[np.float32]:
     return out
 
 
+@inlined
+def _potential_at(d: float, dx: float, dy: float, p_max: float, gain: float) -> float:
+    """``P`` at a cell ``d`` from the nearest obstacle and ``(dx, dy)`` from the goal."""
+    return p_max / (2.0 * d + 1.0) + gain * math.sqrt(dy * dy + dx * dx)
+
+
 @compiled("float64[:, ::1](float32[:, ::1], int64, int64, float64, float64)")
 def _potential(
     distance: npt.NDArray[np.float32], goal_x: int, goal_y: int, p_max: float, gain: float
@@ -163,10 +169,8 @@ def _potential(
     height, width = distance.shape
     total = np.empty((height, width))
     for y in range(height):
-        dy2 = float(y - goal_y) ** 2
         for x in range(width):
-            dx = float(x - goal_x)
-            total[y, x] = p_max / (2.0 * distance[y, x] + 1.0) + gain * math.sqrt(dy2 + dx * dx)
+            total[y, x] = _potential_at(distance[y, x], x - goal_x, y - goal_y, p_max, gain)
     return total
 
 
@@ -188,7 +192,7 @@ def raise_field(
     height, width = distance.shape
     queue = np.empty(height * width, dtype=np.int64)
     distance[y, x] = 0.0
-    total[y, x] = p_max + gain * math.sqrt((y - goal_y) ** 2 + (x - goal_x) ** 2)
+    total[y, x] = _potential_at(0.0, x - goal_x, y - goal_y, p_max, gain)
     queue[0] = y * width + x
     head, tail = 0, 1
     while head < tail:
@@ -200,8 +204,7 @@ def raise_field(
             l1 = abs(nx - x) + abs(ny - y)
             if l1 < distance[ny, nx]:
                 distance[ny, nx] = l1
-                dy, dx = float(ny - goal_y), float(nx - goal_x)
-                total[ny, nx] = p_max / (2.0 * l1 + 1.0) + gain * math.sqrt(dy * dy + dx * dx)
+                total[ny, nx] = _potential_at(l1, nx - goal_x, ny - goal_y, p_max, gain)
                 queue[tail] = ny * width + nx
                 tail += 1
     return tail

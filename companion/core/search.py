@@ -8,25 +8,19 @@ compiled (``compiled.py``) on the heap of ``heap.py``.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import numpy.typing as npt
 
 from companion.core.compiled import compiled
-from companion.core.grid import MOVES, BoolGrid, Cell, Grid
+from companion.core.grid import SQRT2, STEPS, BoolGrid, Cell, Grid, legal_move
 from companion.core.heap import pop as heap_pop
 from companion.core.heap import push as heap_push
 from companion.core.planning import PlanResult, check_endpoints
 
-SQRT2 = math.sqrt(2.0)
 SQRT2_MINUS_2 = SQRT2 - 2.0
-STEPS = np.array(MOVES)
-"""The moves ``(dx, dy)`` in the order a node's successors are pushed."""
-
-FloatArray = npt.NDArray[np.float64]
 
 
+@compiled("float64(int64, int64, int64, int64)")
 def octile(x: int, y: int, gx: int, gy: int) -> float:
     """Exact cost in free space with 8 moves: ``max + (sqrt 2 - 1) min`` of ``|dx|, |dy|``."""
     dx, dy = abs(x - gx), abs(y - gy)
@@ -65,9 +59,8 @@ def _search(
     closed = np.zeros(height * width, dtype=np.bool_)
     source, target = ends[1] * width + ends[0], gy * width + gx
     cost[source] = 0.0
-    dx, dy = abs(ends[0] - gx), abs(ends[1] - gy)
     heap = heap_push(
-        np.empty((1024, 4)), 0, weight * (dx + dy + SQRT2_MINUS_2 * min(dx, dy)), 0.0, 0.0, source
+        np.empty((1024, 4)), 0, weight * octile(ends[0], ends[1], gx, gy), 0, 0, source
     )
     size, pushed, expanded = 1, 0, 0
     while size > 0:
@@ -81,16 +74,12 @@ def _search(
             break
         expanded += 1
         y, x = node // width, node % width
-        for k in range(8):
+        for k in range(8):  # successors pushed in MOVES' order
             sx, sy = STEPS[k, 0], STEPS[k, 1]
-            nx, ny = x + sx, y + sy
-            if not (0 <= nx < width and 0 <= ny < height) or blocked[ny, nx]:
+            if not legal_move(blocked, x, y, sx, sy):
                 continue
-            step = 1.0
-            if sx != 0 and sy != 0:
-                if blocked[y, nx] or blocked[ny, x]:
-                    continue
-                step = SQRT2
+            nx, ny = x + sx, y + sy
+            step = SQRT2 if sx != 0 and sy != 0 else 1.0
             near = ny * width + nx
             new = g + step
             if closed[near] or new >= cost[near]:
@@ -98,8 +87,7 @@ def _search(
             cost[near] = new
             parent[near] = node
             pushed += 1
-            dx, dy = abs(nx - gx), abs(ny - gy)
-            f = new + weight * (dx + dy + SQRT2_MINUS_2 * min(dx, dy))
+            f = new + weight * octile(nx, ny, gx, gy)
             heap = heap_push(heap, size, f, -new, pushed, near)
             size += 1
     if not closed[target]:
