@@ -127,3 +127,27 @@ def test_from_inside_a_walls_margin_a_step_along_it_is_allowed_and_into_it_refus
     assert free(0.1, 0.1, 1.0, 0.0) > 0.0  # along it
     assert free(0.1, 0.1, 0.0, 1.0) == 0.0  # into it
     assert free(0.1, 0.1, 0.0, -1.0) > 0.0  # away from it
+
+
+def test_inside_a_trees_margin_the_speed_stops_within_the_clearance_left() -> None:
+    """Along a tree inside its margin a step is allowed, but one tick's allowance may be the
+    next tick's refusal: the free distance is what is left before contact, so the governed
+    speed stops short of the tree (forest-50's v016 was allowed 1.7 m/s 0.3 m from one)."""
+    grid = RollingGrid(GridConfig(size_m=20.0), 0.4)
+    grid.recentre(0.0, 0.0)
+    tree = [track(0.0, 0.9, size=0.4)]  # its edge at east 0.7: 0.2 m beyond the radius
+    occupancy = grid.occupancy(tree, 0.0)
+    free = free_distance_of(grid, occupancy, 5.0, tree, 0.0)
+    along = free(0.0, 0.1, 1.0, 0.0)
+    assert 0.0 < along <= 0.6 - 0.4 + 1e-9
+    governed = govern(
+        Setpoint(np.array([5.0, 0.1, -2.0]), np.array([1.7, 0.0, 0.0]), 0.0),
+        np.array([0.0, 0.1, -2.0]),
+        np.array([1.7, 0.0, 0.0]),
+        free,
+        CONFIG,
+        DT,
+    )
+    speed = float(np.hypot(*governed.setpoint.velocity[:2]))
+    assert speed**2 / (2 * CONFIG.max_accel_mps2) <= 0.2 + 1e-9
+    assert "braking_distance" in governed.reasons

@@ -130,6 +130,10 @@ class Pipeline:
         return Tick(governed.setpoint, tuple(reasons), decision, occupancy, self.grid.origin)
 
 
+CREEP_M = 0.03
+"""The free distance a step away from an obstacle the vehicle touches is allowed [m]."""
+
+
 def free_distance_of(
     grid: RollingGrid,
     occupancy: npt.NDArray[np.bool_],
@@ -144,7 +148,12 @@ def free_distance_of(
     is allowed, a cell at a time, if it comes no nearer any obstacle whose margin it would be
     in: judged per obstacle (each track's footprint, the remembered points), not by the depth
     into the inflated blob, which merges several obstacles into one and so can look
-    outward towards one of them.
+    outward towards one of them. And the free distance is then at most the clearance left
+    before contact with the nearest real obstacle (a sensor's track where it is now, or a
+    point) whose margin the vehicle is in: a step allowed this tick may be refused the next,
+    so the speed must stop within what is left (a fleet's vehicle, allowed 1.7 m/s inside
+    merged margins, needed 0.65 m to stop and touched a tree). Touching, a step away creeps
+    at the speed that stops within ``CREEP_M``.
     """
     step = grid.resolution / 2
     distances = np.arange(step, reach_m + step, step)
@@ -173,6 +182,8 @@ def free_distance_of(
                 )
                 lazy["grow"] = grid.growth(tracks)
                 lazy["sweeps"] = grid.sweeps(tracks)
+                lazy["still"] = np.zeros_like(lazy["sweeps"])
+                lazy["sensed"] = np.array([t.sweep_m is None for t in tracks], dtype=np.bool_)
             ahead = (north + dn * grid.resolution, east + de * grid.resolution)
             ax, ay = grid.to_cell(*ahead)
             if not grid.inside((ax, ay)):
@@ -183,7 +194,15 @@ def free_distance_of(
             there = np.append(to_tracks[1], lazy["points"][ay, ax])
             painted = np.append(lazy["grow"], margin)
             nearer = (there < here) & (there <= painted)  # deeper into some obstacle's margin
-            return 0.0 if nearer.any() else 2.0 * grid.resolution
+            if nearer.any():
+                return 0.0
+            real = np.append(lazy["sensed"], True) & (here <= painted)
+            now_clear = np.append(
+                clearances(tracks, lazy["still"], np.array([(north, east)]))[0],
+                lazy["points"][y, x],
+            )
+            left = float(np.min(now_clear[real], initial=np.inf)) - grid.radius
+            return min(2.0 * grid.resolution, max(left, CREEP_M))
         hits = occupied(north + dn * distances, east + de * distances)
         first = int(np.argmax(hits)) if hits.any() else len(distances)
         return float(distances[first - 1]) if first > 0 else 0.0
