@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from companion.core.grid import Cell, Grid, components, connected, goal_side, reachable
+from companion.core.grid import Cell, Grid, components, connected, goal_side
 from tests.strategies import grids_with_endpoints
 
 pytestmark = pytest.mark.own_clock
@@ -44,10 +44,3 @@ def test_a_pocket_beside_the_way_is_not_the_goal_side() -> None:
     ]
     blocked = np.array([[ch == "#" for ch in row] for row in rows])
     assert goal_side(blocked, [(2, 1), (4, 1)], (5, 1)) == [False, True]
-
-
-@given(grids_with_endpoints())
-def test_reachable_is_the_starts_component(case: tuple[Grid, Cell, Cell]) -> None:
-    grid, (x, y), _ = case
-    labels = components(grid.blocked)
-    assert np.array_equal(reachable(grid.blocked, (x, y)), labels == labels[y, x])

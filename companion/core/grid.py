@@ -144,31 +144,6 @@ def components(blocked: BoolGrid) -> npt.NDArray[np.int32]:
     return np.asarray(labels, dtype=np.int32)
 
 
-def reachable(blocked: BoolGrid, start: Cell) -> BoolGrid:
-    """The free cells joined to free ``start`` (its component of :func:`components`), by one
-    flood: it visits that component only, where labelling visits the whole grid."""
-    return _reachable(np.ascontiguousarray(blocked), start[0], start[1])
-
-
-@compiled("boolean[:, ::1](boolean[:, ::1], int64, int64)")
-def _reachable(blocked: BoolGrid, sx: int, sy: int) -> BoolGrid:
-    height, width = blocked.shape
-    seen = np.zeros((height, width), dtype=np.bool_)
-    queue = np.empty(height * width, dtype=np.int32)
-    seen[sy, sx] = True
-    queue[0] = sy * width + sx
-    head, tail = 0, 1
-    while head < tail:
-        y, x = queue[head] // width, queue[head] % width
-        head += 1
-        for nx, ny in ((x + 1, y), (x - 1, y), (x, y + 1), (x, y - 1)):
-            if 0 <= nx < width and 0 <= ny < height and not blocked[ny, nx] and not seen[ny, nx]:
-                seen[ny, nx] = True
-                queue[tail] = ny * width + nx
-                tail += 1
-    return seen
-
-
 def connected(blocked: BoolGrid, a: Cell, b: Cell) -> bool:
     """True if free cells ``a`` and ``b`` are joined by a legal path.
 

@@ -39,7 +39,7 @@ from scipy import ndimage
 from companion.core import descent
 from companion.core.compiled import compiled
 from companion.core.descent import PlannerConfig
-from companion.core.grid import Cell, Grid, reachable
+from companion.core.grid import Cell, Grid, components
 from companion.core.planning import PlanResult
 from companion.core.rolling_grid import BoolGrid, RollingGrid
 from companion.core.search import astar
@@ -208,17 +208,18 @@ class Navigator:
         the best way out of the window (see :meth:`_exit`), which is the window cell on the
         straight line to the goal whenever that can be reached; else, shut in, the reachable
         cell nearest the goal."""
-        if occupancy[start[1], start[0]]:
+        labels = components(occupancy)
+        mine = labels[start[1], start[0]]
+        if mine == 0:
             return None
-        mine = reachable(occupancy, start)
         cell = grid.to_cell(*goal)
-        if grid.inside(cell) and mine[cell[1], cell[0]]:
+        if grid.inside(cell) and labels[cell[1], cell[0]] == mine:
             self.exit_heading = None  # the way is open: no side to keep to
             return cell
-        way_out = self._exit(grid, mine, start, goal, now)
+        way_out = self._exit(grid, labels == mine, start, goal, now)
         if way_out is not None:
             return way_out
-        ys, xs = np.nonzero(mine)
+        ys, xs = np.nonzero(labels == mine)
         gx, gy = cell
         best = int(np.argmin((xs - gx) ** 2 + (ys - gy) ** 2))
         return (int(xs[best]), int(ys[best]))
