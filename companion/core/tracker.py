@@ -73,11 +73,25 @@ class TrackerConfig(Section):
 
 
 @dataclass(frozen=True)
-class Measurement:
+class Measurements:
+    """One report's detections as arrays, row ``j`` for object ``j``: built in one pass, so
+    the scan's arithmetic is numpy's over all of them."""
+
     position: FloatArray
+    """(D, 2) [m]"""
     position_noise: FloatArray
-    velocity: FloatArray | None
+    """(D, 2, 2): the report's covariance, else the configured sigma [m^2]"""
+    has_velocity: npt.NDArray[np.bool_]
+    """(D,): the sensor reported a velocity"""
+    velocity: FloatArray
+    """(D, 2), zero where none was reported [m/s]"""
     velocity_noise: FloatArray
+    """(2, 2) [m^2/s^2]"""
+    size: FloatArray
+    """(D, 2) [m]"""
+
+    def __len__(self) -> int:
+        return len(self.position)
 
 
 def _overlap(
@@ -149,9 +163,9 @@ class Tracker:
         return [
             TrackEstimate(
                 t.id,
-                (float(x[i, 0]), float(x[i, 1])),
-                (float(x[i, 2]), float(x[i, 3])),
-                p[i],
+                (n, e),
+                (vn, ve),
+                covariance,
                 t.size_m,
                 t.shape,
                 t.confirmed,
@@ -160,7 +174,7 @@ class Tracker:
                 tuple(sorted(t.sources)),
                 now,
             )
-            for i, t in enumerate(self.tracks)
+            for t, (n, e, vn, ve), covariance in zip(self.tracks, x.tolist(), p, strict=True)
         ]
 
     def drop_source(self, source: str) -> None:
@@ -176,20 +190,27 @@ class Tracker:
 
     # -- one scan ----------------------------------------------------------------------------
 
-    def _measurement(self, o: DetectedObject) -> Measurement:
-        """Position (and velocity, when reported) with their noise."""
-        r = (
-            np.array(o.covariance_m2, dtype=np.float64)
-            if o.covariance_m2 is not None
-            else self._position_noise
+    def _measurements(self, objects: Sequence[DetectedObject]) -> Measurements:
+        """Positions (and velocities, when reported) with their noise."""
+        count = len(objects)
+        noise = np.broadcast_to(self._position_noise, (count, 2, 2)).copy()
+        for j, o in enumerate(objects):
+            if o.covariance_m2 is not None:
+                noise[j] = o.covariance_m2
+        velocities = [o.velocity_mps for o in objects]
+        return Measurements(
+            np.array([o.position_m for o in objects], dtype=np.float64).reshape(count, 2),
+            noise,
+            np.array([v is not None for v in velocities], dtype=np.bool_),
+            np.array([v or (0.0, 0.0) for v in velocities], dtype=np.float64).reshape(count, 2),
+            self._velocity_noise,
+            np.array([o.size_m for o in objects], dtype=np.float64).reshape(count, 2),
         )
-        velocity = None if o.velocity_mps is None else np.array(o.velocity_mps)
-        return Measurement(np.array(o.position_m), r, velocity, self._velocity_noise)
 
     def _scan(self, report: ObstacleReport) -> None:
         stamp = report.stamp_s
         self.bank.predict(stamp)  # an older report (from another source) is fused as if current
-        measurements = [self._measurement(o) for o in report.objects]
+        measurements = self._measurements(report.objects)
         cost = self._gated_costs(measurements)
         matched: dict[int, int] = {}
         if cost.size:
@@ -211,53 +232,42 @@ class Tracker:
         fresh = [j for j in range(len(measurements)) if j not in seen]
         if not fresh:
             return
-        z = np.stack([measurements[j].position for j in fresh])
-        sizes = np.array([report.objects[j].size_m for j in fresh], dtype=np.float64)
-        for k in self._outside_every_track(z, sizes):
+        for k in self._outside_every_track(measurements.position[fresh], measurements.size[fresh]):
             j = fresh[k]
             if len(self.tracks) >= self.config.max_tracks:
                 self.not_started += 1
                 continue
             o = report.objects[j]
-            self.tracks.append(self._new_track(measurements[j], o, report.source, stamp))
+            self.tracks.append(self._new_track(measurements, j, o, report.source, stamp))
 
-    def _update(self, matched: dict[int, int], measurements: Sequence[Measurement]) -> None:
+    def _update(self, matched: dict[int, int], measurements: Measurements) -> None:
         """The matched tracks' filters updated with their detections: the position, then the
         velocity where the sensor reported one (a sequential update), all tracks at once."""
-        rows = np.array(sorted(matched), dtype=np.intp)
-        taken = [measurements[matched[int(i)]] for i in rows]
-        if not taken:
+        if not matched:
             return
-        z = np.stack([m.position for m in taken])
-        self.bank.update(rows, z, np.stack([m.position_noise for m in taken]), H_POSITION)
-        moving = [k for k, m in enumerate(taken) if m.velocity is not None]
-        if moving:
-            v = np.stack([taken[k].velocity for k in moving])  # type: ignore[misc]
-            r = np.stack([taken[k].velocity_noise for k in moving])
-            self.bank.update(rows[moving], v, r, H_VELOCITY)
+        rows = np.array(sorted(matched), dtype=np.intp)
+        cols = np.array([matched[int(i)] for i in rows], dtype=np.intp)
+        m = measurements
+        self.bank.update(rows, m.position[cols], m.position_noise[cols], H_POSITION)
+        moving = m.has_velocity[cols]
+        if moving.any():
+            noise = np.broadcast_to(m.velocity_noise, (int(moving.sum()), 2, 2))
+            self.bank.update(rows[moving], m.velocity[cols[moving]], noise, H_VELOCITY)
 
-    def _gated_costs(self, measurements: Sequence[Measurement]) -> FloatArray:
+    def _gated_costs(self, measurements: Measurements) -> FloatArray:
         """Squared Mahalanobis distances, tracks x detections; NOT_ALLOWED outside the gate."""
         cost = np.full((len(self.tracks), len(measurements)), NOT_ALLOWED)
         if not self.tracks or not measurements:
             return cost
         x, p = self.bank.x, self.bank.P  # (T, 4), (T, 4, 4)
         gate = self.config.gate_chi2
-        d2 = _mahalanobis(
-            x[:, :2],
-            p[:, :2, :2],
-            np.stack([m.position for m in measurements]),
-            np.stack([m.position_noise for m in measurements]),
-        )
+        m = measurements
+        d2 = _mahalanobis(x[:, :2], p[:, :2, :2], m.position, m.position_noise)
         allowed = d2 < gate
-        moving = [j for j, m in enumerate(measurements) if m.velocity is not None]
-        if moving:
-            v2 = _mahalanobis(
-                x[:, 2:],
-                p[:, 2:, 2:],
-                np.stack([measurements[j].velocity for j in moving]),  # type: ignore[misc]
-                np.stack([measurements[j].velocity_noise for j in moving]),
-            )
+        moving = np.flatnonzero(m.has_velocity)
+        if len(moving):
+            noise = np.broadcast_to(m.velocity_noise, (len(moving), 2, 2))
+            v2 = _mahalanobis(x[:, 2:], p[:, 2:, 2:], m.velocity[moving], noise)
             d2[:, moving] += v2
             allowed[:, moving] &= v2 < gate
         return np.where(allowed, d2, NOT_ALLOWED)
@@ -308,12 +318,14 @@ class Tracker:
             keep.append(t.confirmed or hits + (n - len(t.window)) >= m)
         self._keep(keep)
 
-    def _new_track(self, m: Measurement, o: DetectedObject, source: str, stamp: float) -> Track:
-        """A tentative track at the detection, its filter appended to the bank."""
-        moving = m.velocity is not None
-        x = np.concatenate((m.position, m.velocity if m.velocity is not None else np.zeros(2)))
+    def _new_track(
+        self, m: Measurements, j: int, o: DetectedObject, source: str, stamp: float
+    ) -> Track:
+        """A tentative track at detection ``j``, its filter appended to the bank."""
+        moving = bool(m.has_velocity[j])
+        x = np.concatenate((m.position[j], m.velocity[j]))
         p = np.zeros((4, 4))
-        p[:2, :2] = m.position_noise
+        p[:2, :2] = m.position_noise[j]
         p[2:, 2:] = (
             m.velocity_noise if moving else np.eye(2) * self.config.initial_speed_sigma_mps**2
         )

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -113,9 +114,10 @@ class Evidence:
     points_m: tuple[tuple[float, float], ...]
 
 
-@dataclass(frozen=True)
-class TrackEstimate:
-    """A track predicted to a moment: what the planner paints."""
+class TrackEstimate(NamedTuple):
+    """A track predicted to a moment: what the planner paints. Immutable like the other values
+    here, a named tuple because the tracker makes a hundred every tick (a frozen dataclass
+    costs ten times as much to build)."""
 
     id: int
     position_m: tuple[float, float]
