@@ -144,6 +144,13 @@ def components(blocked: BoolGrid) -> npt.NDArray[np.int32]:
     return np.asarray(labels, dtype=np.int32)
 
 
+def region(blocked: BoolGrid, start: Cell) -> BoolGrid:
+    """The free cells joined to free ``start``: its component (labelling is C's two raster
+    passes, cheaper than a flood when the region is most of the grid, as in the open)."""
+    labels = components(blocked)
+    return np.asarray(labels == labels[start[1], start[0]])
+
+
 def connected(blocked: BoolGrid, a: Cell, b: Cell) -> bool:
     """True if free cells ``a`` and ``b`` are joined by a legal path.
 

@@ -39,7 +39,7 @@ from scipy import ndimage
 from companion.core import descent
 from companion.core.compiled import compiled
 from companion.core.descent import PlannerConfig
-from companion.core.grid import Cell, Grid, components
+from companion.core.grid import Cell, Grid, connected, region
 from companion.core.planning import PlanResult
 from companion.core.rolling_grid import BoolGrid, RollingGrid
 from companion.core.search import astar
@@ -208,18 +208,16 @@ class Navigator:
         the best way out of the window (see :meth:`_exit`), which is the window cell on the
         straight line to the goal whenever that can be reached; else, shut in, the reachable
         cell nearest the goal."""
-        labels = components(occupancy)
-        mine = labels[start[1], start[0]]
-        if mine == 0:
+        if occupancy[start[1], start[0]]:
             return None
         cell = grid.to_cell(*goal)
-        if grid.inside(cell) and labels[cell[1], cell[0]] == mine:
+        if grid.inside(cell) and joined(occupancy, start, cell):
             self.exit_heading = None  # the way is open: no side to keep to
             return cell
-        way_out = self._exit(grid, labels == mine, start, goal, now)
+        way_out = self._exit(grid, occupancy, start, goal, now)
         if way_out is not None:
             return way_out
-        ys, xs = np.nonzero(labels == mine)
+        ys, xs = np.nonzero(region(occupancy, start))
         gx, gy = cell
         best = int(np.argmin((xs - gx) ** 2 + (ys - gy) ** 2))
         return (int(xs[best]), int(ys[best]))
@@ -227,7 +225,7 @@ class Navigator:
     def _exit(
         self,
         grid: RollingGrid,
-        reachable: BoolGrid,
+        occupancy: BoolGrid,
         start: Cell,
         goal: tuple[float, float],
         now: float,
@@ -245,8 +243,9 @@ class Navigator:
             x, y = self.exit[0] - ox, self.exit[1] - oy
             far = math.hypot(x - start[0], y - start[1]) * grid.resolution > self.config.lookahead_m
             fresh = now - self.exit_time < self.config.replan_s
-            if fresh and far and grid.inside((x, y)) and reachable[y, x]:
+            if fresh and far and grid.inside((x, y)) and joined(occupancy, start, (x, y)):
                 return (x, y)
+        reachable = region(occupancy, start)
         edge = np.zeros_like(reachable)
         edge[0, :] = edge[-1, :] = edge[:, 0] = edge[:, -1] = True
         ys, xs = np.nonzero(edge & reachable)
@@ -301,6 +300,12 @@ class Navigator:
         self.route = [(x + ox, y + oy) for x, y in path]
         self.route_time, self.route_target = now, world_target
         return path
+
+
+def joined(occupancy: BoolGrid, a: Cell, b: Cell) -> bool:
+    """Whether ``b`` is free and joined to free ``a`` (two floods that meet: in the open about
+    a line's cells, where labelling the window visits all of it)."""
+    return not occupancy[b[1], b[0]] and connected(occupancy, a, b)
 
 
 def fine_route(occupancy: BoolGrid, start: Cell, target: Cell) -> list[Cell]:
