@@ -53,6 +53,11 @@ class Truth:
     collisions: int = 0
     arrived: set[int] = field(default_factory=set)
     lock: threading.Lock = field(default_factory=threading.Lock)
+    paths: list[list[tuple[float, float, float]]] = field(init=False)
+    """Per vehicle, ``(t, north, east)`` at every physics step: the picture's paths."""
+
+    def __post_init__(self) -> None:
+        self.paths = [[] for _ in self.goals]
 
     @classmethod
     def of_fleet(cls, members: list[Scenario], names: list[str]) -> Truth:
@@ -75,6 +80,7 @@ class Truth:
         n, e = record.position[0], record.position[1]
         with self.lock:
             self.positions[k] = (n, e)
+            self.paths[k].append((record.t, n, e))
             if record.clearance_m < self.separations.radii[k]:
                 self.collisions += 1
             if math.dist((n, e), self.goals[k]) < REACHED_M and record.speed_mps < REACHED_MPS:
@@ -138,10 +144,11 @@ def fly(
     routers: int = 2,
     kill_router_after_s: float | None = None,
     on_progress: Callable[[float, int], None] | None = None,
+    picture: Path | None = None,
 ) -> Outcome:
     """Fly ``fleet`` in real time; simulator instances from ``first_instance`` (their MAVLink
     ports), ``routers`` meshed routers; the first router killed ``kill_router_after_s`` after
-    the first vehicle left its start (None: never)."""
+    the first vehicle left its start (None: never); the flight's PNG to ``picture``."""
     world = build_world(fleet, base)
     members = fleet.members()
     names = [v.id for v in fleet.vehicles]
@@ -205,7 +212,7 @@ def fly(
             time.sleep(0.1)  # the judge runs on the simulators' threads; this only watches
         elapsed = time.monotonic() - began
         heard = _heard(loopback(ports[-1]), DEFAULT_PREFIX)
-    return Outcome(
+    outcome = Outcome(
         len(members),
         len(truth.arrived),
         len(truth.separations.contacts),
@@ -215,6 +222,20 @@ def fly(
         None if killed_at is None else round(killed_at, 1),
         heard,
     )
+    if picture is not None:
+        from sim.fleet_plot import draw_fleet  # matplotlib loads only for a picture
+
+        with truth.lock:
+            paths = [np.array(p, dtype=np.float64).reshape(-1, 3) for p in truth.paths]
+        killed = f", router 0 killed at {killed_at:.0f} s" if killed_at is not None else ""
+        title = (
+            f"{fleet.name} (real time, {routers} routers{killed}): {outcome.reached}/"
+            f"{outcome.vehicles} reached in {outcome.time_s:.0f} s\ncontacts "
+            f"{outcome.contacts} (red x), steps inside obstacles {outcome.collisions}; "
+            "o start, * goal"
+        )
+        draw_fleet(fleet, paths, truth.separations, title, base, picture)
+    return outcome
 
 
 def _heard(through: str, prefix: str) -> dict[str, tuple[int, int]]:

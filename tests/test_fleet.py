@@ -313,8 +313,14 @@ def test_companion_sim_flies_a_fleet_file_in_lockstep_with_its_summary_and_pictu
     assert "--view is for one vehicle" in capsys.readouterr().err
 
 
-def test_in_real_time_each_vehicle_its_own_companion_through_two_routers_one_killed() -> None:
-    outcome = fleet_realtime.fly(HEAD_ON, Path("."), first_instance=18, kill_router_after_s=3.0)
+def test_in_real_time_each_vehicle_its_own_companion_through_two_routers_one_killed(
+    tmp_path: Path,
+) -> None:
+    picture = tmp_path / "fleet.png"
+    outcome = fleet_realtime.fly(
+        HEAD_ON, Path("."), first_instance=18, kill_router_after_s=3.0, picture=picture
+    )
+    assert picture.read_bytes().startswith(b"\x89PNG")  # the flight drawn, as in lockstep
     assert outcome.router_killed_at_s is not None
     assert outcome.reached == 2
     assert outcome.contacts == 0

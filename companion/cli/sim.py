@@ -253,13 +253,16 @@ def _run_fleet_realtime(args: argparse.Namespace, scenario: Any, path: Path, pro
 
     from sim import fleet_realtime
 
+    plot = (args.plot or OUT / f"{scenario.name}.png").resolve()
+    plot.parent.mkdir(parents=True, exist_ok=True)
     outcome = fleet_realtime.fly(
-        scenario, path.parent, args.instance, args.routers, args.kill_router_after, progress
+        scenario, path.parent, args.instance, args.routers, args.kill_router_after, progress, plot
     )
     if args.json:
-        print(json.dumps(dataclasses.asdict(outcome)))
+        print(json.dumps(dataclasses.asdict(outcome) | {"plot": str(plot)}))
     else:
         print(fleet_realtime.describe(outcome))
+        print(f"picture: {plot}")
     return 0 if outcome.success else 1
 
 
