@@ -1,12 +1,18 @@
 """Soak: ``companion run`` (its own process, real MAVSDK, real Zenoh) flying a patrol for a long
 time under a steady flood of valid and invalid reports and of sources coming and going.
 
-Prints, every minute and at the end: the daemon's resident memory against its value after the
-warm-up, the longest gap between its systemd watchdog pings (``NOTIFY_SOCKET`` is this script's
+Prints, every minute and at the end: the daemon's memory against its value after the first
+minute, the longest gap between its systemd watchdog pings (``NOTIFY_SOCKET`` is this script's
 socket; a gap beyond ``WatchdogSec=5`` is a miss) and the setpoint rate the autopilot received.
-Targets (issue 17): memory growth < 5 % after warm-up, 0 watchdog misses, >= 19.5 setpoints/s.
+Memory is the resident size (``VmRSS``) and, apart, its two kinds: the process's own pages
+(``RssAnon``: a leak grows these) and the shared-memory pages it has mapped (``RssShmem``):
+Zenoh carries a payload of 3 kB or more between processes on one host in shared memory, the
+sender's pool of 16 MB segments, which the receiver maps and touches as the pool turns over (the
+flood's 5 kB junk does), so that part grows by steps to the pools' size and stops. Targets
+(issues 17, 19): memory growth < 5 % after the first minute, 0 watchdog misses, >= 19.5
+setpoints/s.
 
-    .venv/bin/python benchmarks/soak.py --minutes 30
+    .venv/bin/python benchmarks/soak.py --minutes 60
 """
 
 from __future__ import annotations
@@ -38,9 +44,8 @@ from sim.scenario import load, resolve
 INSTANCE = 31
 WATCHDOG_S = 5.0
 WARM_UP_S = 300.0
-"""Measured: resident memory settles within the first 4 minutes (182 MB at 2 min, 208 MB at 4,
-flat from then on for the rest of 30 minutes): the allocator's arenas, MAVSDK's and Zenoh's
-buffers reaching their working size on the first legs."""
+"""The setpoint rate is counted from then: take-off and the first legs are not its figure."""
+MEMORY = ("VmRSS", "RssAnon", "RssShmem")
 
 
 class Watchdog:
@@ -72,11 +77,14 @@ class Watchdog:
                 self.last = now
 
 
-def rss_mb(pid: int) -> float:
+def memory_mb(pid: int) -> dict[str, float]:
+    """The daemon's resident size and its kinds (:data:`MEMORY`) from ``/proc`` [MB]."""
+    found = {}
     for line in Path(f"/proc/{pid}/status").read_text().splitlines():
-        if line.startswith("VmRSS:"):
-            return int(line.split()[1]) / 1024
-    return math.nan
+        key, _, value = line.partition(":")
+        if key in MEMORY:
+            found[key] = int(value.split()[0]) / 1024
+    return found
 
 
 def flood(endpoint: str, prefix: str, stop: threading.Event, counts: dict[str, int]) -> None:
@@ -131,7 +139,7 @@ def main() -> None:
         gcs = open_session(ZenohConfig(mode="client", connect=[endpoint]))
         patrol = (scenario.goal.position, scenario.vehicle.start)
         began = time.monotonic()
-        baseline = math.nan
+        first: dict[str, float] = {}
         rate = Rate(gcs, f"{prefix}/status")
         leg, next_line = 0, began + 60.0
         try:
@@ -142,17 +150,19 @@ def main() -> None:
                     leg += 1
                     goal = json.dumps({"position": list(patrol[leg % 2])}).encode()
                     gcs.put(f"{prefix}/cmd/gcs/goal", goal)
-                if math.isnan(baseline) and now - began >= warm_up:
-                    baseline = rss_mb(daemon.pid)
-                rate.sample(autopilot, counting=not math.isnan(baseline))
+                rate.sample(autopilot, counting=now - began >= warm_up)
                 time.sleep(1.0)
                 if now >= next_line:
                     next_line += 60.0
-                    line(now - began, daemon.pid, baseline, watchdog, autopilot, rate)
-            line(now - began, daemon.pid, baseline, watchdog, autopilot, rate)
-            growth = (rss_mb(daemon.pid) - baseline) / baseline * 100
+                    first = first or memory_mb(daemon.pid)
+                    line(now - began, daemon.pid, first, watchdog, autopilot, rate)
+            line(now - began, daemon.pid, first, watchdog, autopilot, rate)
+            last = memory_mb(daemon.pid)
+            growth = {k: (last[k] - first[k]) / first[k] * 100 for k in ("VmRSS", "RssAnon")}
             print(
-                f"result: memory growth {growth:+.1f} % after warm-up (target < 5 %), "
+                f"result: since the first minute, resident {growth['VmRSS']:+.1f} %, the "
+                f"process's own {growth['RssAnon']:+.1f} % (target < 5 %; shared "
+                f"{first['RssShmem']:.1f} -> {last['RssShmem']:.1f} MB), "
                 f"watchdog misses {watchdog.misses} (longest gap {watchdog.longest:.2f} s), "
                 f"setpoints {rate.per_s:.2f}/s in OFFBOARD (target >= 19.5), legs flown {leg}, "
                 f"puts {counts['valid']} valid + {counts['invalid']} invalid"
@@ -198,10 +208,18 @@ class Rate:
 
 
 def line(
-    elapsed: float, pid: int, baseline: float, watchdog: Watchdog, autopilot: Any, rate: Rate
+    elapsed: float,
+    pid: int,
+    first: dict[str, float],
+    watchdog: Watchdog,
+    autopilot: Any,
+    rate: Rate,
 ) -> None:
+    now = memory_mb(pid)
     print(
-        f"{elapsed / 60:5.1f} min  rss {rss_mb(pid):6.1f} MB (after warm-up {baseline:6.1f})  "
+        f"{elapsed / 60:5.1f} min  rss {now['VmRSS']:6.1f} MB (own {now['RssAnon']:6.1f}, "
+        f"shared {now['RssShmem']:5.1f}; first minute {first['VmRSS']:6.1f}, own "
+        f"{first['RssAnon']:6.1f})  "
         f"watchdog longest gap {watchdog.longest:.2f} s, misses {watchdog.misses}  "
         f"setpoints {rate.per_s:.2f}/s  mode {autopilot.mode_name}",
         flush=True,
