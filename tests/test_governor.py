@@ -151,3 +151,20 @@ def test_inside_a_trees_margin_the_speed_stops_within_the_clearance_left() -> No
     speed = float(np.hypot(*governed.setpoint.velocity[:2]))
     assert speed**2 / (2 * CONFIG.max_accel_mps2) <= 0.2 + 1e-9
     assert "braking_distance" in governed.reasons
+
+
+def test_inside_a_neighbours_margin_the_way_ahead_stops_before_a_trees_margin() -> None:
+    """Inside a neighbour's painted disc, moving away from it, towards a tree whose margin
+    begins 0.5 m ahead: free ends before that margin, not at the two cells (0.75 m) a step
+    away from the neighbour was once allowed (forest-50's v016 flew on at 1.7 m/s so)."""
+    grid = RollingGrid(GridConfig(size_m=20.0, resolution_m=0.375), 0.4)
+    grid.recentre(0.0, 0.0)
+    neighbour = track(0.0, -0.85, size=0.8)._replace(sweep_m=(0.0, 0.0))
+    tree = track(1.4, 0.0, size=0.4)  # painted to 0.7 beyond its edge at 1.2: from 0.5 ahead
+    tracks = [neighbour, tree]
+    occupancy = grid.occupancy(tracks, 0.0)
+    x, y = grid.to_cell(0.0, 0.0)
+    assert occupancy[y, x], "inside the neighbour's margin"
+    free = free_distance_of(grid, occupancy, 5.0, tracks, 0.0)
+    assert 0.0 < free(0.0, 0.0, 1.0, 0.0) < 0.5  # north: away from it, towards the tree
+    assert free(0.0, 0.0, 0.0, -1.0) == 0.0  # towards the neighbour

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -144,20 +145,24 @@ def free_distance_of(
     """``free(n, e, dn, de)``: metres free ahead, sampling the occupancy every half cell out to
     ``reach_m`` (beyond it nothing can matter this tick).
 
-    From inside the inflated margin (not a collision: closer than radius + margin), a step
-    is allowed, a cell at a time, if it comes no nearer any obstacle whose margin it would be
-    in: judged per obstacle (each track's footprint, the remembered points), not by the depth
-    into the inflated blob, which merges several obstacles into one and so can look
-    outward towards one of them. And the free distance is then at most the clearance left
-    before contact with the nearest real obstacle (a sensor's track where it is now, or a
-    point) whose margin the vehicle is in: a step allowed this tick may be refused the next,
-    so the speed must stop within what is left (a fleet's vehicle, allowed 1.7 m/s inside
-    merged margins, needed 0.65 m to stop and touched a tree). Touching, a step away creeps
-    at the speed that stops within ``CREEP_M``.
+    From inside the inflated margin (not a collision: closer than radius + margin), the
+    occupancy around is all blocked, so each obstacle is judged apart (each track's footprint
+    as painted, the remembered points), not by the depth into the inflated blob, which merges
+    several obstacles into one and so can look outward towards one of them: free is as far as
+    the vehicle can go, up to two cells, before a point nearer some obstacle than now and
+    inside its margin (so into a margin it is not in yet, or deeper into one it is in). The
+    whole allowance is looked along: looking one cell ahead while allowing two, a vehicle in a
+    neighbour's painted intent flew on at 1.7 m/s towards a tree's margin and braked too late
+    (forest-50's v016). And free is at most the clearance left before contact with the
+    nearest real obstacle (a sensor's track where it is now, or a point) whose margin the
+    vehicle is in: a way allowed this tick may be refused the next, and the speed must stop
+    within what is left. Touching, a way out creeps, at the speed that stops within
+    ``CREEP_M``.
     """
     step = grid.resolution / 2
     distances = np.arange(step, reach_m + step, step)
-    lazy: dict[str, npt.NDArray[np.float64]] = {}
+    within = distances[distances <= 2.0 * grid.resolution + 1e-9]
+    lazy: dict[str, npt.NDArray[Any]] = {}
 
     def occupied(
         north: npt.NDArray[np.float64], east: npt.NDArray[np.float64]
@@ -169,10 +174,18 @@ def free_distance_of(
         hit[inside] = occupancy[y[inside], x[inside]]
         return hit
 
+    def to_points(at: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+        """Distance from each point of ``at`` (P, 2) to the nearest remembered point [m]."""
+        x = np.floor(at[:, 1] / grid.resolution).astype(np.int64) - grid.origin[0]
+        y = np.floor(at[:, 0] / grid.resolution).astype(np.int64) - grid.origin[1]
+        inside = (x >= 0) & (x < grid.cells) & (y >= 0) & (y < grid.cells)
+        out = np.full(len(at), np.inf)
+        out[inside] = lazy["points"][y[inside], x[inside]]
+        return out
+
     def free(north: float, east: float, dn: float, de: float) -> float:
         x, y = grid.to_cell(north, east)
         if grid.inside((x, y)) and occupancy[y, x]:
-            # Inside the margin: a cell's step, unless it is nearer an obstacle it is close to.
             if "points" not in lazy:  # only here, and once per tick: it is a full transform
                 fresh = grid.points(now)
                 lazy["points"] = (
@@ -180,29 +193,23 @@ def free_distance_of(
                     if fresh.any()
                     else np.full(fresh.shape, np.inf)
                 )
-                lazy["grow"] = grid.growth(tracks)
+                lazy["painted"] = np.append(
+                    grid.growth(tracks), grid.radius + grid.config.safety_margin_m
+                )
                 lazy["sweeps"] = grid.sweeps(tracks)
                 lazy["still"] = np.zeros_like(lazy["sweeps"])
-                lazy["sensed"] = np.array([t.sweep_m is None for t in tracks], dtype=np.bool_)
-            ahead = (north + dn * grid.resolution, east + de * grid.resolution)
-            ax, ay = grid.to_cell(*ahead)
-            if not grid.inside((ax, ay)):
-                return 2.0 * grid.resolution
-            margin = grid.radius + grid.config.safety_margin_m
-            to_tracks = clearances(tracks, lazy["sweeps"], np.array([(north, east), ahead]))
-            here = np.append(to_tracks[0], lazy["points"][y, x])
-            there = np.append(to_tracks[1], lazy["points"][ay, ax])
-            painted = np.append(lazy["grow"], margin)
-            nearer = (there < here) & (there <= painted)  # deeper into some obstacle's margin
-            if nearer.any():
+                lazy["real"] = np.array([t.sweep_m is None for t in tracks] + [True])
+            at = np.array([(north, east), *((north + dn * d, east + de * d) for d in within)])
+            d = np.column_stack((clearances(tracks, lazy["sweeps"], at), to_points(at)))
+            here, there, painted = d[0], d[1:], lazy["painted"]
+            blocked = ((there < here) & (there <= painted)).any(axis=1)
+            first = int(np.argmax(blocked)) if blocked.any() else len(within)
+            if first == 0:
                 return 0.0
-            real = np.append(lazy["sensed"], True) & (here <= painted)
-            now_clear = np.append(
-                clearances(tracks, lazy["still"], np.array([(north, east)]))[0],
-                lazy["points"][y, x],
-            )
+            real = lazy["real"] & (here <= painted)
+            now_clear = np.append(clearances(tracks, lazy["still"], at[:1])[0], here[-1])
             left = float(np.min(now_clear[real], initial=np.inf)) - grid.radius
-            return min(2.0 * grid.resolution, max(left, CREEP_M))
+            return min(float(within[first - 1]), max(left, CREEP_M))
         hits = occupied(north + dn * distances, east + de * distances)
         first = int(np.argmax(hits)) if hits.any() else len(distances)
         return float(distances[first - 1]) if first > 0 else 0.0
