@@ -188,7 +188,8 @@ class Rate:
 
     def sent(self) -> int | None:
         for reply in self.gcs.get(self.key, timeout=2.0):
-            return int(json.loads(reply.ok.payload.to_bytes())["shell"]["setpoints"])
+            if reply.ok is not None:  # an error reply (a timeout under load) is no sample
+                return int(json.loads(reply.ok.payload.to_bytes())["shell"]["setpoints"])
         return None
 
     def sample(self, autopilot: Any, counting: bool) -> None:
