@@ -20,7 +20,7 @@ from companion.core.types import Setpoint
 from companion.core.wire import DetectedObject, ObstacleReport
 from companion.errors import LinkError
 from companion.shell.config import CompanionConfig
-from companion.shell.daemon import Daemon
+from companion.shell.daemon import Daemon, started_pool
 from tests.aio import condition, run
 from tests.fakes import FakeBus, FakeVehicle, sensor
 
@@ -384,3 +384,18 @@ def test_the_flight_controllers_configured_range_sensors_reach_the_core() -> Non
             await condition(heard, 2.0)
 
     run(main())
+
+
+def test_the_pool_for_blocking_calls_has_all_its_threads_before_flight() -> None:
+    """Threads are made at start-up, not when calls first overlap mid-flight."""
+    pool = started_pool(3)
+    try:
+        mine = {t for t in threading.enumerate() if t.name.startswith("blocking")}
+        assert len(mine) == 3
+        gate = threading.Event()
+        busy = [pool.submit(gate.wait, 5.0) for _ in range(5)]  # more calls than threads
+        assert {t for t in threading.enumerate() if t.name.startswith("blocking")} == mine
+        gate.set()
+        assert all(f.result(timeout=5.0) for f in busy)
+    finally:
+        pool.shutdown()

@@ -25,6 +25,7 @@ import threading
 import time
 from collections import deque
 from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -470,11 +471,28 @@ class Daemon:
             log.error("stopping: HOLD not confirmed within %.1f s (%s)", limit, exc or "timeout")
 
 
+BLOCKING_WORKERS = 6
+"""Threads for blocking calls: MAVSDK's async API runs every call on the loop's executor."""
+
+
+def started_pool(workers: int) -> ThreadPoolExecutor:
+    """A pool whose ``workers`` threads all exist when it is returned. asyncio's default pool
+    starts a thread whenever all of its threads are busy, so mid-flight: the soak saw one start
+    in its second minute, with a step in the daemon's memory."""
+    pool = ThreadPoolExecutor(workers, thread_name_prefix="blocking")
+    everyone = threading.Barrier(workers + 1)  # each task waits until every thread holds one
+    for _ in range(workers):
+        pool.submit(everyone.wait)
+    everyone.wait()
+    return pool
+
+
 async def serve(daemon: Daemon, ready: asyncio.Event | None = None) -> None:
     """``daemon`` on the real adapters, Zenoh and MAVSDK, opened here and closed on the way out."""
     from companion.shell.vehicle_link import VehicleLink  # MAVSDK loads only for a real flight
     from companion.shell.zenoh_link import ZenohLink
 
+    asyncio.get_running_loop().set_default_executor(started_pool(BLOCKING_WORKERS))
     c = daemon.config
     view = None
     if c.view.enabled:
