@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+import threading
 import time
 from collections.abc import Callable
 
@@ -231,3 +232,33 @@ def test_status_is_answered_as_a_query() -> None:
                 await link.close()
 
     run(ask(), timeout=30)
+
+
+def _mapped_pools() -> set[str]:
+    """The Zenoh shared-memory segments this process has mapped."""
+    with open("/proc/self/maps") as maps:
+        return {line.split()[-1] for line in maps if line.rstrip().endswith(".zenoh")}
+
+
+def test_our_large_payloads_make_no_shared_memory_pool_mid_flight() -> None:
+    """A 4 kB put between our sessions arrives by copy: Zenoh's default would make a 16 MB
+    pool on the first payload of 3 kB or more (the soak saw it as a step in the third minute,
+    when the daemon's status grew past 3 kB)."""
+    port = free_local_port()
+    got: list[int] = []
+    arrived = threading.Event()
+
+    def take(sample: zenoh.Sample) -> None:
+        got.append(len(sample.payload.to_bytes()))
+        arrived.set()
+
+    with session(router_config(port)) as router, session(client_config(port)) as client:
+        subscriber = client.declare_subscriber("soak/large", take)
+        before = _mapped_pools()
+        deadline = time.monotonic() + 10.0
+        while not arrived.is_set() and time.monotonic() < deadline:
+            router.put("soak/large", b"x" * 4000)  # again until the subscription has reached it
+            arrived.wait(0.2)
+        subscriber.undeclare()
+        assert got[:1] == [4000]
+        assert _mapped_pools() == before

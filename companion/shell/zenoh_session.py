@@ -123,7 +123,12 @@ class ZenohConfig(Section):
         }
         if self.mode != "client":
             document["listen"] = {"endpoints": self.listen}
-        transport: dict[str, dict[str, object]] = {}
+        transport: dict[str, dict[str, object]] = {
+            # Our own payloads are small (the largest, a status with many sources, ~3 kB) and go
+            # by copy: zenoh would otherwise make a 16 MB shared-memory pool on the first of 3 kB
+            # or more, mid-flight (the soak's memory step). Others' shared memory is still read.
+            "shared_memory": {"transport_optimization": {"enabled": False}},
+        }
         if self.tls_root_ca or self.tls_certificate:
             tls: dict[str, object] = {}
             if self.tls_root_ca:
