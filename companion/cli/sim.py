@@ -225,9 +225,11 @@ def _run_fleet(args: argparse.Namespace, scenario: Any, path: Path) -> int:
     def progress(t: float, finished: int) -> None:
         print(f"{t:6.1f} s  {finished}/{n} finished", file=sys.stderr, flush=True)
 
+    plot = (args.plot or OUT / f"{scenario.name}.png").resolve()
+    plot.parent.mkdir(parents=True, exist_ok=True)
     try:
         if not args.lockstep:
-            return _run_fleet_realtime(args, scenario, path, progress)
+            return _run_fleet_realtime(args, scenario, path, progress, plot)
         from sim import fleet
 
         flown = fleet.fly(scenario, path.parent, args.timing, on_progress=progress)
@@ -237,8 +239,6 @@ def _run_fleet(args: argparse.Namespace, scenario: Any, path: Path) -> int:
     from sim.fleet_plot import plot_fleet
 
     summary = fleet.summarize_fleet(flown, args.timing)
-    plot = (args.plot or OUT / f"{scenario.name}.png").resolve()
-    plot.parent.mkdir(parents=True, exist_ok=True)
     plot_fleet(flown, summary, path.parent, plot)
     if args.json:
         print(json.dumps(summary.model_dump() | {"plot": str(plot)}))
@@ -248,13 +248,13 @@ def _run_fleet(args: argparse.Namespace, scenario: Any, path: Path) -> int:
     return 0 if summary.success else 1
 
 
-def _run_fleet_realtime(args: argparse.Namespace, scenario: Any, path: Path, progress: Any) -> int:
+def _run_fleet_realtime(
+    args: argparse.Namespace, scenario: Any, path: Path, progress: Any, plot: Path
+) -> int:
     import dataclasses
 
     from sim import fleet_realtime
 
-    plot = (args.plot or OUT / f"{scenario.name}.png").resolve()
-    plot.parent.mkdir(parents=True, exist_ok=True)
     outcome = fleet_realtime.fly(
         scenario, path.parent, args.instance, args.routers, args.kill_router_after, progress, plot
     )
