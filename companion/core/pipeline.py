@@ -164,21 +164,15 @@ def free_distance_of(
     within = distances[distances <= 2.0 * grid.resolution + 1e-9]
     lazy: dict[str, npt.NDArray[Any]] = {}
 
-    def occupied(
-        north: npt.NDArray[np.float64], east: npt.NDArray[np.float64]
-    ) -> npt.NDArray[np.bool_]:
-        x = np.floor(east / grid.resolution).astype(np.int64) - grid.origin[0]
-        y = np.floor(north / grid.resolution).astype(np.int64) - grid.origin[1]
-        inside = (x >= 0) & (x < grid.cells) & (y >= 0) & (y < grid.cells)
+    def occupied(at: npt.NDArray[np.float64]) -> npt.NDArray[np.bool_]:
+        x, y, inside = grid.to_cells(at)
         hit = np.zeros(len(x), dtype=np.bool_)
         hit[inside] = occupancy[y[inside], x[inside]]
         return hit
 
     def to_points(at: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
         """Distance from each point of ``at`` (P, 2) to the nearest remembered point [m]."""
-        x = np.floor(at[:, 1] / grid.resolution).astype(np.int64) - grid.origin[0]
-        y = np.floor(at[:, 0] / grid.resolution).astype(np.int64) - grid.origin[1]
-        inside = (x >= 0) & (x < grid.cells) & (y >= 0) & (y < grid.cells)
+        x, y, inside = grid.to_cells(at)
         out = np.full(len(at), np.inf)
         out[inside] = lazy["points"][y[inside], x[inside]]
         return out
@@ -210,7 +204,7 @@ def free_distance_of(
             now_clear = np.append(clearances(tracks, lazy["still"], at[:1])[0], here[-1])
             left = float(np.min(now_clear[real], initial=np.inf)) - grid.radius
             return min(float(within[first - 1]), max(left, CREEP_M))
-        hits = occupied(north + dn * distances, east + de * distances)
+        hits = occupied(np.column_stack((north + dn * distances, east + de * distances)))
         first = int(np.argmax(hits)) if hits.any() else len(distances)
         return float(distances[first - 1]) if first > 0 else 0.0
 

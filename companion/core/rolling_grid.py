@@ -117,6 +117,15 @@ class RollingGrid:
         i, j = self.world_cell(north, east)
         return (i - self.origin[0], j - self.origin[1])
 
+    def to_cells(
+        self, points: npt.NDArray[np.float64]
+    ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64], npt.NDArray[np.bool_]]:
+        """:meth:`to_cell` of every ``(north, east)`` row of ``points``: the columns ``x``, the
+        rows ``y``, and which of them are inside the window."""
+        x = np.floor(points[:, 1] / self.resolution).astype(np.int64) - self.origin[0]
+        y = np.floor(points[:, 0] / self.resolution).astype(np.int64) - self.origin[1]
+        return x, y, (x >= 0) & (x < self.cells) & (y >= 0) & (y < self.cells)
+
     def to_world(self, cell: tuple[int, int]) -> tuple[float, float]:
         """``(north, east)`` of a window cell's centre."""
         x, y = cell
@@ -153,10 +162,7 @@ class RollingGrid:
         for e in evidence:
             if not e.points_m:
                 continue
-            pts = np.asarray(e.points_m, dtype=np.float64)
-            x = np.floor(pts[:, 1] / self.resolution).astype(np.int64) - self.origin[0]
-            y = np.floor(pts[:, 0] / self.resolution).astype(np.int64) - self.origin[1]
-            keep = (x >= 0) & (x < self.cells) & (y >= 0) & (y < self.cells)
+            x, y, keep = self.to_cells(np.asarray(e.points_m, dtype=np.float64))
             np.maximum.at(self.point_stamps, (y[keep], x[keep]), e.stamp_s)
 
     def remember_virtual(self, cells: Iterable[tuple[int, int]], now: float) -> None:
