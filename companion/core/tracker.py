@@ -85,8 +85,6 @@ class Measurements:
     """(D,): the sensor reported a velocity"""
     velocity: FloatArray
     """(D, 2), zero where none was reported [m/s]"""
-    velocity_noise: FloatArray
-    """(2, 2) [m^2/s^2]"""
     size: FloatArray
     """(D, 2) [m]"""
 
@@ -203,7 +201,6 @@ class Tracker:
             noise,
             np.array([v is not None for v in velocities], dtype=np.bool_),
             np.array([v or (0.0, 0.0) for v in velocities], dtype=np.float64).reshape(count, 2),
-            self._velocity_noise,
             np.array([o.size_m for o in objects], dtype=np.float64).reshape(count, 2),
         )
 
@@ -251,7 +248,7 @@ class Tracker:
         self.bank.update(rows, m.position[cols], m.position_noise[cols], H_POSITION)
         moving = m.has_velocity[cols]
         if moving.any():
-            noise = np.broadcast_to(m.velocity_noise, (int(moving.sum()), 2, 2))
+            noise = np.broadcast_to(self._velocity_noise, (int(moving.sum()), 2, 2))
             self.bank.update(rows[moving], m.velocity[cols[moving]], noise, H_VELOCITY)
 
     def _gated_costs(self, measurements: Measurements) -> FloatArray:
@@ -266,7 +263,7 @@ class Tracker:
         allowed = d2 < gate
         moving = np.flatnonzero(m.has_velocity)
         if len(moving):
-            noise = np.broadcast_to(m.velocity_noise, (len(moving), 2, 2))
+            noise = np.broadcast_to(self._velocity_noise, (len(moving), 2, 2))
             v2 = _mahalanobis(x[:, 2:], p[:, 2:, 2:], m.velocity[moving], noise)
             d2[:, moving] += v2
             allowed[:, moving] &= v2 < gate
@@ -327,7 +324,7 @@ class Tracker:
         p = np.zeros((4, 4))
         p[:2, :2] = m.position_noise[j]
         p[2:, 2:] = (
-            m.velocity_noise if moving else np.eye(2) * self.config.initial_speed_sigma_mps**2
+            self._velocity_noise if moving else np.eye(2) * self.config.initial_speed_sigma_mps**2
         )
         self.bank.add(x, p, stamp)
         track = Track(next(self._ids), o.size_m, o.shape, stamp, stamp)
