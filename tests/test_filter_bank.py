@@ -4,15 +4,25 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from filterpy.common import Q_continuous_white_noise
 from filterpy.kalman import KalmanFilter
 from hypothesis import given
 from hypothesis import strategies as st
 
-from companion.core.filter_bank import H_POSITION, H_VELOCITY, FilterBank, motion
+from companion.core.filter_bank import H_POSITION, H_VELOCITY, FilterBank
 
 pytestmark = pytest.mark.own_clock
 
 Q = 0.5
+
+
+def motion(dt: float, q: float) -> tuple[np.ndarray, np.ndarray]:
+    """filterpy's own constant-velocity ``F`` and white-acceleration ``Q`` over ``dt``."""
+    f = np.eye(4)
+    f[0, 2] = f[1, 3] = dt
+    return f, np.asarray(
+        Q_continuous_white_noise(dim=2, dt=dt, spectral_density=q, block_size=2, order_by_dim=False)
+    )
 
 
 def filters_and_bank(rng: np.random.Generator, count: int) -> tuple[list[KalmanFilter], FilterBank]:
@@ -71,8 +81,18 @@ def test_prediction_without_moving_is_filterpys_predict_on_a_copy() -> None:
     np.testing.assert_array_equal(bank.x, np.stack([kf.x.reshape(4) for kf in filters]))
 
 
-def test_q_is_filterpys_continuous_white_noise_acceleration() -> None:
-    _, q = motion(0.5, 2.0)
+@given(st.floats(0.0, 5.0), st.floats(0.01, 10.0))
+def test_the_banks_q_is_filterpys_continuous_white_noise(dt: float, q: float) -> None:
+    bank = FilterBank(q)
+    bank.add(np.zeros(4), np.zeros((4, 4)), 0.0)
+    _, p = bank.predicted(dt)  # from a certain state the prediction's covariance is Q
+    np.testing.assert_allclose(p[0], motion(dt, q)[1], rtol=1e-12, atol=1e-15)
+
+
+def test_the_banks_q_is_the_white_acceleration_of_bar_shalom() -> None:
+    bank = FilterBank(2.0)
+    bank.add(np.zeros(4), np.zeros((4, 4)), 0.0)
+    _, (q,) = bank.predicted(0.5)
     a, b, c = 0.5**3 / 3 * 2.0, 0.5**2 / 2 * 2.0, 0.5 * 2.0  # Bar-Shalom et al. 2001, 6.2
     expected = np.array([[a, 0, b, 0], [0, a, 0, b], [b, 0, c, 0], [0, b, 0, c]])
     np.testing.assert_allclose(q, expected)

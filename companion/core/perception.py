@@ -84,6 +84,6 @@ class Perception:
     def status(self, now: float) -> dict[str, Any]:
         return self.ingest.status(now) | {
             "superseded": self.superseded,
-            "tracks": len(self.tracker.tracks),
-            "confirmed_tracks": sum(t.confirmed for t in self.tracker.tracks),
+            "tracks": len(self.tracker),
+            "confirmed_tracks": self.tracker.confirmed_count(),
         }

@@ -16,21 +16,24 @@ in the last ``N`` scans of the sources that see it, then confirmed; deleted afte
 ``delete_after_s`` without an update. A detection left unassigned starts a tentative track
 unless its footprint mostly overlaps an existing track's. Points are not tracked. Time only comes
 in as arguments.
+
+A track's life is a row of columns (``LIFE``) beside its filter's row of the bank, so a scan's
+bookkeeping is numpy's over every track, as its filtering is: with a hundred tracks, a Python
+object per track cost more than the filters (``benchmarks/tracking.py``).
 """
 
 from __future__ import annotations
 
-import itertools
-from collections import deque
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 import numpy.typing as npt
 from pydantic import Field
 from scipy.optimize import linear_sum_assignment
 
-from companion.core.filter_bank import H_POSITION, H_VELOCITY, FilterBank
+from companion.core.filter_bank import H_POSITION, H_VELOCITY, POSITION, VELOCITY, FilterBank
 from companion.core.section import Section
 from companion.core.types import TrackEstimate
 from companion.core.wire import DetectedObject, ObstacleReport
@@ -40,6 +43,19 @@ NOT_ALLOWED = 1e12
 SAME_OBJECT_IOU = 0.5
 """A new detection overlapping a track's footprint this much (intersection over union) is that
 object seen again (a detection of it the gate refused), not another."""
+LIFE = np.dtype(
+    [
+        ("id", np.int64),
+        ("born", np.float64),
+        ("last_update", np.float64),
+        ("hits", np.int64),
+        ("confirmed", np.bool_),
+        ("window", np.int64),  # the hits of the last N scans of its sources, newest in bit 0
+        ("scans", np.int64),  # how many scans the window holds so far (at most N)
+        ("size", np.float64, (2,)),
+    ]
+)
+"""A track's life, one row per track, row ``i`` beside the bank's filter ``i``."""
 
 
 class TrackerConfig(Section):
@@ -87,6 +103,7 @@ class Measurements:
     """(D, 2), zero where none was reported [m/s]"""
     size: FloatArray
     """(D, 2) [m]"""
+    shape: list[str]
 
     def __len__(self) -> int:
         return len(self.position)
@@ -104,29 +121,17 @@ def _overlap(
     return np.asarray(inter / np.maximum(union, 1e-12), dtype=np.float64)
 
 
-def _mahalanobis(mean: FloatArray, cov: FloatArray, z: FloatArray, r: FloatArray) -> FloatArray:
-    """``y^T (C + R)^-1 y`` for every track (mean, cov) and measurement (z, R), all 2-D."""
-    a = cov[:, 0, 0, None] + r[None, :, 0, 0]  # S = C + R by its entries, (T, D) each
-    b = cov[:, 0, 1, None] + r[None, :, 0, 1]
-    d = cov[:, 1, 1, None] + r[None, :, 1, 1]
-    y0 = z[None, :, 0] - mean[:, 0, None]
-    y1 = z[None, :, 1] - mean[:, 1, None]
-    return np.asarray((d * y0 * y0 - 2.0 * b * y0 * y1 + a * y1 * y1) / (a * d - b * b))
-
-
-@dataclass
-class Track:
-    """A track's identity and life; its filter is its row of the tracker's bank."""
+class Track(NamedTuple):
+    """One track's identity and life as it is now (its filter is its row of the bank)."""
 
     id: int
     size_m: tuple[float, float]
     shape: str
     born: float
     last_update: float
-    hits: int = 1
-    confirmed: bool = False
-    sources: set[str] = field(default_factory=set)
-    window: deque[bool] = field(default_factory=deque)
+    hits: int
+    confirmed: bool
+    sources: frozenset[str]
 
 
 class Tracker:
@@ -134,20 +139,48 @@ class Tracker:
 
     def __init__(self, config: TrackerConfig | None = None) -> None:
         self.config = config or TrackerConfig()
-        self.tracks: list[Track] = []
         self.bank = FilterBank(self.config.process_noise)
-        """Row ``i`` is the filter of ``self.tracks[i]``."""
+        """Row ``i`` is the filter of track ``i``."""
+        self.life = np.zeros(0, dtype=LIFE)
+        """Row ``i`` is the life of track ``i``."""
+        self.shapes: list[str] = []
+        self.sources: list[tuple[str, ...]] = []
+        """The sources that have seen each track, sorted."""
         self._position_noise = np.eye(2) * self.config.measurement_sigma_m**2
         self._velocity_noise = np.eye(2) * self.config.velocity_sigma_mps**2
-        self._ids = itertools.count(1)
+        self._next_id = 1
         self.not_started = 0
         """Detections that would have started a track beyond ``max_tracks``."""
+
+    def __len__(self) -> int:
+        return len(self.life)
+
+    @property
+    def tracks(self) -> list[Track]:
+        """Every track's identity and life, as it is now."""
+        life = self.life
+        return [
+            Track(i, (s[0], s[1]), shape, born, last, hits, confirmed, frozenset(sources))
+            for i, s, shape, born, last, hits, confirmed, sources in zip(
+                life["id"].tolist(),
+                life["size"].tolist(),
+                self.shapes,
+                life["born"].tolist(),
+                life["last_update"].tolist(),
+                life["hits"].tolist(),
+                life["confirmed"].tolist(),
+                self.sources,
+                strict=True,
+            )
+        ]
+
+    def confirmed_count(self) -> int:
+        return int(self.life["confirmed"].sum())
 
     def step(self, reports: Iterable[ObstacleReport], now: float) -> list[TrackEstimate]:
         for report in sorted(reports, key=lambda r: r.stamp_s):
             self._scan(report)
-        limit = self.config.delete_after_s
-        self._keep([now - t.last_update <= limit for t in self.tracks])
+        self._keep(now - self.life["last_update"] <= self.config.delete_after_s)
         return self.estimates(now)
 
     def estimates(self, now: float) -> list[TrackEstimate]:
@@ -155,36 +188,41 @@ class Tracker:
 
         The bank's prediction, for every track at once (the planner asks for this every tick).
         """
-        if not self.tracks:
+        if not len(self.life):
             return []
         x, p = self.bank.predicted(now)
+        life = self.life
         return [
             TrackEstimate(
-                t.id,
-                (n, e),
-                (vn, ve),
-                covariance,
-                t.size_m,
-                t.shape,
-                t.confirmed,
-                now - t.born,
-                t.hits,
-                tuple(sorted(t.sources)),
-                now,
+                i, (n, e), (vn, ve), cov, (s[0], s[1]), shape, ok, age, hits, sources, now
             )
-            for t, (n, e, vn, ve), covariance in zip(self.tracks, x.tolist(), p, strict=True)
+            for i, (n, e, vn, ve), cov, s, shape, ok, age, hits, sources in zip(
+                life["id"].tolist(),
+                x.tolist(),
+                p,
+                life["size"].tolist(),
+                self.shapes,
+                life["confirmed"].tolist(),
+                (now - life["born"]).tolist(),
+                life["hits"].tolist(),
+                self.sources,
+                strict=True,
+            )
         ]
 
     def drop_source(self, source: str) -> None:
         """Forget ``source``: tracks only it saw are deleted at once."""
-        for t in self.tracks:
-            t.sources.discard(source)
-        self._keep([bool(t.sources) for t in self.tracks])
+        self.sources = [tuple(s for s in seen if s != source) for seen in self.sources]
+        self._keep(np.array([bool(seen) for seen in self.sources], dtype=np.bool_))
 
-    def _keep(self, keep: Sequence[bool]) -> None:
-        """Only the tracks (and their filters) where ``keep`` is True."""
-        self.tracks = [t for t, k in zip(self.tracks, keep, strict=True) if k]
-        self.bank.keep(np.array(keep, dtype=np.bool_).reshape(-1))
+    def _keep(self, keep: npt.NDArray[np.bool_]) -> None:
+        """Only the tracks (their lives and filters) where ``keep`` is True."""
+        if keep.all():
+            return
+        self.life = self.life[keep]
+        self.shapes = [s for s, k in zip(self.shapes, keep.tolist(), strict=True) if k]
+        self.sources = [s for s, k in zip(self.sources, keep.tolist(), strict=True) if k]
+        self.bank.keep(keep)
 
     # -- one scan ----------------------------------------------------------------------------
 
@@ -192,79 +230,92 @@ class Tracker:
         """Positions (and velocities, when reported) with their noise."""
         count = len(objects)
         noise = np.broadcast_to(self._position_noise, (count, 2, 2)).copy()
+        velocity = np.zeros((count, 2))
+        has_velocity = np.zeros(count, dtype=np.bool_)
         for j, o in enumerate(objects):
             if o.covariance_m2 is not None:
                 noise[j] = o.covariance_m2
-        velocities = [o.velocity_mps for o in objects]
+            if o.velocity_mps is not None:
+                velocity[j] = o.velocity_mps
+                has_velocity[j] = True
         return Measurements(
             np.array([o.position_m for o in objects], dtype=np.float64).reshape(count, 2),
             noise,
-            np.array([v is not None for v in velocities], dtype=np.bool_),
-            np.array([v or (0.0, 0.0) for v in velocities], dtype=np.float64).reshape(count, 2),
+            has_velocity,
+            velocity,
             np.array([o.size_m for o in objects], dtype=np.float64).reshape(count, 2),
+            [o.shape for o in objects],
         )
 
     def _scan(self, report: ObstacleReport) -> None:
-        stamp = report.stamp_s
+        stamp, source = report.stamp_s, report.source
         self.bank.predict(stamp)  # an older report (from another source) is fused as if current
-        measurements = self._measurements(report.objects)
-        cost = self._gated_costs(measurements)
-        matched: dict[int, int] = {}
+        m = self._measurements(report.objects)
+        cost = self._gated_costs(m)
+        rows = cols = np.zeros(0, dtype=np.intp)
         if cost.size:
             rows, cols = linear_sum_assignment(cost)
-            matched = {
-                int(r): int(c) for r, c in zip(rows, cols, strict=True) if cost[r, c] < NOT_ALLOWED
-            }
-        self._update(matched, measurements)
-        for i, track in enumerate(self.tracks):
-            hit = i in matched
-            if hit:
-                self._refresh(track, report.objects[matched[i]], report.source, stamp)
-            if report.source in track.sources or hit:
-                track.window.append(hit)
-                while len(track.window) > self.config.confirm_window:
-                    track.window.popleft()
+            allowed = cost[rows, cols] < NOT_ALLOWED
+            rows, cols = rows[allowed], cols[allowed]
+        self._update(rows, cols, m)
+        self._refresh(rows, cols, m, source, stamp)
         self._judge_tentative()
-        seen = set(matched.values())
-        fresh = [j for j in range(len(measurements)) if j not in seen]
-        if not fresh:
-            return
-        for k in self._outside_every_track(measurements.position[fresh], measurements.size[fresh]):
-            j = fresh[k]
-            if len(self.tracks) >= self.config.max_tracks:
-                self.not_started += 1
-                continue
-            o = report.objects[j]
-            self.tracks.append(self._new_track(measurements, j, o, report.source, stamp))
+        fresh = np.ones(len(m), dtype=np.bool_)
+        fresh[cols] = False
+        self._start(np.flatnonzero(fresh), m, source, stamp)
 
-    def _update(self, matched: dict[int, int], measurements: Measurements) -> None:
-        """The matched tracks' filters updated with their detections: the position, then the
-        velocity where the sensor reported one (a sequential update), all tracks at once."""
-        if not matched:
+    def _update(
+        self, rows: npt.NDArray[np.intp], cols: npt.NDArray[np.intp], m: Measurements
+    ) -> None:
+        """The matched tracks' filters (``rows``) updated with their detections (``cols``): the
+        position, then the velocity where the sensor reported one (a sequential update), all
+        tracks at once."""
+        if not len(rows):
             return
-        rows = np.array(sorted(matched), dtype=np.intp)
-        cols = np.array([matched[int(i)] for i in rows], dtype=np.intp)
-        m = measurements
         self.bank.update(rows, m.position[cols], m.position_noise[cols], H_POSITION)
         moving = m.has_velocity[cols]
         if moving.any():
             noise = np.broadcast_to(self._velocity_noise, (int(moving.sum()), 2, 2))
             self.bank.update(rows[moving], m.velocity[cols[moving]], noise, H_VELOCITY)
 
+    def _refresh(
+        self,
+        rows: npt.NDArray[np.intp],
+        cols: npt.NDArray[np.intp],
+        m: Measurements,
+        source: str,
+        stamp: float,
+    ) -> None:
+        """The matched tracks' size (smoothed), shape, hits and sources; every window of a track
+        this source sees, or that it hit, takes this scan's hit or miss."""
+        life, w = self.life, self.config.size_smoothing
+        life["size"][rows] = (1 - w) * life["size"][rows] + w * m.size[cols]
+        life["hits"][rows] += 1
+        life["last_update"][rows] = stamp
+        for i, j in zip(rows.tolist(), cols.tolist(), strict=True):
+            self.shapes[i] = m.shape[j]
+            if source not in self.sources[i]:
+                self.sources[i] = tuple(sorted((*self.sources[i], source)))
+        hit = np.zeros(len(life), dtype=np.bool_)
+        hit[rows] = True
+        seen = np.array([source in s for s in self.sources], dtype=np.bool_).reshape(-1)
+        n = self.config.confirm_window
+        window = life["window"][seen]
+        life["window"][seen] = ((window << 1) | hit[seen]) & ((1 << n) - 1)
+        life["scans"][seen] = np.minimum(life["scans"][seen] + 1, n)
+
     def _gated_costs(self, measurements: Measurements) -> FloatArray:
         """Squared Mahalanobis distances, tracks x detections; NOT_ALLOWED outside the gate."""
-        cost = np.full((len(self.tracks), len(measurements)), NOT_ALLOWED)
-        if not self.tracks or not measurements:
-            return cost
-        x, p = self.bank.x, self.bank.P  # (T, 4), (T, 4, 4)
+        if not len(self.life) or not measurements:
+            return np.full((len(self.life), len(measurements)), NOT_ALLOWED)
         gate = self.config.gate_chi2
         m = measurements
-        d2 = _mahalanobis(x[:, :2], p[:, :2, :2], m.position, m.position_noise)
+        d2 = self.bank.distances(POSITION, m.position, m.position_noise)
         allowed = d2 < gate
         moving = np.flatnonzero(m.has_velocity)
         if len(moving):
             noise = np.broadcast_to(self._velocity_noise, (len(moving), 2, 2))
-            v2 = _mahalanobis(x[:, 2:], p[:, 2:, 2:], m.velocity[moving], noise)
+            v2 = self.bank.distances(VELOCITY, m.velocity[moving], noise)
             d2[:, moving] += v2
             allowed[:, moving] &= v2 < gate
         return np.where(allowed, d2, NOT_ALLOWED)
@@ -275,10 +326,9 @@ class Tracker:
         scan, is that object (intersection over union at least ``SAME_OBJECT_IOU``). A centre
         inside another's footprint is not enough: two trees that touch are two obstacles, and
         the second was never tracked (forest-s60 flew into it). Vectorised over the tracks."""
-        if self.tracks:
+        if len(self.life):
             centres = self.bank.x[:, :2]
-            track_sizes = np.array([t.size_m for t in self.tracks], dtype=np.float64)
-            same = _overlap(z, sizes, centres, track_sizes) >= SAME_OBJECT_IOU
+            same = _overlap(z, sizes, centres, self.life["size"]) >= SAME_OBJECT_IOU
             candidates = np.flatnonzero(~same.any(axis=1))
         else:
             candidates = np.arange(len(z))
@@ -293,41 +343,38 @@ class Tracker:
             started.append(int(k))
         return started
 
-    def _refresh(self, track: Track, o: DetectedObject, source: str, stamp: float) -> None:
-        w = self.config.size_smoothing
-        track.size_m = (
-            (1 - w) * track.size_m[0] + w * o.size_m[0],
-            (1 - w) * track.size_m[1] + w * o.size_m[1],
-        )
-        track.shape = o.shape
-        track.hits += 1
-        track.last_update = stamp
-        track.sources.add(source)
-
     def _judge_tentative(self) -> None:
         """Confirm on M of N hits; drop a tentative track that can no longer reach M."""
-        m, n = self.config.confirm_hits, self.config.confirm_window
-        keep = []
-        for t in self.tracks:
-            hits = sum(t.window)
-            if not t.confirmed and hits >= m:
-                t.confirmed = True
-            keep.append(t.confirmed or hits + (n - len(t.window)) >= m)
-        self._keep(keep)
+        m, n, life = self.config.confirm_hits, self.config.confirm_window, self.life
+        hits = np.bitwise_count(life["window"])
+        life["confirmed"] |= hits >= m
+        self._keep(life["confirmed"] | (hits + (n - life["scans"]) >= m))
 
-    def _new_track(
-        self, m: Measurements, j: int, o: DetectedObject, source: str, stamp: float
-    ) -> Track:
-        """A tentative track at detection ``j``, its filter appended to the bank."""
-        moving = bool(m.has_velocity[j])
-        x = np.concatenate((m.position[j], m.velocity[j]))
-        p = np.zeros((4, 4))
-        p[:2, :2] = m.position_noise[j]
-        p[2:, 2:] = (
-            self._velocity_noise if moving else np.eye(2) * self.config.initial_speed_sigma_mps**2
-        )
-        self.bank.add(x, p, stamp)
-        track = Track(next(self._ids), o.size_m, o.shape, stamp, stamp)
-        track.sources.add(source)
-        track.window.append(True)
-        return track
+    def _start(
+        self, fresh: npt.NDArray[np.intp], m: Measurements, source: str, stamp: float
+    ) -> None:
+        """Tentative tracks at the detections ``fresh`` that no track took and that are not a
+        track's object again (``_outside_every_track``), up to ``max_tracks``; their filters
+        appended to the bank."""
+        if not len(fresh):
+            return
+        new = fresh[self._outside_every_track(m.position[fresh], m.size[fresh])]
+        room = max(self.config.max_tracks - len(self.life), 0)
+        self.not_started += max(len(new) - room, 0)
+        new = new[:room]
+        if not len(new):
+            return
+        p = np.zeros((len(new), 4, 4))
+        p[:, :2, :2] = m.position_noise[new]
+        p[:, 2:, 2:] = np.eye(2) * self.config.initial_speed_sigma_mps**2
+        p[m.has_velocity[new], 2:, 2:] = self._velocity_noise
+        self.bank.add(np.concatenate((m.position[new], m.velocity[new]), axis=1), p, stamp)
+        life = np.zeros(len(new), dtype=LIFE)
+        life["id"] = np.arange(self._next_id, self._next_id + len(new))
+        self._next_id += len(new)
+        life["born"] = life["last_update"] = stamp
+        life["hits"] = life["window"] = life["scans"] = 1
+        life["size"] = m.size[new]
+        self.life = np.concatenate((self.life, life))
+        self.shapes += [m.shape[j] for j in new.tolist()]
+        self.sources += [(source,)] * len(new)
