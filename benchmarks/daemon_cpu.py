@@ -1,9 +1,10 @@
 """CPU of the whole daemon process while it flies: `companion run` against `python -m sim`.
 
 Starts the simulator (u-trap, instance 5) and the daemon as separate processes, as on a drone,
-and reads the daemon's user + system CPU time from /proc over 20 s of flight (from 8 s after
-start, past take-off); refuses to give a figure unless the daemon was navigating at the end
-(it once measured an idle daemon waiting for the wrong system id). Run:
+and reads the daemon's user + system CPU time from /proc over 15 s of flight, from the moment
+its status first says ``navigating`` (past start-up and take-off: a fixed wait once measured
+start-up's imports on a busy machine); refuses to give a figure unless the daemon was still
+navigating at the end (it once measured an idle daemon waiting for the wrong system id). Run:
 ``python benchmarks/daemon_cpu.py``.
 """
 
@@ -17,6 +18,7 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 INSTANCE = 5
+WINDOW_S = 15.0
 
 
 def cpu_seconds(pid: int) -> float:
@@ -59,17 +61,21 @@ def main() -> None:
         env=env,
     )
     try:
-        time.sleep(8.0)  # start-up and take-off
+        deadline = time.monotonic() + 120.0
+        while daemon_state() != "navigating":  # start-up and take-off
+            if time.monotonic() > deadline or daemon.poll() is not None:
+                raise SystemExit("the daemon never started navigating: no figure")
+            time.sleep(0.2)
         before, began = cpu_seconds(daemon.pid), time.monotonic()
-        time.sleep(20.0)
+        time.sleep(WINDOW_S)
         used = cpu_seconds(daemon.pid) - before
         share = 100.0 * used / (time.monotonic() - began)
         state = daemon_state()
         if state != "navigating":  # an idle daemon's CPU is not the figure
             raise SystemExit(f"the daemon was not flying at the end but {state!r}: no figure")
         print(
-            f"daemon process CPU over 20 s of flight at 20 Hz: {share:.1f} % of one core "
-            "(target under 15 %)"
+            f"daemon process CPU over {WINDOW_S:.0f} s of flight at 20 Hz: {share:.1f} % of one "
+            "core (target 10 %)"
         )
     finally:
         for process in (daemon, sim):
