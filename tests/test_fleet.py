@@ -119,7 +119,7 @@ def painted(vehicle: str, now: float = 1.0) -> np.ndarray:
     assert heard.take(key_for(), message(), 1.0) is None
     grid = RollingGrid(GridConfig(size_m=20.0), 0.4)
     grid.recentre(0.0, 0.0)
-    return grid.occupancy(heard.tracks(now, (0.0, 0.0), 30.0), now)
+    return grid.occupancy(grid.footprints(heard.tracks(now, (0.0, 0.0), 30.0)), now)
 
 
 def test_a_vehicle_gives_way_to_the_ids_before_it_and_stands_on_against_the_rest() -> None:

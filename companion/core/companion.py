@@ -325,7 +325,7 @@ class Companion:
         grid = self.pipeline.grid
         cell = grid.to_cell(north, east)
         if grid.inside(cell):
-            occupied = grid.occupancy(self.perception.tracker.estimates(now), now)
+            occupied = grid.occupancy(grid.footprints(self.perception.tracker.estimates(now)), now)
             if occupied[cell[1], cell[0]]:
                 return f"goal {[north, east]} is inside an obstacle (with the vehicle's margin)"
         return None

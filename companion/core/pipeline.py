@@ -21,7 +21,7 @@ from scipy import ndimage
 from companion.core.descent import PlannerConfig
 from companion.core.governor import FreeDistance, GovernorConfig, govern
 from companion.core.navigator import Decision, Navigator, NavigatorConfig
-from companion.core.rolling_grid import GridConfig, RollingGrid
+from companion.core.rolling_grid import Footprints, GridConfig, RollingGrid
 from companion.core.section import Section
 from companion.core.types import Evidence, Geofence, Setpoint, TrackEstimate, VehicleState
 
@@ -96,7 +96,8 @@ class Pipeline:
         position = state.position
         self.grid.recentre(float(position[0]), float(position[1]))
         self.grid.remember_points(evidence)
-        occupancy = self.grid.occupancy(tracks, now)
+        footprints = self.grid.footprints(tracks)
+        occupancy = self.grid.occupancy(footprints, now)
         reasons: list[str] = []
         decision = None
         hold = Setpoint(
@@ -122,7 +123,7 @@ class Pipeline:
                 reasons.append("obstacles_stale")
         top = self.governor.max_speed_mps
         reach = top * top / (2.0 * self.governor.max_accel_mps2) + self.governor.braking_margin_m
-        free = free_distance_of(self.grid, occupancy, reach + self.grid.resolution, tracks, now)
+        free = free_distance_of(self.grid, occupancy, reach + self.grid.resolution, footprints, now)
         governed = govern(
             candidate, position, self.last_velocity, free, self.governor, self.dt, self.geofence
         )
@@ -139,7 +140,7 @@ def free_distance_of(
     grid: RollingGrid,
     occupancy: npt.NDArray[np.bool_],
     reach_m: float,
-    tracks: Sequence[TrackEstimate],
+    tracks: Footprints,
     now: float,
 ) -> FreeDistance:
     """``free(n, e, dn, de)``: metres free ahead, sampling the occupancy every half cell out to
@@ -188,13 +189,12 @@ def free_distance_of(
                     else np.full(fresh.shape, np.inf)
                 )
                 lazy["painted"] = np.append(
-                    grid.growth(tracks), grid.radius + grid.config.safety_margin_m
+                    tracks.growth, grid.radius + grid.config.safety_margin_m
                 )
-                lazy["sweeps"] = grid.sweeps(tracks)
-                lazy["still"] = np.zeros_like(lazy["sweeps"])
-                lazy["real"] = np.array([t.sweep_m is None for t in tracks] + [True])
+                lazy["still"] = np.zeros_like(tracks.sweep)
+                lazy["real"] = np.append(~tracks.intent, True)
             at = np.array([(north, east), *((north + dn * d, east + de * d) for d in within)])
-            d = np.column_stack((clearances(tracks, lazy["sweeps"], at), to_points(at)))
+            d = np.column_stack((clearances(tracks, tracks.sweep, at), to_points(at)))
             here, there, painted = d[0], d[1:], lazy["painted"]
             blocked = ((there < here) & (there <= painted)).any(axis=1)
             first = int(np.argmax(blocked)) if blocked.any() else len(within)
@@ -212,19 +212,18 @@ def free_distance_of(
 
 
 def clearances(
-    tracks: Sequence[TrackEstimate], sweeps: npt.NDArray[np.float64], at: npt.NDArray[np.float64]
+    tracks: Footprints, sweeps: npt.NDArray[np.float64], at: npt.NDArray[np.float64]
 ) -> npt.NDArray[np.float64]:
     """Signed distance from each point of ``at`` (P, 2) to each track's footprint swept along
-    ``sweeps`` (:meth:`RollingGrid.sweeps`, as it is painted): a disc's or an axis-aligned
-    box's, from the nearest point of its sweep [m], (P, T)."""
-    d = at[:, None, :] - np.array([t.position_m for t in tracks], dtype=np.float64).reshape(-1, 2)
+    ``sweeps`` (``tracks.sweep`` as it is painted, or none): a disc's or an axis-aligned box's,
+    from the nearest point of its sweep [m], (P, T)."""
+    d = at[:, None, :] - tracks.position
     length2 = np.maximum((sweeps**2).sum(axis=1), 1e-12)
     u = np.clip((d * sweeps).sum(axis=2) / length2, 0.0, 1.0)
     off = d - u[:, :, None] * sweeps
-    half = np.array([t.size_m for t in tracks], dtype=np.float64).reshape(-1, 2) / 2
+    half = tracks.half
     q = np.abs(off) - half
     out = np.maximum(q, 0.0)
     boxed = np.hypot(out[..., 0], out[..., 1]) + np.minimum(q.max(axis=2), 0.0)
     round_ = np.hypot(off[..., 0], off[..., 1]) - half[:, 0]
-    circle = np.array([t.shape == "circle" for t in tracks], dtype=np.bool_)
-    return np.asarray(np.where(circle, round_, boxed), dtype=np.float64)
+    return np.asarray(np.where(tracks.circle, round_, boxed), dtype=np.float64)

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Sequence
-from typing import Literal
+from typing import Literal, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -32,6 +32,29 @@ Layer = Literal["tracks", "points", "geofence"]
 ALL_LAYERS: tuple[Layer, ...] = ("tracks", "points", "geofence")
 BoolGrid = npt.NDArray[np.bool_]
 StampGrid = npt.NDArray[np.float64]
+
+
+FloatArray = npt.NDArray[np.float64]
+
+
+class Footprints(NamedTuple):
+    """Tracks as the grid paints them, row ``k`` for track ``k``: the arrays that painting and
+    the governor's clearances share, read from the tracks once a tick."""
+
+    position: FloatArray
+    """(T, 2) north, east [m]"""
+    half: FloatArray
+    """(T, 2) half sizes (north, east); a circle's radius is its first [m]"""
+    circle: npt.NDArray[np.bool_]
+    sweep: FloatArray
+    """(T, 2) from where it is to where it is painted to [m]"""
+    intent: npt.NDArray[np.bool_]
+    """the sweep is a neighbour's published intent (a prediction of a body, not a body)"""
+    growth: FloatArray
+    """(T,) how far beyond its footprint it is painted [m]"""
+
+    def __len__(self) -> int:
+        return len(self.growth)
 
 
 MAX_WINDOW_CELLS = 1024
@@ -183,7 +206,7 @@ class RollingGrid:
 
     # -- painting -------------------------------------------------------------------------------
 
-    def occupancy(self, tracks: Sequence[TrackEstimate], now: float) -> BoolGrid:
+    def occupancy(self, tracks: Footprints, now: float) -> BoolGrid:
         """The real obstacles: every layer painted in order and combined by max (logical or)."""
         grid = np.zeros((self.cells, self.cells), dtype=np.bool_)
         c = self.config
@@ -201,43 +224,52 @@ class RollingGrid:
                 grid |= outside_n[:, None] | outside_e[None, :]
         return grid
 
-    def _paint_tracks(self, grid: BoolGrid, tracks: Sequence[TrackEstimate]) -> None:
-        """Every track's footprint, swept from now to the horizon when it moves, grown by the
-        radius, the margin and ``k`` sigma (its covariance's largest eigenvalue)."""
-        if not tracks:
-            return
-        grow = self.growth(tracks)
-        size = np.array([t.size_m for t in tracks], dtype=np.float64).reshape(-1, 2)
-        shapes = np.empty((len(tracks), 8), dtype=np.float64)
-        shapes[:, 0:2] = np.array([t.position_m for t in tracks], dtype=np.float64)
-        shapes[:, 2:4] = self.sweeps(tracks)
-        shapes[:, 4] = size[:, 0] / 2 + grow
-        shapes[:, 5] = size[:, 1] / 2 + grow
-        shapes[:, 6] = grow
-        shapes[:, 7] = [t.shape == "circle" for t in tracks]
-        origin = np.array(self.origin, dtype=np.int64)
-        _paint(grid, shapes, origin, self.resolution)
-
-    def growth(self, tracks: Sequence[TrackEstimate]) -> npt.NDArray[np.float64]:
-        """How far beyond its footprint each track is painted: the radius, the margin and
-        ``k`` sigma (its position covariance's largest eigenvalue) [m]."""
-        cov = np.array([t.covariance[:2, :2] for t in tracks], dtype=np.float64).reshape(-1, 2, 2)
+    def footprints(self, tracks: Sequence[TrackEstimate]) -> Footprints:
+        """Each track's footprint, its sweep (a neighbour's own, its intent; else a mover's
+        velocity over the prediction horizon; else none) and its growth: the radius, the
+        margin and ``k`` sigma (its position covariance's largest eigenvalue). One pass over
+        the tracks' fields: a numpy array per field cost more than the painting."""
+        count = len(tracks)
+        columns = np.fromiter(
+            (
+                x
+                for t in tracks
+                for x in (*t.position_m, *t.size_m, *t.velocity_mps, t.shape == "circle")
+            ),
+            dtype=np.float64,
+            count=7 * count,
+        ).reshape(count, 7)
+        cov = np.array([t.covariance for t in tracks], dtype=np.float64).reshape(count, 4, 4)
         a, b, d = cov[:, 0, 0], cov[:, 0, 1], cov[:, 1, 1]
         sigma = np.sqrt(np.maximum((a + d) / 2 + np.hypot((a - d) / 2, b), 0.0))
-        grow = self.radius + self.config.safety_margin_m + self.config.uncertainty_sigmas * sigma
-        return np.asarray(grow, dtype=np.float64)
-
-    def sweeps(self, tracks: Sequence[TrackEstimate]) -> npt.NDArray[np.float64]:
-        """Each track's sweep (north, east) from where it is to where it is painted to [m]: a
-        neighbour's own (its intent), else a mover's velocity over the prediction horizon,
-        else none."""
-        v = np.array([t.velocity_mps for t in tracks], dtype=np.float64).reshape(-1, 2)
+        c = self.config
+        v = columns[:, 4:6]
         moving = np.hypot(v[:, 0], v[:, 1]) > 0.1
-        sweep = v * np.where(moving, self.config.prediction_horizon_s, 0.0)[:, None]
-        for k, t in enumerate(tracks):
-            if t.sweep_m is not None:
-                sweep[k] = t.sweep_m
-        return sweep
+        sweep = v * np.where(moving, c.prediction_horizon_s, 0.0)[:, None]
+        intent = np.array([t.sweep_m is not None for t in tracks], dtype=np.bool_)
+        for k in np.flatnonzero(intent).tolist():
+            sweep[k] = tracks[k].sweep_m
+        return Footprints(
+            columns[:, 0:2],
+            columns[:, 2:4] / 2,
+            columns[:, 6] > 0,
+            sweep,
+            intent,
+            self.radius + c.safety_margin_m + c.uncertainty_sigmas * sigma,
+        )
+
+    def _paint_tracks(self, grid: BoolGrid, tracks: Footprints) -> None:
+        """Every track's footprint, swept from now to the horizon when it moves, grown."""
+        if not len(tracks):
+            return
+        shapes = np.empty((len(tracks), 8), dtype=np.float64)
+        shapes[:, 0:2] = tracks.position
+        shapes[:, 2:4] = tracks.sweep
+        shapes[:, 4:6] = tracks.half + tracks.growth[:, None]
+        shapes[:, 6] = tracks.growth
+        shapes[:, 7] = tracks.circle
+        origin = np.array(self.origin, dtype=np.int64)
+        _paint(grid, shapes, origin, self.resolution)
 
     def _inflated(self, cells: BoolGrid) -> BoolGrid:
         """``cells`` dilated by the disc of radius + margin."""
