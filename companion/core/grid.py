@@ -24,6 +24,7 @@ from companion.core.heap import push as heap_push
 
 Cell = tuple[int, int]
 BoolGrid = npt.NDArray[np.bool_]
+FloatArray = npt.NDArray[np.float64]
 
 SQRT2 = math.sqrt(2.0)
 FOUR_CONNECTED = ndimage.generate_binary_structure(2, 1)
@@ -149,6 +150,64 @@ def region(blocked: BoolGrid, start: Cell) -> BoolGrid:
     passes, cheaper than a flood when the region is most of the grid, as in the open)."""
     labels = components(blocked)
     return np.asarray(labels == labels[start[1], start[0]])
+
+
+ORTHOGONAL_COST, DIAGONAL_COST = 5, 7
+"""Integer step costs for :func:`travel`: 7/5 is sqrt 2 within 1 %."""
+
+
+def travel(blocked: BoolGrid, start: Cell) -> FloatArray:
+    """Length in cells of the shortest legal path from free ``start`` to every cell (octile
+    moves without corner cutting, a diagonal 1.4), inf where none joins: what going round an
+    obstacle costs, where the straight line goes through it. Dial's bucket queue on the
+    integer costs (5 and 7): every cell once, no heap."""
+    steps = _travel(np.ascontiguousarray(blocked), start[0], start[1]).reshape(blocked.shape)
+    out = steps / ORTHOGONAL_COST
+    out[steps < 0] = np.inf
+    return out
+
+
+@compiled("int64[::1](boolean[:, ::1], int64, int64)")
+def _travel(blocked: BoolGrid, sx: int, sy: int) -> npt.NDArray[np.int64]:
+    """:func:`travel` in integer costs, row-major, -1 where unreachable. A ring of eight
+    buckets (one per cost modulo 8, more than the dearest step) holds each cell once per
+    distance it is given; no division in the loop but one per cell taken."""
+    height, width = blocked.shape
+    n = height * width
+    cost = np.full(n, -1, dtype=np.int64)
+    queue = np.empty((8, n), dtype=np.int64)
+    head = np.zeros(8, dtype=np.int64)
+    count = np.zeros(8, dtype=np.int64)
+    cost[sy * width + sx] = 0
+    queue[0, 0] = sy * width + sx
+    count[0] = waiting = 1
+    d = 0
+    while waiting > 0:
+        b = d & 7
+        while count[b] > 0:
+            node = queue[b, head[b]]
+            head[b] = head[b] + 1 if head[b] + 1 < n else 0
+            count[b] -= 1
+            waiting -= 1
+            if cost[node] != d:
+                continue  # given a shorter distance since it was queued here
+            y = node // width
+            x = node - y * width
+            for k in range(8):
+                dx, dy = STEPS[k, 0], STEPS[k, 1]
+                if not legal_move(blocked, x, y, dx, dy):
+                    continue
+                near = node + dy * width + dx
+                new = d + (DIAGONAL_COST if dx != 0 and dy != 0 else ORTHOGONAL_COST)
+                if cost[near] < 0 or new < cost[near]:
+                    cost[near] = new
+                    nb = new & 7
+                    at = head[nb] + count[nb]
+                    queue[nb, at if at < n else at - n] = near
+                    count[nb] += 1
+                    waiting += 1
+        d += 1
+    return cost
 
 
 def connected(blocked: BoolGrid, a: Cell, b: Cell) -> bool:

@@ -39,7 +39,7 @@ from scipy import ndimage
 from companion.core import descent
 from companion.core.compiled import compiled
 from companion.core.descent import PlannerConfig
-from companion.core.grid import Cell, Grid, connected, region
+from companion.core.grid import Cell, Grid, connected, region, travel
 from companion.core.planning import PlanResult
 from companion.core.rolling_grid import BoolGrid, RollingGrid
 from companion.core.search import astar
@@ -254,11 +254,20 @@ class Navigator:
             return None
         gx, gy = grid.to_cell(*goal)
         dx, dy = xs - start[0], ys - start[1]
-        cost = np.hypot(dx, dy) + np.hypot(xs - gx, ys - gy)
+        on = np.hypot(xs - gx, ys - gy)
+        behind = np.zeros(len(xs))
         if self.exit_heading is not None:  # keep to the side chosen: turn back only if shut
             hx, hy = self.exit_heading
-            cost = cost + (dx * hx + dy * hy < 0) * 4.0 * grid.cells
+            behind = np.asarray((dx * hx + dy * hy < 0) * 4.0 * grid.cells, dtype=np.float64)
+        cost = np.hypot(dx, dy) + on + behind
         best = int(np.argmin(cost))
+        if not line_free(occupancy, start, (int(xs[best]), int(ys[best]))):
+            # the straight line goes through an obstacle: the way round is what it costs (a
+            # cell seen across a wall looked nearer than the open one beside the vehicle, and
+            # corridor-head-on's b1 turned back for it); a cell in sight costs its straight
+            # line, no way round is shorter, so the choice above stands then
+            cost = travel(occupancy, start)[ys, xs] + on + behind
+            best = int(np.argmin(cost))
         x, y = int(xs[best]), int(ys[best])
         self.exit, self.exit_time = (x + ox, y + oy), now
         length = math.hypot(x - start[0], y - start[1])
