@@ -7,7 +7,20 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from companion.core.grid import Cell, Grid, components, connected, goal_side
+from companion.core.grid import (
+    DIAGONAL_COST,
+    ORTHOGONAL_COST,
+    SQRT2,
+    Cell,
+    Grid,
+    components,
+    connected,
+    goal_side,
+    path_length,
+    region,
+    travel,
+)
+from companion.core.search import search
 from tests.strategies import grids_with_endpoints
 
 pytestmark = pytest.mark.own_clock
@@ -44,3 +57,19 @@ def test_a_pocket_beside_the_way_is_not_the_goal_side() -> None:
     ]
     blocked = np.array([[ch == "#" for ch in row] for row in rows])
     assert goal_side(blocked, [(2, 1), (4, 1)], (5, 1)) == [False, True]
+
+
+@given(grids_with_endpoints())
+def test_travel_is_the_shortest_legal_path_within_the_diagonals_one_percent(
+    case: tuple[Grid, Cell, Cell],
+) -> None:
+    grid, start, goal = case
+    lengths = travel(grid.blocked, start)
+    assert np.array_equal(np.isfinite(lengths), region(grid.blocked, start))
+    exact = search(grid, start, goal, "dijkstra", 0.0)
+    if not exact.reached:
+        assert lengths[goal[1], goal[0]] == np.inf
+        return
+    shortest = path_length(exact.path)
+    low = DIAGONAL_COST / ORTHOGONAL_COST / SQRT2  # a diagonal 1.4 for sqrt 2
+    assert low * shortest - 1e-9 <= lengths[goal[1], goal[0]] <= shortest + 1e-9
