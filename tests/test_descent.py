@@ -52,7 +52,10 @@ def test_same_input_gives_the_same_plan(case: tuple[Grid, Cell, Cell]) -> None:
     first, second = descent.plan(grid, start, goal), descent.plan(grid, start, goal)
     assert first.path == second.path
     assert first.virtual_obstacles == second.virtual_obstacles
-    np.testing.assert_array_equal(first.field, second.field)
+    if first.field is None or second.field is None:  # unreachable: no field was made
+        assert first.field is second.field
+    else:
+        np.testing.assert_array_equal(first.field.total, second.field.total)
 
 
 def u_trap() -> tuple[Grid, Cell, Cell]:

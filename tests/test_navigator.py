@@ -104,7 +104,8 @@ def test_a_way_out_seen_across_a_wall_is_costed_by_the_way_round() -> None:
     goal = grid.to_world((4, -20))  # beyond the south edge, in the corridor's line
     decision = nav.decide(grid, occupancy, position, 0.0, goal, 5.0, 0.0, 0.05)
     assert decision.setpoint.velocity[0] < -0.5, decision.reasons  # south, not back north
-    assert decision.local_goal is not None and decision.local_goal[1] > position[1] - 0.25
+    assert decision.local_goal is not None
+    assert decision.local_goal[1] > position[1] - 0.25
 
 
 def test_the_coarse_route_goes_through_a_gap_that_straddles_its_cells() -> None:

@@ -22,10 +22,10 @@ import numpy as np
 import numpy.typing as npt
 from pydantic import Field
 
-from companion.core.compiled import compiled, doubled
+from companion.core.compiled import compiled, doubled, inlined
 from companion.core.grid import STEPS, BoolGrid, Cell, Grid, connected, goal_side_of, legal_move
 from companion.core.planning import PlanResult, check_endpoints
-from companion.core.potential import FieldConfig, PotentialField, raise_field
+from companion.core.potential import FieldConfig, PotentialField, potential_at, raise_field
 from companion.core.section import Section
 
 Int64Array = npt.NDArray[np.int64]
@@ -78,13 +78,29 @@ def keeps_neighbours_connected(occupied: BoolGrid, x: int, y: int) -> bool:
     return runs == 1 or (runs == 0 and bool(free.all()))
 
 
-@compiled("int64(float64[:, ::1], int64[:, ::1], int64)")
-def _lowest(potential: npt.NDArray[np.float64], options: Int64Array, n: int) -> int:
+@inlined
+def _p(
+    distance: npt.NDArray[np.float32], x: int, y: int, ends: Int64Array, p_max: float, gain: float
+) -> float:
+    """``P`` at cell ``(x, y)``, from its distance to the nearest obstacle and to the goal."""
+    return potential_at(distance[y, x], x - ends[2], y - ends[3], p_max, gain)
+
+
+@inlined
+def _lowest(
+    distance: npt.NDArray[np.float32],
+    options: Int64Array,
+    n: int,
+    ends: Int64Array,
+    p_max: float,
+    gain: float,
+) -> int:
     """The first of the ``n`` options with the lowest potential."""
-    best = 0
+    best, lowest = 0, _p(distance, options[0, 0], options[0, 1], ends, p_max, gain)
     for i in range(1, n):
-        if potential[options[i, 1], options[i, 0]] < potential[options[best, 1], options[best, 0]]:
-            best = i
+        here = _p(distance, options[i, 0], options[i, 1], ends, p_max, gain)
+        if here < lowest:
+            best, lowest = i, here
     return best
 
 
@@ -112,7 +128,6 @@ def plan(
     path, virtual, ended, updated, floods = _descend(
         occupied,
         field.distance,
-        field.total,
         np.array([*start, *goal], dtype=np.int64),
         np.array([descent.max_steps, descent.max_virtual_obstacles], dtype=np.int64),
         c.p_max,
@@ -122,9 +137,7 @@ def plan(
     placed = tuple((int(x), int(y)) for x, y in virtual)
     if ended == REACHED:
         stats = {"field_updates": int(updated), "pocket_floods": int(floods)}
-        return PlanResult(
-            NAME, True, cells, virtual_obstacles=placed, stats=stats, field=field.total
-        )
+        return PlanResult(NAME, True, cells, virtual_obstacles=placed, stats=stats, field=field)
     why = (
         f"{descent.max_steps} steps taken"
         if ended == OUT_OF_STEPS
@@ -138,24 +151,23 @@ def plan(
         f"descent budget exhausted: {why} (raise [descent] limits in the config)",
         placed,
         {"field_updates": int(updated)},
-        field.total,
+        field,
     )
 
 
 @compiled(
     "Tuple((int64[:, ::1], int64[:, ::1], int64, int64, int64))"
-    "(boolean[:, ::1], float32[:, ::1], float64[:, ::1], int64[::1], int64[::1], float64, float64)"
+    "(boolean[:, ::1], float32[:, ::1], int64[::1], int64[::1], float64, float64)"
 )
 def _descend(
     occupied: BoolGrid,
     distance: npt.NDArray[np.float32],
-    potential: npt.NDArray[np.float64],
     ends: Int64Array,
     budgets: Int64Array,
     p_max: float,
     gain: float,
 ) -> tuple[Int64Array, Int64Array, int, int, int]:
-    """The paper's descent on ``potential`` (raised in place by each virtual obstacle).
+    """The paper's descent on ``P`` of ``distance`` (lowered in place by each virtual obstacle).
 
     ``ends`` is start then goal ``(x, y, x, y)``, ``budgets`` steps then virtual obstacles.
     Returns the path, the virtual obstacles, how it ended, the field's updated cells and how many
@@ -181,9 +193,10 @@ def _descend(
             if legal_move(occupied, x, y, STEPS[k, 0], STEPS[k, 1]):
                 options[n, 0], options[n, 1] = x + STEPS[k, 0], y + STEPS[k, 1]
                 n += 1
-        best = _lowest(potential, options, n)
+        best = _lowest(distance, options, n, ends, p_max, gain)
         bx, by = options[best, 0], options[best, 1]
-        if potential[by, bx] >= potential[y, x] or visited[by, bx]:
+        here = _p(distance, x, y, ends, p_max, gain)
+        if _p(distance, bx, by, ends, p_max, gain) >= here or visited[by, bx]:
             if placed >= max_virtual:
                 ended = OUT_OF_VIRTUAL
                 break
@@ -203,8 +216,8 @@ def _descend(
                 virtual = doubled(virtual)
             virtual[placed, 0], virtual[placed, 1] = x, y
             placed += 1
-            updated += raise_field(distance, potential, x, y, goal_x, goal_y, p_max, gain)
-            best = _lowest(potential, options, n)
+            updated += raise_field(distance, x, y)
+            best = _lowest(distance, options, n, ends, p_max, gain)
             bx, by = options[best, 0], options[best, 1]
         x, y = bx, by
         steps += 1

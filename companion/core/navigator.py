@@ -40,7 +40,7 @@ from companion.core import descent
 from companion.core.compiled import compiled
 from companion.core.descent import PlannerConfig
 from companion.core.grid import Cell, Grid, connected, region, travel
-from companion.core.planning import PlanResult
+from companion.core.planning import PlanResult, ScalarField
 from companion.core.rolling_grid import BoolGrid, RollingGrid
 from companion.core.search import astar
 from companion.core.section import Section
@@ -77,8 +77,8 @@ class Decision:
     reasons: tuple[str, ...]
     virtual: tuple[Cell, ...] = ()
     reached: bool = False
-    potential: npt.NDArray[np.float64] | None = None
-    """The field the descent went down, ``[y, x]`` on the window (for a view, not a copy)."""
+    potential: ScalarField | None = None
+    """The field the descent went down, on the window (for a view: worked out when asked)."""
     carrot: tuple[float, float] | None = None
     """The point on the path the vehicle heads for, [north, east]."""
 

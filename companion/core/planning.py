@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Literal, Protocol
 
 import numpy as np
 import numpy.typing as npt
@@ -15,6 +15,23 @@ from companion.errors import PlanningInputError
 FailureReason = Literal["unreachable", "budget_exhausted", "no_path_found"]
 """Why a plan did not reach the goal: no path exists; the planner's work bound ran out; the
 planner stopped without finding one (a heuristic such as the genetic algorithm)."""
+
+
+class ScalarField(Protocol):
+    """A field a planner descended, its values worked out when asked (a picture wants them, a
+    plan does not: the descent reads a few hundred cells of a field of a million)."""
+
+    @property
+    def total(self) -> npt.NDArray[np.float64]:
+        """The value at every cell, ``[y, x]``."""
+        ...
+
+
+@dataclass(frozen=True, eq=False)
+class Values:
+    """A :class:`ScalarField` already worked out (dynamic programming's cost to go)."""
+
+    total: npt.NDArray[np.float64]
 
 
 @dataclass(frozen=True, eq=False)
@@ -30,8 +47,8 @@ class PlanResult:
     virtual_obstacles: tuple[Cell, ...] = ()
     stats: Mapping[str, int | float] = field(default_factory=dict)
     """Planner-specific diagnostics (nodes expanded, field updates, ...)."""
-    field: npt.NDArray[np.float64] | None = None
-    """The scalar field the planner descended, ``[y, x]``, if it has one."""
+    field: ScalarField | None = None
+    """The scalar field the planner descended, if it has one."""
 
     @property
     def length(self) -> float:

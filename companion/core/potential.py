@@ -156,7 +156,7 @@ def _taxicab(occupied: BoolGrid) -> npt.NDArray[np.float32]:
 
 
 @inlined
-def _potential_at(d: float, dx: float, dy: float, p_max: float, gain: float) -> float:
+def potential_at(d: float, dx: float, dy: float, p_max: float, gain: float) -> float:
     """``P`` at a cell ``d`` from the nearest obstacle and ``(dx, dy)`` from the goal."""
     return p_max / (2.0 * d + 1.0) + gain * math.sqrt(dy * dy + dx * dx)
 
@@ -170,29 +170,19 @@ def _potential(
     total = np.empty((height, width))
     for y in range(height):
         for x in range(width):
-            total[y, x] = _potential_at(distance[y, x], x - goal_x, y - goal_y, p_max, gain)
+            total[y, x] = potential_at(distance[y, x], x - goal_x, y - goal_y, p_max, gain)
     return total
 
 
-@compiled("int64(float32[:, ::1], float64[:, ::1], int64, int64, int64, int64, float64, float64)")
-def raise_field(
-    distance: npt.NDArray[np.float32],
-    total: FloatArray,
-    x: int,
-    y: int,
-    goal_x: int,
-    goal_y: int,
-    p_max: float,
-    gain: float,
-) -> int:
+@compiled("int64(float32[:, ::1], int64, int64)")
+def raise_field(distance: npt.NDArray[np.float32], x: int, y: int) -> int:
     """:meth:`PotentialField.add_obstacle`'s update: a flood from the new obstacle over the cells
-    whose distance it lowers. A lowered cell has a neighbour one step nearer the obstacle that is
-    lowered too (``d[w'] >= d[w] - 1 > |w - v| - 1 = |w' - v|``), so the flood finds them all
-    and touches nothing else."""
+    whose distance it lowers (``P`` follows from the distance). A lowered cell has a neighbour
+    one step nearer the obstacle that is lowered too (``d[w'] >= d[w] - 1 > |w - v| - 1 =
+    |w' - v|``), so the flood finds them all and touches nothing else."""
     height, width = distance.shape
     queue = np.empty(height * width, dtype=np.int64)
     distance[y, x] = 0.0
-    total[y, x] = _potential_at(0.0, x - goal_x, y - goal_y, p_max, gain)
     queue[0] = y * width + x
     head, tail = 0, 1
     while head < tail:
@@ -204,7 +194,6 @@ def raise_field(
             l1 = abs(nx - x) + abs(ny - y)
             if l1 < distance[ny, nx]:
                 distance[ny, nx] = l1
-                total[ny, nx] = _potential_at(l1, nx - goal_x, ny - goal_y, p_max, gain)
                 queue[tail] = ny * width + nx
                 tail += 1
     return tail
@@ -212,21 +201,27 @@ def raise_field(
 
 @dataclass(eq=False)
 class PotentialField:
-    """``P = p_max / (1 + 2 d_L1) + P_g`` on a grid, updated in place as obstacles are added."""
+    """``P = p_max / (1 + 2 d_L1) + P_g`` on a grid, updated in place as obstacles are added.
+
+    Held as the distance to the nearest obstacle, from which ``P`` follows cell by cell
+    (:func:`potential_at`): the descent works ``P`` out at the cells it reads, and the whole
+    grid of it (:attr:`total`) is made only when asked, for a picture."""
 
     config: FieldConfig
     goal: Cell
     distance: npt.NDArray[np.float32]
     """L1 cell distance to the nearest occupied cell."""
-    total: FloatArray
 
     @classmethod
     def build(cls, occupied: BoolGrid, goal: Cell, config: FieldConfig) -> PotentialField:
-        """One distance transform, then ``P`` from it in one pass."""
-        distance = obstacle_distance(occupied)
-        c = config
-        total = _potential(distance, goal[0], goal[1], c.p_max, c.attraction_gain)
-        return cls(config, goal, distance, total)
+        """One distance transform."""
+        return cls(config, goal, obstacle_distance(occupied))
+
+    @property
+    def total(self) -> FloatArray:
+        """``P`` at every cell, in one pass."""
+        c = self.config
+        return _potential(self.distance, self.goal[0], self.goal[1], c.p_max, c.attraction_gain)
 
     @property
     def repulsion(self) -> FloatArray:
@@ -236,7 +231,4 @@ class PotentialField:
     def add_obstacle(self, cell: Cell) -> int:
         """Occupy ``cell`` (a virtual obstacle) and raise the field where its repulsion is higher;
         only cells nearer to ``cell`` than to every other obstacle change. Returns how many."""
-        c = self.config
-        return int(
-            raise_field(self.distance, self.total, *cell, *self.goal, c.p_max, c.attraction_gain)
-        )
+        return int(raise_field(self.distance, *cell))

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from companion.core.planning import ScalarField
 from companion.core.types import Setpoint, TrackEstimate
 
 
@@ -23,7 +24,7 @@ class Window:
     origin: tuple[int, int]
     resolution_m: float
     occupancy: npt.NDArray[np.bool_]
-    potential: npt.NDArray[np.float64] | None
+    potential: ScalarField | None
     virtual: npt.NDArray[np.bool_]
     """The remembered virtual obstacles."""
 

@@ -255,7 +255,7 @@ class SceneChannels:
                 kind = PackedElementFieldNumericType.Uint8
                 self.occupancy.log(grid_message(t, w, occupied, kind), log_time=at)
             if not self.next_grid and w.potential is not None and self.potential.has_sinks():
-                field = w.potential.astype(np.float32)
+                field = w.potential.total.astype(np.float32)
                 kind = PackedElementFieldNumericType.Float32
                 self.potential.log(grid_message(t, w, field, kind), log_time=at)
         if t - self.last_scene >= self.scene_period_s and self.scene.has_sinks():

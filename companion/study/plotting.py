@@ -32,7 +32,7 @@ def plot_plan(
     if origin == "lower":
         extent = (-0.5, grid.width - 0.5, -0.5, grid.height - 0.5)
     if result.field is not None:
-        shown = np.ma.masked_array(result.field, mask=grid.blocked)
+        shown = np.ma.masked_array(result.field.total, mask=grid.blocked)
         image = ax.imshow(shown, cmap="viridis", origin=origin, extent=extent)
         fig.colorbar(image, ax=ax, shrink=0.8, label="potential P = max p_i + P_g")
     walls = np.ma.masked_array(np.ones(grid.blocked.shape), mask=~grid.blocked)

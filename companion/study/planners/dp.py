@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 
 from companion.core.grid import MOVES, STEP_COSTS, Cell, Grid, move_masks
-from companion.core.planning import PlanResult, check_endpoints
+from companion.core.planning import PlanResult, Values, check_endpoints
 from companion.study.config import StudyConfig
 
 NAME = "dp"
@@ -56,11 +56,11 @@ def plan(grid: Grid, start: Cell, goal: Cell, config: StudyConfig | None = None)
             "unreachable",
             "no path joins start and goal",
             stats=stats,
-            field=value,
+            field=Values(value),
         )
     path = [start]
     cell = start
     while cell != goal:
         cell = min(grid.neighbours(cell), key=lambda n: n[1] + value[n[0][1], n[0][0]])[0]
         path.append(cell)
-    return PlanResult(NAME, True, tuple(path), stats=stats, field=value)
+    return PlanResult(NAME, True, tuple(path), stats=stats, field=Values(value))
