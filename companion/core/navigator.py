@@ -259,20 +259,20 @@ class Navigator:
         if self.exit_heading is not None:  # keep to the side chosen: turn back only if shut
             hx, hy = self.exit_heading
             behind = np.asarray((dx * hx + dy * hy < 0) * 4.0 * grid.cells, dtype=np.float64)
-        cost = np.hypot(dx, dy) + on + behind
-        best = int(np.argmin(cost))
+        by_line = np.hypot(dx, dy) + on + behind
+        best = int(np.argmin(by_line))
         if not line_free(occupancy, start, (int(xs[best]), int(ys[best]))):
             # the straight line goes through an obstacle: the way round is what it costs (a
             # cell seen across a wall looked nearer than the open one beside the vehicle, and
             # corridor-head-on's b1 turned back for it); a cell in sight costs its straight
             # line, no way round is shorter, so the choice above stands then
-            cost = travel(occupancy, start)[ys, xs] + on + behind
-            best = int(np.argmin(cost))
+            best = int(np.argmin(travel(occupancy, start)[ys, xs] + on + behind))
         x, y = int(xs[best]), int(ys[best])
         self.exit, self.exit_time = (x + ox, y + oy), now
         length = math.hypot(x - start[0], y - start[1])
-        straight = cost[best] <= math.hypot(gx - start[0], gy - start[1]) + 2.0
-        # on the line to the goal: nothing to go round, so no side to keep to
+        # on the line to the goal (going round a tree on the way does not take it off that
+        # line): nothing to go round, so no side to keep to
+        straight = by_line[best] <= math.hypot(gx - start[0], gy - start[1]) + 2.0
         self.exit_heading = None if straight else ((x - start[0]) / length, (y - start[1]) / length)
         return (x, y)
 
