@@ -39,12 +39,23 @@ from scipy import ndimage
 from companion.core import descent
 from companion.core.compiled import compiled
 from companion.core.descent import PlannerConfig
-from companion.core.grid import Cell, Grid, connected, region, travel
+from companion.core.grid import (
+    DIAGONAL_COST,
+    ORTHOGONAL_COST,
+    Cell,
+    Grid,
+    connected,
+    region,
+    travel,
+)
 from companion.core.planning import PlanResult, ScalarField
 from companion.core.rolling_grid import BoolGrid, RollingGrid
 from companion.core.search import astar
 from companion.core.section import Section
 from companion.core.types import Setpoint
+
+DIAGONAL_EXTRA = (DIAGONAL_COST - ORTHOGONAL_COST) / ORTHOGONAL_COST
+"""A diagonal step's length beyond a straight one's in :func:`grid.travel` (0.4 cell)."""
 
 
 class NavigatorConfig(Section):
@@ -262,11 +273,16 @@ class Navigator:
         by_line = np.hypot(dx, dy) + on + behind
         best = int(np.argmin(by_line))
         if not line_free(occupancy, start, (int(xs[best]), int(ys[best]))):
-            # the straight line goes through an obstacle: the way round is what it costs (a
-            # cell seen across a wall looked nearer than the open one beside the vehicle, and
-            # corridor-head-on's b1 turned back for it); a cell in sight costs its straight
-            # line, no way round is shorter, so the choice above stands then
-            best = int(np.argmin(travel(occupancy, start)[ys, xs] + on + behind))
+            # the straight line goes through an obstacle: add the detour the obstacles force
+            # on the way there (a cell seen across a wall looked nearer than the open one
+            # beside the vehicle, and corridor-head-on's b1 turned back for it); a cell in
+            # sight has none, no way round is shorter, so the choice above stands then. The
+            # detour, not the path's length: octile paths are up to 8 % longer than the line
+            # off the eight directions, which would pull every choice onto them
+            ax, ay = np.abs(dx), np.abs(dy)
+            open_ = np.maximum(ax, ay) + DIAGONAL_EXTRA * np.minimum(ax, ay)
+            detour = travel(occupancy, start)[ys, xs] - open_
+            best = int(np.argmin(by_line + detour))
         x, y = int(xs[best]), int(ys[best])
         self.exit, self.exit_time = (x + ox, y + oy), now
         length = math.hypot(x - start[0], y - start[1])
