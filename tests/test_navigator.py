@@ -96,11 +96,12 @@ def test_behind_a_wall_wider_than_the_window_it_follows_the_wall_not_hovers() ->
 def test_a_way_out_seen_across_a_wall_is_costed_by_the_way_round() -> None:
     """corridor-head-on's b1, outside the corridor's east wall, bound south: the edge cell in
     the corridor, across the wall, is nearer the goal by the straight line, but the way to it
-    goes back round the wall's end; the open edge beside the vehicle is the way out."""
+    goes back round the wall's end (a detour of 10.6 m, beyond the 6 m look-ahead); the open
+    edge beside the vehicle is the way out."""
     grid, nav = window(), navigator()
     occupancy = np.zeros((grid.cells, grid.cells), dtype=np.bool_)
-    occupancy[:15, 4] = occupancy[:15, 8] = True  # the corridor's walls, open to the north
-    position = np.array([*grid.to_world((9, 10)), -5.0])  # just east of the east wall
+    occupancy[:18, 4] = occupancy[:18, 8] = True  # the corridor's walls, open to the north
+    position = np.array([*grid.to_world((9, 8)), -5.0])  # just east of the east wall
     goal = grid.to_world((4, -20))  # beyond the south edge, in the corridor's line
     decision = nav.decide(grid, occupancy, position, 0.0, goal, 5.0, 0.0, 0.05)
     assert decision.setpoint.velocity[0] < -0.5, decision.reasons  # south, not back north

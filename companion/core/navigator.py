@@ -273,16 +273,18 @@ class Navigator:
         by_line = np.hypot(dx, dy) + on + behind
         best = int(np.argmin(by_line))
         if not line_free(occupancy, start, (int(xs[best]), int(ys[best]))):
-            # the straight line goes through an obstacle: add the detour the obstacles force
-            # on the way there (a cell seen across a wall looked nearer than the open one
-            # beside the vehicle, and corridor-head-on's b1 turned back for it); a cell in
-            # sight has none, no way round is shorter, so the choice above stands then. The
-            # detour, not the path's length: octile paths are up to 8 % longer than the line
-            # off the eight directions, which would pull every choice onto them
+            # out of sight: the obstacles between force a detour on the way there. One longer
+            # than the look-ahead is another way, not a step round a tree: then every exit is
+            # costed with its detour (a cell seen across a wall looked nearer than the open one
+            # beside the vehicle, and corridor-head-on's b1 turned back for it). The detour,
+            # not the path's length: octile paths run up to 8 % longer than the line off the
+            # eight directions, which would pull every choice onto them
             ax, ay = np.abs(dx), np.abs(dy)
-            open_ = np.maximum(ax, ay) + DIAGONAL_EXTRA * np.minimum(ax, ay)
-            detour = travel(occupancy, start)[ys, xs] - open_
-            best = int(np.argmin(by_line + detour))
+            detour = travel(occupancy, start)[ys, xs] - (
+                np.maximum(ax, ay) + DIAGONAL_EXTRA * np.minimum(ax, ay)
+            )
+            if detour[best] * grid.resolution > self.config.lookahead_m:
+                best = int(np.argmin(by_line + detour))
         x, y = int(xs[best]), int(ys[best])
         self.exit, self.exit_time = (x + ox, y + oy), now
         length = math.hypot(x - start[0], y - start[1])
