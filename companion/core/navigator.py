@@ -4,10 +4,11 @@ Each tick, on the current occupancy of real obstacles (tracks, point evidence, t
 never the virtual obstacles, which are the descent's memory and not the world):
 1. The target is the mission goal's cell when it can be reached in the window; else the way
    out of the window with the least distance to it plus distance on to the goal (beyond the
-   window is assumed free, as D* Lite does): the window cell on the straight line to the goal
-   when that can be reached; kept in the world for ``replan_s``, and keeping to one side of an
-   obstacle wider than the window; only when the vehicle is shut in, the reachable cell nearest
-   the goal.
+   window is assumed free, as D* Lite does; within it, a detour longer than the look-ahead that
+   the obstacles force on the way to a cell counts too): the window cell on the straight line
+   to the goal when that can be reached; kept in the world for ``replan_s``, and keeping to
+   one side of an obstacle wider than the window; only when the vehicle is shut in, the
+   reachable cell nearest the goal.
 2. If the straight line to the target is free, the local goal is on it, at most ``lookahead_m``
    away (``direct``). Otherwise the
    local goal is the point ``lookahead_m`` along an A* route to the target (``route``; searched
@@ -243,7 +244,9 @@ class Navigator:
     ) -> Cell | None:
         """The reachable cell on the window's edge that minimises the distance to it plus the
         distance on to the goal: the way on if what lies beyond the window is free (the
-        free-space assumption of D* Lite); the route there is the A* route's job. Never the
+        free-space assumption of D* Lite); the route there is the A* route's job. The distance
+        to it is the straight line, plus the detour the obstacles force on the way when the
+        cell so chosen is out of sight behind one longer than the look-ahead (``travel``). Never the
         vehicle's own cell (the edge is half a window away), so it cannot hover in a dead end
         nearest the goal. Kept (in world cells) while it stays reachable, fresh and farther than
         the lookahead; chosen again, it keeps to the side first chosen (an edge cell behind that
