@@ -16,6 +16,7 @@ from companion.core.grid import (
     components,
     connected,
     goal_side,
+    open_travel,
     path_length,
     region,
     travel,
@@ -73,3 +74,9 @@ def test_travel_is_the_shortest_legal_path_within_the_diagonals_one_percent(
     shortest = path_length(exact.path)
     low = DIAGONAL_COST / ORTHOGONAL_COST / SQRT2  # a diagonal 1.4 for sqrt 2
     assert low * shortest - 1e-9 <= lengths[goal[1], goal[0]] <= shortest + 1e-9
+
+
+def test_travel_in_the_open_is_open_travel_so_a_detour_is_zero_there() -> None:
+    lengths = travel(np.zeros((30, 30), dtype=np.bool_), (10, 12))
+    ys, xs = np.mgrid[0:30, 0:30]
+    np.testing.assert_allclose(lengths, open_travel(xs - 10, ys - 12), atol=1e-12)

@@ -167,6 +167,15 @@ def travel(blocked: BoolGrid, start: Cell) -> FloatArray:
     return out
 
 
+def open_travel(dx: npt.NDArray[np.int64], dy: npt.NDArray[np.int64]) -> FloatArray:
+    """:func:`travel`'s length over ``(dx, dy)`` cells with nothing in the way: ``max + 0.4
+    min`` of ``|dx|, |dy|``, the octile line at its 7/5 diagonal. What :func:`travel` gives
+    beyond it is the detour the obstacles force."""
+    ax, ay = np.abs(dx), np.abs(dy)
+    extra = (DIAGONAL_COST - ORTHOGONAL_COST) / ORTHOGONAL_COST
+    return np.asarray(np.maximum(ax, ay) + extra * np.minimum(ax, ay), dtype=np.float64)
+
+
 @compiled("int64[::1](boolean[:, ::1], int64, int64)")
 def _travel(blocked: BoolGrid, sx: int, sy: int) -> npt.NDArray[np.int64]:
     """:func:`travel` in integer costs, row-major, -1 where unreachable. A ring of eight

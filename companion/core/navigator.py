@@ -40,23 +40,12 @@ from scipy import ndimage
 from companion.core import descent
 from companion.core.compiled import compiled
 from companion.core.descent import PlannerConfig
-from companion.core.grid import (
-    DIAGONAL_COST,
-    ORTHOGONAL_COST,
-    Cell,
-    Grid,
-    connected,
-    region,
-    travel,
-)
+from companion.core.grid import Cell, Grid, connected, open_travel, region, travel
 from companion.core.planning import PlanResult, ScalarField
 from companion.core.rolling_grid import BoolGrid, RollingGrid
 from companion.core.search import astar
 from companion.core.section import Section
 from companion.core.types import Setpoint
-
-DIAGONAL_EXTRA = (DIAGONAL_COST - ORTHOGONAL_COST) / ORTHOGONAL_COST
-"""A diagonal step's length beyond a straight one's in :func:`grid.travel` (0.4 cell)."""
 
 
 class NavigatorConfig(Section):
@@ -282,10 +271,7 @@ class Navigator:
             # beside the vehicle, and corridor-head-on's b1 turned back for it). The detour,
             # not the path's length: octile paths run up to 8 % longer than the line off the
             # eight directions, which would pull every choice onto them
-            ax, ay = np.abs(dx), np.abs(dy)
-            detour = travel(occupancy, start)[ys, xs] - (
-                np.maximum(ax, ay) + DIAGONAL_EXTRA * np.minimum(ax, ay)
-            )
+            detour = travel(occupancy, start)[ys, xs] - open_travel(dx, dy)
             if detour[best] * grid.resolution > self.config.lookahead_m:
                 best = int(np.argmin(by_line + detour))
         x, y = int(xs[best]), int(ys[best])
