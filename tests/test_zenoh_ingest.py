@@ -261,4 +261,4 @@ def test_our_large_payloads_make_no_shared_memory_pool_mid_flight() -> None:
             arrived.wait(0.2)
         subscriber.undeclare()
         assert got[:1] == [4000]
-        assert _mapped_pools() == before
+        assert _mapped_pools() - before == set()  # earlier tests' pools may unmap meanwhile
