@@ -29,7 +29,7 @@ from sim.companion_config import companion_config
 from sim.lockstep import Flight, run
 from sim.recording import header_for
 from sim.scenario import FleetScenario, build_world
-from sim.summary import Summary, summarize
+from sim.summary import Summary, shared_references, summarize
 from sim.timing import PROFILES
 
 
@@ -166,7 +166,8 @@ def fly(
 
 
 def summarize_fleet(flown: FleetFlight, timing: str) -> FleetSummary:
-    members = [summarize(log) for log in flown.logs]
+    references = shared_references(flown.logs)
+    members = [summarize(log, ref) for log, ref in zip(flown.logs, references, strict=True)]
     ratios = [m.length_ratio for m in members if m.length_ratio is not None]
     airborne = flown.duration_s or 1.0
     ticks_s = sum(r.tick_ms for log in flown.logs for r in log.ticks) / 1e3

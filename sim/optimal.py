@@ -10,6 +10,7 @@ come in slightly under it.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -21,31 +22,55 @@ MARGIN_M = 10.0
 """Free space kept around start, goal and obstacles, so detours round the outside count."""
 
 
+CHUNK_DISTANCES = 4_000_000
+"""Cell-to-shape distances worked out at once: a forest's whole grid at once took 2 GB."""
+
+Point = tuple[float, float]
+
+
+class Reference:
+    """The true world's configuration space at the planning resolution, sampled once for every
+    start and goal in ``ends``: a fleet's vehicles share one (one grid per vehicle took 10 s
+    each over a forest of 330 trees)."""
+
+    def __init__(
+        self, world: World, ends: Sequence[Point], radius_m: float, resolution_m: float
+    ) -> None:
+        points = [*ends, *(shape.center_at(0.0) for shape in world.shapes)]
+        if world.cells is not None:
+            h, w = world.cells.blocked.shape
+            points += [(0.0, 0.0), (h * world.cells.resolution, w * world.cells.resolution)]
+        self._low = np.min(points, axis=0) - MARGIN_M
+        high = np.max(points, axis=0) + MARGIN_M
+        self._resolution = resolution_m
+        rows, cols = (math.ceil(v) for v in (high - self._low) / resolution_m)
+        north = self._low[0] + (np.arange(rows) + 0.5) * resolution_m
+        east = self._low[1] + (np.arange(cols) + 0.5) * resolution_m
+        step = max(1, CHUNK_DISTANCES // (cols * max(1, len(world.shapes))))
+        blocked = np.concatenate(
+            [
+                world.clearances(np.stack(np.meshgrid(band, east, indexing="ij"), -1), 0.0)
+                < radius_m
+                for band in np.split(north, range(step, rows, step))
+            ]
+        )
+        for x, y in map(self._cell, ends):  # the scenario guarantees clearance there
+            blocked[y, x] = False
+        self._grid = Grid(blocked)
+
+    def _cell(self, p: Point) -> tuple[int, int]:
+        return int((p[1] - self._low[1]) // self._resolution), int(
+            (p[0] - self._low[0]) // self._resolution
+        )
+
+    def length(self, start: Point, goal: Point) -> float | None:
+        """Metres along the shortest collision-free cell path, or None when unreachable."""
+        result = astar.plan(self._grid, self._cell(start), self._cell(goal))
+        return result.length * self._resolution if result.reached else None
+
+
 def optimal_length(
-    world: World,
-    start: tuple[float, float],
-    goal: tuple[float, float],
-    radius_m: float,
-    resolution_m: float,
+    world: World, start: Point, goal: Point, radius_m: float, resolution_m: float
 ) -> float | None:
     """Metres along the shortest collision-free cell path, or None when the goal is unreachable."""
-    points = [start, goal, *(shape.center_at(0.0) for shape in world.shapes)]
-    if world.cells is not None:
-        h, w = world.cells.blocked.shape
-        points += [(0.0, 0.0), (h * world.cells.resolution, w * world.cells.resolution)]
-    low = np.min(points, axis=0) - MARGIN_M
-    high = np.max(points, axis=0) + MARGIN_M
-    rows, cols = (math.ceil(v) for v in (high - low) / resolution_m)
-    north = low[0] + (np.arange(rows) + 0.5) * resolution_m
-    east = low[1] + (np.arange(cols) + 0.5) * resolution_m
-    centres = np.stack(np.meshgrid(north, east, indexing="ij"), axis=-1)
-    blocked = world.clearances(centres, 0.0) < radius_m
-
-    def cell(p: tuple[float, float]) -> tuple[int, int]:
-        return int((p[1] - low[1]) // resolution_m), int((p[0] - low[0]) // resolution_m)
-
-    a, b = cell(start), cell(goal)
-    for x, y in (a, b):  # the scenario guarantees clearance there; sampling may not show it
-        blocked[y, x] = False
-    result = astar.plan(Grid(blocked), a, b)
-    return result.length * resolution_m if result.reached else None
+    return Reference(world, (start, goal), radius_m, resolution_m).length(start, goal)

@@ -10,6 +10,7 @@ goal is a failure like a collision.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
@@ -17,7 +18,7 @@ from pydantic import BaseModel
 
 from companion.errors import FlightLogError
 from companion.shell.flight_log import FlightLog
-from sim.optimal import optimal_length
+from sim.optimal import Reference
 from sim.scenario import Scenario, build_world
 
 FAILSAFE_REASONS = frozenset(
@@ -74,10 +75,22 @@ def scenario_of(log: FlightLog) -> Scenario:
     return Scenario.model_validate(log.header.scenario)
 
 
-def summarize(log: FlightLog) -> Summary:
-    """Judge the flight in ``log``; the world is rebuilt from the scenario in its header."""
+def shared_references(logs: Sequence[FlightLog]) -> list[Reference]:
+    """Each log's reference, one for all the logs of one world (a fleet's) with one radius and
+    resolution; the world is rebuilt from the first scenario's header."""
+    scenarios = [scenario_of(log) for log in logs]
+    world = build_world(scenarios[0], Path("/"))  # the header's map path is absolute
+    ends = [p for s in scenarios for p in (s.vehicle.start, s.goal.position)]
+    resolution = [log.header.resolution_m for log in logs]
+    kinds = [(s.vehicle.radius_m, r) for s, r in zip(scenarios, resolution, strict=True)]
+    shared = {kind: Reference(world, ends, *kind) for kind in set(kinds)}
+    return [shared[kind] for kind in kinds]
+
+
+def summarize(log: FlightLog, reference: Reference | None = None) -> Summary:
+    """Judge the flight in ``log`` against ``reference``, by default its own."""
     scenario = scenario_of(log)
-    world = build_world(scenario, Path("/"))  # the header's map path is absolute
+    reference = reference or shared_references([log])[0]
     v = scenario.vehicle
     start = next((r.t for r in log.ticks if r.state == "navigating"), 0.0)
     done = next((r for r in log.ticks if r.reached), None)
@@ -86,9 +99,7 @@ def summarize(log: FlightLog) -> Summary:
     path = float(np.hypot(*np.diff(flown, axis=0).T).sum()) if len(flown) > 1 else 0.0
     inside = np.array([r.clearance_m < v.radius_m for r in log.truth], dtype=bool)
     collisions = int(np.count_nonzero(inside & ~np.concatenate(([False], inside[:-1]))))
-    optimal = optimal_length(
-        world, v.start, scenario.goal.position, v.radius_m, log.header.resolution_m
-    )
+    optimal = reference.length(v.start, scenario.goal.position)
     sent = [r for r in log.ticks if r.setpoint is not None and start <= r.t <= end]
     codes = {c for r in log.ticks for c in r.reasons} & FAILSAFE_REASONS
     codes |= {r.state for r in log.ticks} & FAILSAFE_STATES
