@@ -1,11 +1,11 @@
 """Fleets in lockstep: the shipped fleet scenarios over seeds, and how the traffic each vehicle
 receives grows with the fleet at a constant density.
 
-``python benchmarks/fleet.py seeds --seeds 5 [--scenario swap-8 ...] [--alone]``: every shipped
-fleet (or those named) flown with each timing seed; a line per flight and a table per scenario
-(flights with every goal reached, inter-vehicle contacts, obstacle collisions, the closest pair
-beyond the sum of radii, the longest stall). ``--alone``: the vehicles share nothing (each
-companion as it was before fleets), the baseline.
+``python benchmarks/fleet.py seeds --seeds 5 [--first 0] [--scenario swap-8 ...] [--alone]``:
+every shipped fleet (or those named) flown with each timing seed from ``--first``; a line per
+flight and a table per scenario (flights with every goal reached, inter-vehicle contacts,
+obstacle collisions, the closest pair beyond the sum of radii, the longest stall). ``--alone``:
+the vehicles share nothing (each companion as it was before fleets), the baseline.
 
 ``python benchmarks/fleet.py scale --vehicles 10 25 50``: ``sim.fleet_scenarios.over_forest``
 fleets (400 m^2 and 3.3 trees per vehicle, each flying 30-50 m); per vehicle, fleet messages
@@ -39,12 +39,12 @@ def flown(scenario: FleetScenario, seed: int, cooperative: bool = True) -> fleet
     return s
 
 
-def seeds(names: list[str], count: int, cooperative: bool) -> None:
+def seeds(names: list[str], count: int, first: int, cooperative: bool) -> None:
     rows = []
     for name in names:
         scenario, _ = load_any(FLEETS / f"{name}.toml")
         assert isinstance(scenario, FleetScenario)
-        runs = [flown(scenario, seed, cooperative) for seed in range(count)]
+        runs = [flown(scenario, seed, cooperative) for seed in range(first, first + count)]
         rows.append(
             f"| {name} | {len(scenario.vehicles)} | {count} | "
             f"{sum(r.reached == r.vehicles for r in runs)} | {sum(r.contacts for r in runs)} | "
@@ -84,6 +84,9 @@ def main() -> None:
     by_seed = commands.add_parser("seeds")
     by_seed.add_argument("--seeds", type=int, default=5)
     by_seed.add_argument(
+        "--first", type=int, default=0, help="the first seed (to share the seeds among processes)"
+    )
+    by_seed.add_argument(
         "--alone", action="store_true", help="the vehicles share nothing: the baseline"
     )
     by_seed.add_argument(
@@ -95,7 +98,7 @@ def main() -> None:
     options = parser.parse_args()
     if options.command == "seeds":
         names = options.scenario or sorted(p.stem for p in FLEETS.glob("*.toml"))
-        seeds(names, options.seeds, not options.alone)
+        seeds(names, options.seeds, options.first, not options.alone)
     else:
         scale(options.vehicles, options.seed)
 
