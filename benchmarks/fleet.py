@@ -9,8 +9,9 @@ the vehicles share nothing (each companion as it was before fleets), the baselin
 
 ``python benchmarks/fleet.py scale --vehicles 10 25 50``: ``sim.fleet_scenarios.over_forest``
 fleets (400 m^2 and 3.3 trees per vehicle, each flying 30-50 m); per vehicle, fleet messages
-and bytes received per second and each core's share of a CPU; the growth exponent of each
-against the fleet's size (a log-log fit: 0 is constant per vehicle, the goal).
+and bytes received per second, each core's share of a CPU, the others in its 3 x 3 key cells
+(those it hears: fewer near the forest's edge) and the messages per such neighbour; the growth
+exponent of each against the fleet's size (a log-log fit: 0 is constant per vehicle, the goal).
 """
 
 from __future__ import annotations
@@ -59,23 +60,40 @@ def seeds(names: list[str], count: int, first: int, cooperative: bool) -> None:
 
 
 def scale(sizes: list[int], seed: int) -> None:
-    figures = []
+    rows = []
     for n in sizes:
         s = flown(over_forest(n, seed), 0)
-        figures.append(
-            (n, s.received_per_vehicle_hz, s.received_bytes_per_vehicle_hz, s.cpu_per_vehicle)
+        per_neighbour = s.received_per_vehicle_hz / max(s.neighbours_per_vehicle, 1e-9)
+        rows.append(
+            (
+                n,
+                s.received_per_vehicle_hz,
+                s.received_bytes_per_vehicle_hz,
+                s.cpu_per_vehicle,
+                s.neighbours_per_vehicle,
+                per_neighbour,
+            )
         )
     print(
-        "\n| vehicles | messages/s per vehicle | kB/s per vehicle | CPU per vehicle |\n"
-        "| --- | --- | --- | --- |"
+        "\n| vehicles | messages/s per vehicle | kB/s per vehicle | CPU per vehicle "
+        "| neighbours in its cells | messages/s per neighbour |\n"
+        "| --- | --- | --- | --- | --- | --- |"
     )
-    for n, msgs, size, cpu in figures:
-        print(f"| {n} | {msgs:.1f} | {size / 1e3:.1f} | {100 * cpu:.1f} % |")
-    if len(figures) > 1:
-        logs = np.log([[n, m, b, c] for n, m, b, c in figures])
-        for k, what in ((1, "messages"), (2, "bytes"), (3, "CPU")):
+    for n, msgs, size, cpu, near, per in rows:
+        print(
+            f"| {n} | {msgs:.1f} | {size / 1e3:.1f} | {100 * cpu:.1f} % | {near:.1f} | {per:.1f} |"
+        )
+    if len(rows) > 1:
+        logs = np.log(np.array(rows))
+        for k, what in (
+            (1, "messages per vehicle"),
+            (2, "bytes per vehicle"),
+            (3, "CPU per vehicle"),
+            (4, "neighbours per vehicle"),
+            (5, "messages per neighbour"),
+        ):
             slope = np.polyfit(logs[:, 0], logs[:, k], 1)[0]
-            print(f"{what} per vehicle grow as N^{slope:.2f}")
+            print(f"{what} grow as N^{slope:.2f}")
 
 
 def main() -> None:

@@ -64,6 +64,32 @@ class Separations:
         self.inside = inside
 
 
+@dataclass
+class Neighbourhoods:
+    """How many others each vehicle's 3 x 3 key cells hold (the vehicles it hears), every 0.1 s:
+    what its received traffic should follow, whatever the size of the fleet."""
+
+    cell_m: float
+    counted: npt.NDArray[np.float64] | None = None
+    samples: int = 0
+    last_t: float = -np.inf
+
+    def judge(self, t: float, positions: npt.NDArray[np.float64]) -> None:
+        if t - self.last_t < 0.1 - 1e-9:
+            return
+        self.last_t = t
+        cells = np.floor(positions / self.cell_m)
+        near = (np.abs(cells[:, None, :] - cells[None, :, :]) <= 1).all(axis=2)
+        counts = near.sum(axis=1) - 1.0
+        self.counted = counts if self.counted is None else self.counted + counts
+        self.samples += 1
+
+    @property
+    def mean(self) -> float:
+        """Others in a vehicle's neighbourhood, over vehicles and time."""
+        return float(self.counted.mean() / self.samples) if self.counted is not None else 0.0
+
+
 class FleetSummary(BaseModel):
     scenario: str
     timing: str
@@ -81,6 +107,8 @@ class FleetSummary(BaseModel):
     mean_length_ratio: float | None
     received_per_vehicle_hz: float
     """Fleet messages each vehicle received per second of flight, on average."""
+    neighbours_per_vehicle: float
+    """Others in each vehicle's 3 x 3 key cells (those it hears), on average over the flight."""
     received_bytes_per_vehicle_hz: float
     cpu_per_vehicle: float
     """Each core's share of one CPU core at real time (its ticks' time over the flight's)."""
@@ -96,6 +124,7 @@ class FleetFlight:
     scenario: FleetScenario
     logs: list[FlightLog]
     separations: Separations
+    neighbours: Neighbourhoods
     received: list[tuple[int, int]]
     """Per vehicle: fleet messages and bytes it received."""
     duration_s: float
@@ -126,10 +155,13 @@ def fly(
         flights.append(Flight(member, world, log, config, timing=profile, seed=draws))
     radii = np.array([m.vehicle.radius_m for m in members])
     separations = Separations(radii, [v.id for v in fleet.vehicles])
+    neighbours = Neighbourhoods(config.fleet.cell_m)  # one cell size for the fleet
     last = [0.0]
 
     def step(t: float) -> None:
-        separations.judge(t, np.array([f.stub.state.position[:2] for f in flights]))
+        positions = np.array([f.stub.state.position[:2] for f in flights])
+        separations.judge(t, positions)
+        neighbours.judge(t, positions)
         if on_progress is not None and t - last[0] >= 5.0:
             last[0] = t
             on_progress(t, sum(f.finished for f in flights))
@@ -162,7 +194,9 @@ def fly(
         for f in flights
     ]
     duration = max((f.log.log.ticks[-1].t for f in flights if f.log.log.ticks), default=0.0)
-    return FleetFlight(fleet, [f.log.log for f in flights], separations, received, duration)
+    return FleetFlight(
+        fleet, [f.log.log for f in flights], separations, neighbours, received, duration
+    )
 
 
 def summarize_fleet(flown: FleetFlight, timing: str) -> FleetSummary:
@@ -184,6 +218,7 @@ def summarize_fleet(flown: FleetFlight, timing: str) -> FleetSummary:
         time_s=round(max(m.time_s for m in members), 2),
         mean_length_ratio=round(float(np.mean(ratios)), 3) if ratios else None,
         received_per_vehicle_hz=round(sum(r[0] for r in flown.received) / n / airborne, 1),
+        neighbours_per_vehicle=round(flown.neighbours.mean, 2),
         received_bytes_per_vehicle_hz=round(sum(r[1] for r in flown.received) / n / airborne),
         cpu_per_vehicle=round(ticks_s / n / airborne, 4),
         members=members,
@@ -201,7 +236,8 @@ def describe_fleet(s: FleetSummary) -> str:
             f"the sum of radii; obstacle collisions {s.collisions}",
             f"  longest stall {s.longest_stall_s:.1f} s, mean length / optimal {ratio}",
             f"  per vehicle: {s.received_per_vehicle_hz:.1f} fleet messages/s "
-            f"({s.received_bytes_per_vehicle_hz / 1e3:.1f} kB/s), "
+            f"({s.received_bytes_per_vehicle_hz / 1e3:.1f} kB/s) from "
+            f"{s.neighbours_per_vehicle:.1f} neighbours in its cells, "
             f"{100 * s.cpu_per_vehicle:.1f} % of a core",
         )
     )

@@ -271,6 +271,16 @@ def test_a_contact_is_counted_once_until_the_pair_parts() -> None:
     assert judge.closest_m == pytest.approx(-0.1)
 
 
+def test_a_vehicle_hears_the_others_in_the_three_by_three_cells_round_its_own() -> None:
+    heard = fleet.Neighbourhoods(cell_m=30.0)
+    heard.judge(0.0, np.array([[1.0, 1.0], [59.0, -29.0], [61.0, 1.0]]))  # cells 0, (1, -1), 2
+    heard.judge(0.05, np.array([[1.0, 1.0], [1.0, 1.0], [1.0, 1.0]]))  # too soon: not counted
+    heard.judge(0.1, np.array([[1.0, 1.0], [2.0, 2.0], [3.0, 3.0]]))  # all in one cell
+    assert heard.counted is not None
+    assert heard.counted.tolist() == [3.0, 4.0, 3.0]
+    assert heard.mean == pytest.approx(10.0 / 3.0 / 2.0)
+
+
 @pytest.mark.own_clock
 def test_two_vehicles_head_on_pass_each_other_when_they_share_the_sky() -> None:
     flown = fleet.fly(HEAD_ON, Path("."), "realistic")
@@ -280,6 +290,7 @@ def test_two_vehicles_head_on_pass_each_other_when_they_share_the_sky() -> None:
     assert summary.closest_m > 0.0
     assert summary.longest_stall_s < 5.0
     assert summary.received_per_vehicle_hz > 5.0  # each heard the other
+    assert summary.neighbours_per_vehicle == pytest.approx(1.0)  # 20 m apart: always in range
 
 
 @pytest.mark.own_clock
