@@ -57,12 +57,13 @@ def test_the_unit_exposure_is_at_most_2(tmp_path: Path) -> None:
     assert float(level.group(1)) <= 2.0
 
 
-def test_the_unit_is_notify_with_a_watchdog_and_restarts() -> None:
+def test_the_unit_is_notify_with_a_watchdog_restarts_and_outweighs_others_for_the_cpu() -> None:
     text = UNIT.read_text()
     for line in (
         "Type=notify",
         "WatchdogSec=",
         "Restart=on-failure",
+        "CPUWeight=1000",
         "DynamicUser=yes",
         "ProtectSystem=strict",
         "NoNewPrivileges=yes",
