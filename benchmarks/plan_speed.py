@@ -3,9 +3,12 @@
 For each map: the potential field's whole plan (connectivity check, field, descent with escapes:
 ``descent.plan``, as the navigator calls it), our A* (``search.astar``, no corner cutting, octile
 costs) and pyastar2d (C++ A*, the reference extra), each timed in turn so the machine's noise
-falls on all three; medians of ``--repeats`` runs and the ratio to pyastar2d. Maps: random
-cell-aligned squares of side 1 to N/25 (start and goal near opposite corners, as
-``field_speed.py``) and the study's seeded random maps (``companion bench``'s). Run:
+falls on all three; medians of ``--repeats`` runs and the ratio to pyastar2d. pyastar2d's rules
+are not ours: a diagonal costs as much as a straight step and may pass between two blocked
+cells that touch at a corner; each line says how many corners its path cut and its length (by
+our costs) against the optimum under ours, so a ratio is read knowing what the reference
+skipped. Maps: random cell-aligned squares of side 1 to N/25 (start and goal near opposite
+corners, as ``field_speed.py``) and the study's seeded random maps (``companion bench``'s). Run:
 ``python benchmarks/plan_speed.py [--repeats N]``.
 """
 
@@ -15,12 +18,13 @@ import argparse
 import statistics
 import time
 from collections.abc import Callable, Iterator
+from itertools import pairwise
 
 import numpy as np
 from field_speed import free_pair, squares
 
 from companion.core import descent, search
-from companion.core.grid import Cell, Grid
+from companion.core.grid import Cell, Grid, legal_move
 from companion.core.potential import add_square
 from companion.study.references import pyastar2d_plan
 from companion.study.sweep import random_problem
@@ -53,11 +57,19 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeats", type=int, default=7, help="runs per median (default 7)")
     args = parser.parse_args()
-    print(f"{'map':<22} {'apf ms':>8} {'astar ms':>9} {'pyastar2d ms':>13}  ratios to pyastar2d")
+    print(
+        f"{'map':<22} {'apf ms':>8} {'astar ms':>9} {'pyastar2d ms':>13}  ratios to pyastar2d; "
+        "the corners its path cuts, its length against the optimum"
+    )
     planners = {"apf": descent.plan, "astar": search.astar, "pyastar2d": pyastar2d_plan}
     for name, grid, start, goal in problems():
         for plan in planners.values():
             plan(grid, start, goal)  # the first call of each pays for nothing the others do not
+        optimum, reference = search.astar(grid, start, goal), pyastar2d_plan(grid, start, goal)
+        cuts = sum(
+            not legal_move(grid.blocked, x, y, nx - x, ny - y)
+            for (x, y), (nx, ny) in pairwise(reference.path)
+        )
         times: dict[str, list[float]] = {p: [] for p in planners}
         for _ in range(args.repeats):
             for p, plan in planners.items():
@@ -65,7 +77,8 @@ def main() -> None:
         apf, astar, ref = (statistics.median(times[p]) for p in planners)
         print(
             f"{name:<22} {apf:>8.2f} {astar:>9.2f} {ref:>13.2f}  "
-            f"apf/ref {apf / ref:.2f}x astar/ref {astar / ref:.2f}x",
+            f"apf/ref {apf / ref:.2f}x astar/ref {astar / ref:.2f}x; "
+            f"{cuts} corners, {reference.length / optimum.length:.3f}",
             flush=True,
         )
 
