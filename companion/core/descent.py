@@ -94,14 +94,14 @@ def _lowest(
     ends: Int64Array,
     p_max: float,
     gain: float,
-) -> int:
-    """The first of the ``n`` options with the lowest potential."""
+) -> tuple[int, float]:
+    """The first of the ``n`` options with the lowest potential, and that potential."""
     best, lowest = 0, _p(distance, options[0, 0], options[0, 1], ends, p_max, gain)
     for i in range(1, n):
         here = _p(distance, options[i, 0], options[i, 1], ends, p_max, gain)
         if here < lowest:
             best, lowest = i, here
-    return best
+    return best, lowest
 
 
 def plan(
@@ -193,10 +193,9 @@ def _descend(
             if legal_move(occupied, x, y, STEPS[k, 0], STEPS[k, 1]):
                 options[n, 0], options[n, 1] = x + STEPS[k, 0], y + STEPS[k, 1]
                 n += 1
-        best = _lowest(distance, options, n, ends, p_max, gain)
+        best, lowest = _lowest(distance, options, n, ends, p_max, gain)
         bx, by = options[best, 0], options[best, 1]
-        here = _p(distance, x, y, ends, p_max, gain)
-        if _p(distance, bx, by, ends, p_max, gain) >= here or visited[by, bx]:
+        if lowest >= _p(distance, x, y, ends, p_max, gain) or visited[by, bx]:
             if placed >= max_virtual:
                 ended = OUT_OF_VIRTUAL
                 break
@@ -217,7 +216,7 @@ def _descend(
             virtual[placed, 0], virtual[placed, 1] = x, y
             placed += 1
             updated += raise_field(distance, x, y)
-            best = _lowest(distance, options, n, ends, p_max, gain)
+            best, _ = _lowest(distance, options, n, ends, p_max, gain)
             bx, by = options[best, 0], options[best, 1]
         x, y = bx, by
         steps += 1
