@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from companion.core.governor import GovernorConfig, govern
 from companion.core.pipeline import free_distance_of
 from companion.core.rolling_grid import GridConfig, RollingGrid
-from companion.core.types import Geofence, Setpoint, TrackEstimate
+from companion.core.types import Evidence, Geofence, Setpoint, TrackEstimate
 from tests.test_rolling_grid import track
 
 pytestmark = pytest.mark.own_clock
@@ -127,6 +127,26 @@ def test_from_inside_a_walls_margin_a_step_along_it_is_allowed_and_into_it_refus
     assert free(0.1, 0.1, 1.0, 0.0) > 0.0  # along it
     assert free(0.1, 0.1, 0.0, 1.0) == 0.0  # into it
     assert free(0.1, 0.1, 0.0, -1.0) > 0.0  # away from it
+
+
+def test_inside_remembered_points_margin_a_step_along_them_is_allowed_and_into_them_refused() -> (
+    None
+):
+    """A range sensor's wall of points 0.4 m east: along it allowed (no nearer), into it and
+    diagonally into it refused, away allowed; the distances to the points are measured from
+    the sampled cells alone (the window's whole transform was the tick's p99)."""
+    grid = RollingGrid(GridConfig(size_m=20.0), 0.4)
+    grid.recentre(0.0, 0.0)
+    wall = tuple((n / 10, 0.6) for n in range(-80, 81))
+    grid.remember_points([Evidence("lidar", 0.0, wall)])
+    occupancy = grid.occupancy(grid.footprints([]), 0.0)
+    x, y = grid.to_cell(0.1, 0.2)
+    assert occupancy[y, x], "inside the points' margin"
+    free = free_distance_of(grid, occupancy, 5.0, grid.footprints([]), 0.0)
+    assert free(0.1, 0.2, 1.0, 0.0) > 0.0  # along it
+    assert free(0.1, 0.2, 0.0, 1.0) == 0.0  # into it
+    assert free(0.1, 0.2, math.sqrt(0.5), math.sqrt(0.5)) == 0.0  # into it, on the diagonal
+    assert free(0.1, 0.2, 0.0, -1.0) > 0.0  # away from it
 
 
 def test_inside_a_trees_margin_the_speed_stops_within_the_clearance_left() -> None:

@@ -16,7 +16,6 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 from pydantic import Field
-from scipy import ndimage
 
 from companion.core.descent import PlannerConfig
 from companion.core.governor import FreeDistance, GovernorConfig, govern
@@ -172,22 +171,23 @@ def free_distance_of(
         return hit
 
     def to_points(at: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
-        """Distance from each point of ``at`` (P, 2) to the nearest remembered point [m]."""
+        """Distance from the cell of each point of ``at`` (P, 2) to the nearest cell of a
+        remembered point, centre to centre [m]: a distance transform's value, for the few
+        cells asked (the whole window's transform was a tick's p99)."""
         x, y, inside = grid.to_cells(at)
         out = np.full(len(at), np.inf)
-        out[inside] = lazy["points"][y[inside], x[inside]]
+        ys, xs = lazy["points"]
+        if len(xs) and inside.any():
+            dx = x[inside, None] - xs
+            dy = y[inside, None] - ys
+            out[inside] = np.sqrt((dx * dx + dy * dy).min(axis=1)) * grid.resolution
         return out
 
     def free(north: float, east: float, dn: float, de: float) -> float:
         x, y = grid.to_cell(north, east)
         if grid.inside((x, y)) and occupancy[y, x]:
-            if "points" not in lazy:  # only here, and once per tick: it is a full transform
-                fresh = grid.points(now)
-                lazy["points"] = (
-                    ndimage.distance_transform_edt(~fresh) * grid.resolution
-                    if fresh.any()
-                    else np.full(fresh.shape, np.inf)
-                )
+            if "points" not in lazy:  # only here, and once per tick
+                lazy["points"] = np.asarray(np.nonzero(grid.points(now)))
                 lazy["painted"] = np.append(
                     tracks.growth, grid.radius + grid.config.safety_margin_m
                 )
