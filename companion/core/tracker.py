@@ -26,7 +26,6 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
-from itertools import chain, repeat
 from typing import NamedTuple
 
 import numpy as np
@@ -193,26 +192,23 @@ class Tracker:
             return []
         x, p = self.bank.predicted(now)
         life = self.life
-        return list(
-            map(
-                TrackEstimate._make,  # a tuple's own constructor: half the keyword-taking one
-                zip(
-                    life["id"].tolist(),
-                    map(tuple, x[:, POSITION : POSITION + 2].tolist()),
-                    map(tuple, x[:, VELOCITY : VELOCITY + 2].tolist()),
-                    p,
-                    map(tuple, life["size"].tolist()),
-                    self.shapes,
-                    life["confirmed"].tolist(),
-                    (now - life["born"]).tolist(),
-                    life["hits"].tolist(),
-                    self.sources,
-                    repeat(now),
-                    repeat(None),  # no sweep: along its velocity, if it moves
-                    strict=False,  # the two repeats
-                ),
+        return [
+            TrackEstimate(
+                i, (n, e), (vn, ve), cov, (s[0], s[1]), shape, ok, age, hits, sources, now
             )
-        )
+            for i, (n, e, vn, ve), cov, s, shape, ok, age, hits, sources in zip(
+                life["id"].tolist(),
+                x.tolist(),
+                p,
+                life["size"].tolist(),
+                self.shapes,
+                life["confirmed"].tolist(),
+                (now - life["born"]).tolist(),
+                life["hits"].tolist(),
+                self.sources,
+                strict=True,
+            )
+        ]
 
     def drop_source(self, source: str) -> None:
         """Forget ``source``: tracks only it saw are deleted at once."""
@@ -242,11 +238,14 @@ class Tracker:
             if o.velocity_mps is not None:
                 velocity[j] = o.velocity_mps
                 has_velocity[j] = True
-        flat = chain.from_iterable((*o.position_m, *o.size_m) for o in objects)
-        columns = np.fromiter(flat, np.float64, 4 * count).reshape(count, 4)  # a flat stream:
-        # numpy reads it at a third of what a list of tuples costs it
-        shapes: list[str] = [o.shape for o in objects]
-        return Measurements(columns[:, :2], noise, has_velocity, velocity, columns[:, 2:], shapes)
+        return Measurements(
+            np.array([o.position_m for o in objects], dtype=np.float64).reshape(count, 2),
+            noise,
+            has_velocity,
+            velocity,
+            np.array([o.size_m for o in objects], dtype=np.float64).reshape(count, 2),
+            [o.shape for o in objects],
+        )
 
     def _scan(self, report: ObstacleReport) -> None:
         stamp, source = report.stamp_s, report.source
