@@ -25,10 +25,9 @@ def compiled(signature: str) -> Callable[[Kernel], Kernel]:
 
 
 def inlined(fn: Kernel) -> Kernel:
-    """A helper of kernels, written into each caller for the types it is called with (numba's
-    ``inline="always"``: left to LLVM, a call per use stayed, and A* spent an eighth of its time
-    calling its heap)."""
-    return cast(Kernel, numba.njit(cache=True, nogil=True, inline="always")(fn))
+    """A helper of kernels, compiled with its first caller for the types it is called with
+    (LLVM inlines it there)."""
+    return cast(Kernel, numba.njit(cache=True, nogil=True)(fn))
 
 
 @inlined

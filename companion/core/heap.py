@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from companion.core.compiled import doubled, inlined
+from companion.core.compiled import compiled, doubled, inlined
 
 Heap = npt.NDArray[np.float64]
 
@@ -27,7 +27,7 @@ def _swap(heap: Heap, i: int, j: int) -> None:
         heap[i, k], heap[j, k] = heap[j, k], heap[i, k]
 
 
-@inlined
+@compiled("float64[:, ::1](float64[:, ::1], int64, float64, float64, float64, int64)")
 def push(heap: Heap, size: int, key: float, tie: float, order: float, node: int) -> Heap:
     """Add an entry to the ``size`` in ``heap``; returns the heap (a larger one when it grew)."""
     if size == heap.shape[0]:
@@ -40,7 +40,7 @@ def push(heap: Heap, size: int, key: float, tie: float, order: float, node: int)
     return heap
 
 
-@inlined
+@compiled("void(float64[:, ::1], int64)")
 def pop(heap: Heap, size: int) -> None:
     """Remove the first entry of the ``size`` in ``heap`` (read it at ``heap[0]`` before)."""
     size -= 1

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from companion.core.compiled import compiled, inlined
+from companion.core.compiled import compiled
 from companion.core.grid import SQRT2, STEPS, BoolGrid, Cell, Grid, legal_move
 from companion.core.heap import pop as heap_pop
 from companion.core.heap import push as heap_push
@@ -20,7 +20,7 @@ from companion.core.planning import PlanResult, check_endpoints
 SQRT2_MINUS_2 = SQRT2 - 2.0
 
 
-@inlined
+@compiled("float64(int64, int64, int64, int64)")
 def octile(x: int, y: int, gx: int, gy: int) -> float:
     """Exact cost in free space with 8 moves: ``max + (sqrt 2 - 1) min`` of ``|dx|, |dy|``."""
     dx, dy = abs(x - gx), abs(y - gy)
