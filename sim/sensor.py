@@ -38,13 +38,15 @@ class Sensor:
         self.rng = np.random.default_rng(spec.seed)
         self.seq = 0
 
-    def _visible(
-        self, position: tuple[float, float], yaw: float, target: tuple[float, float]
-    ) -> bool:
+    def _in_view(
+        self, position: tuple[float, float], yaw: float, targets: npt.NDArray[np.float64]
+    ) -> npt.NDArray[np.bool_]:
+        """Which of ``targets`` (n, 2) lie within the field of view, centred on ``yaw``."""
         if self.spec.fov_deg >= 360.0:
-            return True
-        bearing = math.atan2(target[1] - position[1], target[0] - position[0])
-        return abs(math.remainder(bearing - yaw, math.tau)) <= math.radians(self.spec.fov_deg) / 2
+            return np.ones(len(targets), dtype=np.bool_)
+        bearing = np.arctan2(targets[:, 1] - position[1], targets[:, 0] - position[0])
+        off = np.remainder(bearing - yaw + math.pi, math.tau) - math.pi
+        return np.asarray(np.abs(off) <= math.radians(self.spec.fov_deg) / 2)
 
     def _object(self, shape: Shape, t: float) -> DetectedObject:
         sigma = self.spec.noise_m
@@ -80,7 +82,8 @@ class Sensor:
         for shape, distance in zip(self.world.shapes, distances, strict=True):
             if distance > spec.range_m:
                 continue
-            if not self._visible(position, yaw, shape.center_at(t)) or rng.random() < spec.dropout:
+            seen = self._in_view(position, yaw, np.array([shape.center_at(t)]))[0]
+            if not seen or rng.random() < spec.dropout:
                 continue
             objects.append(self._object(shape, t))
         for _ in range(rng.poisson(spec.false_alarm_rate)):
@@ -102,13 +105,12 @@ class Sensor:
         if self.world.cells is not None and spec.max_points > 0:
             surface = self.world.cells.surface_points
             near = surface[np.hypot(*(surface - np.asarray(position)).T) <= spec.range_m]
-            keep = [p for p in near if self._visible(position, yaw, (p[0], p[1]))]
-            kept = np.array(keep).reshape(-1, 2)
+            kept = near[self._in_view(position, yaw, near)]
             kept = kept[rng.random(len(kept)) >= spec.dropout]
             if len(kept) > spec.max_points:
                 kept = kept[np.sort(rng.choice(len(kept), spec.max_points, replace=False))]
             noisy = kept + rng.normal(0.0, spec.noise_m, kept.shape)
-            points = [(float(n), float(e)) for n, e in noisy]
+            points = list(map(tuple, noisy.tolist()))
         report = ObstacleReport(
             source=self.source,
             seq=self.seq,

@@ -74,6 +74,17 @@ def test_field_of_view_is_centred_on_the_heading() -> None:
     assert [o.position_m for o in report.objects] == [(10.0, 0.0)]
 
 
+def test_map_points_behind_the_field_of_view_are_not_reported() -> None:
+    blocked = np.zeros((40, 40), dtype=np.bool_)
+    blocked[[10, 20], :] = True  # a wall ahead (north 20) and one behind (north 10..11)
+    spec = SensorSpec(range_m=8.0, noise_m=0.0, fov_deg=90.0, max_points=1000)
+    report = Sensor(World((), CellMap(blocked, 1.0)), spec).scan((15.0, 20.0), 0.0, 0.0, 0.0)
+    bearings = [np.degrees(np.arctan2(e - 20.0, n - 15.0)) for n, e in report.points_m]
+    assert report.points_m
+    assert {n for n, _ in report.points_m} == {20.0, 21.0}  # the wall ahead's faces only
+    assert max(np.abs(bearings)) <= 45.0
+
+
 def test_reports_arrive_over_zenoh_well_formed_stamped_and_at_rate() -> None:
     port = free_local_port()
     scenario, world = load(resolve("forest"))
