@@ -1,13 +1,16 @@
 """Reaction time: an obstacle report put on Zenoh, to the first setpoint that answers it.
 
-The real daemon (real MAVSDK, real Zenoh on loopback) cruises across open ground at 2 m/s in
-real time. Again and again a second sensor puts one report: a wall of surface points 2 m ahead
+The real daemon (`companion run` in its own process, as on a drone; real MAVSDK, real Zenoh on
+loopback) cruises across open ground at 2 m/s in real time, flying the simulator in this
+process. Again and again a second sensor puts one report: a wall of surface points 2 m ahead
 of the vehicle, across its way (points are painted at once; an object would wait for the
 tracker's confirmation), at a random phase against the control tick, as a sensor's is (polling
 for a steady setpoint would otherwise put it just after a tick). The reaction is the time from
 the put to the first setpoint the autopilot stub receives that differs from the steady one
 before it: the report's way through Zenoh, ingest, the next control tick, MAVSDK and the UDP
-link, all of it. The target (issue 19): p99 within one tick (50 ms at 20 Hz) + 3 ms. Run:
+link, all of it. (With the daemon in this process too, as the in-the-loop tests fly it, every
+hand-off along that way also waits for this process's GIL: 2-3 ms more at the median.) The
+target (issue 19): p99 within one tick (50 ms at 20 Hz) + 3 ms. Run:
 ``python benchmarks/reaction.py``.
 """
 
@@ -15,18 +18,28 @@ from __future__ import annotations
 
 import argparse
 import asyncio
+import contextlib
+import itertools
 import math
 import statistics
+import subprocess
+import sys
+import tempfile
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from companion.core.wire import DEFAULT_PREFIX, ObstacleReport, obstacle_key
-from companion.shell.zenoh_session import ZenohConfig, open_session
-from sim import realtime
-from sim.scenario import GoalSpec, load, resolve
+from companion.shell.config import as_toml
+from companion.shell.zenoh_session import ZenohConfig, free_local_port, loopback, open_session
+from sim.app import SimOptions
+from sim.companion_config import companion_config
+from sim.realtime import SimThread
+from sim.scenario import GoalSpec, Scenario, load, resolve
+from sim.world import World
 
 INSTANCE = 8
 AHEAD_M = 2.0
@@ -36,6 +49,9 @@ SETTLE_S = 3.0
 vehicle back at its cruise."""
 TICK_MS = 50.0
 CHANGE_MPS = 0.05
+METRES_PER_TRIAL = 10.0
+"""How far the goal lies for each wall: one is crossed in 3.5 s at 1.7 m/s, its braking included
+(at 400 m, whatever the trials, the vehicle arrived after 69)."""
 
 
 async def until(predicate: Callable[[], bool], timeout_s: float) -> None:
@@ -47,9 +63,12 @@ async def until(predicate: Callable[[], bool], timeout_s: float) -> None:
 
 def answer_s(stub: Any, put: float, before: np.ndarray) -> float | None:
     """Since the put: how long until the first setpoint whose velocity is not ``before``'s
-    (more than ``CHANGE_MPS`` apart; at cruise in the open they are equal to the millimetre)."""
-    for t, sp in list(stub.setpoint_log):  # a copy: the simulator's thread appends
-        if t >= put and float(np.linalg.norm(sp.velocity[:2] - before[:2])) > CHANGE_MPS:
+    (more than ``CHANGE_MPS`` apart; at cruise in the open they are equal to the millimetre).
+    Only the setpoints since the put are looked at: this polls in the simulator's process."""
+    log = list(stub.setpoint_log)  # a copy: the simulator's thread appends
+    since = list(itertools.takewhile(lambda entry: entry[0] >= put, reversed(log)))
+    for t, sp in reversed(since):
+        if float(np.linalg.norm(sp.velocity[:2] - before[:2])) > CHANGE_MPS:
             return float(t - put)
     return None
 
@@ -73,18 +92,36 @@ def wall(position: np.ndarray, velocity: np.ndarray, seq: int) -> ObstacleReport
     )
 
 
+@contextlib.contextmanager
+def flying(scenario: Scenario, world: World, **sections: Any) -> Iterator[tuple[Any, str, str]]:
+    """The simulator on a thread here and ``companion run`` flying it from its own process:
+    the autopilot stub, the simulator's Zenoh endpoint and the vehicle's id."""
+    endpoint = loopback(free_local_port())
+    config = companion_config(scenario, INSTANCE, endpoint, **sections)
+    options = SimOptions(INSTANCE, ZenohConfig(listen=[endpoint]))
+    with tempfile.TemporaryDirectory() as scratch, SimThread(options, scenario, world) as sim:
+        path = Path(scratch) / "companion.toml"
+        path.write_text(as_toml(config))
+        run = [sys.executable, "-m", "companion", "run", "--config", str(path)]
+        daemon = subprocess.Popen([*run, "--log-level", "WARNING"])
+        try:
+            yield sim.server.autopilot, endpoint, config.vehicle.id
+        finally:
+            daemon.terminate()
+            daemon.wait(10)
+
+
 async def measure(trials: int) -> list[float]:
     scenario, world = load(resolve("symmetric"))
-    scenario = scenario.model_copy(
-        update={"obstacles": [], "goal": GoalSpec(position=(400.0, 0.0)), "time_limit_s": 600.0}
-    )
+    far = GoalSpec(position=(50.0 + METRES_PER_TRIAL * trials, 0.0))
+    limit = 60.0 + 5.0 * trials
+    scenario = scenario.model_copy(update={"obstacles": [], "goal": far, "time_limit_s": limit})
     world = type(world)()
     forget = {"point_decay_s": SETTLE_S - 0.5}  # each wall gone before the next
-    async with realtime.flying(scenario, world, INSTANCE, grid=forget) as f:
-        session = open_session(ZenohConfig(mode="client", connect=[f.endpoint], listen=[]))
-        key = obstacle_key(DEFAULT_PREFIX, f.daemon.config.vehicle.id, "bench")
-        publisher = session.declare_publisher(key)
-        stub = f.truth
+    fence = {"north_max": far.position[0] + 50.0}  # more trials than its 1 km allows
+    with flying(scenario, world, grid=forget, geofence=fence) as (stub, endpoint, vehicle):
+        session = open_session(ZenohConfig(mode="client", connect=[endpoint], listen=[]))
+        publisher = session.declare_publisher(obstacle_key(DEFAULT_PREFIX, vehicle, "bench"))
 
         def cruising() -> bool:
             return bool(np.linalg.norm(stub.state.velocity[:2]) > 1.8)
