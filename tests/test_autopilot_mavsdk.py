@@ -3,15 +3,21 @@
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import math
 import socket
+import time
 
 import numpy as np
 import pytest
 from mavsdk.asyncio.plugins.offboard import OffboardError, PositionNedYaw, VelocityNedYaw
 
+from companion.core.companion import VehicleAction
+from companion.core.mission import Action
+from companion.core.types import Setpoint
+from companion.shell.vehicle_link import VehicleLink
 from sim.autopilot import AutopilotConfig
-from sim.udp_links import AutopilotServer
+from sim.udp_links import AutopilotServer, ports
 from tests.aio import condition, drone, first, run
 
 ALTITUDE = 5.0
@@ -100,6 +106,39 @@ def test_a_whole_flight_with_telemetry_that_agrees_with_truth() -> None:
             assert truth.state.position[2] == 0.0
 
     run(flight(), timeout=90)
+
+
+def test_the_links_telemetry_agrees_with_truth_and_is_fresh() -> None:
+    """VehicleLink takes position and attitude on MAVSDK's own thread: what it holds is the
+    truth of one 50 Hz sample ago, stamped as it arrived, and the yaw follows a turn."""
+    instance = 20
+
+    async def flight() -> None:
+        url = f"udpin://127.0.0.1:{ports(instance)[1]}"
+        async with (
+            AutopilotServer(config(instance)) as server,
+            VehicleLink(url, system_id=1 + instance) as link,
+        ):
+            truth = server.autopilot
+            assert await link.wait_for_autopilot(10.0)
+            streaming = asyncio.create_task(link.stream_telemetry())
+            await condition(lambda: link.telemetry.healthy, 10.0)
+            await link.perform(VehicleAction(Action.ARM))
+            await link.perform(VehicleAction(Action.TAKEOFF, altitude_m=ALTITUDE))
+            await condition(lambda: link.telemetry.flight_mode == "HOLD" and truth.armed, 20.0)
+            turned = Setpoint(truth.state.position.copy(), np.zeros(3), math.pi / 2)
+            await link.send(turned)
+            await link.perform(VehicleAction(Action.START_OFFBOARD))
+            await condition(lambda: abs(truth.state.yaw - math.pi / 2) < 0.01, 10.0)
+            await condition(lambda: abs(link.telemetry.yaw - math.pi / 2) < 0.01, 1.0)
+            seen = link.telemetry
+            assert np.linalg.norm(seen.position - truth.state.position) < 0.15
+            assert abs(time.time() - seen.stamp_s) < 0.1
+            streaming.cancel()
+            with contextlib.suppress(asyncio.CancelledError):
+                await streaming
+
+    run(flight(), timeout=60)
 
 
 def test_offboard_is_refused_without_a_setpoint() -> None:

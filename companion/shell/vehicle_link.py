@@ -13,6 +13,7 @@ import asyncio
 import contextlib
 import json
 import math
+import threading
 import time
 from collections.abc import AsyncIterator, Awaitable, Callable, Sequence
 from dataclasses import replace
@@ -59,6 +60,7 @@ class VehicleLink:
         self.system_id = system_id
         self.ignored_systems: set[int] = set()
         self._latest = Telemetry.unknown()
+        self._latest_lock = threading.Lock()  # MAVSDK's thread updates it too
         self._client: Mavsdk | None = None
         self.parameters: ParamServerAsync | None = None
         self._stack = contextlib.AsyncExitStack()
@@ -102,7 +104,30 @@ class VehicleLink:
         self.offboard = OffboardAsync(system)  # kept for the whole flight (docs/mavsdk4.md)
         self.direct = MavlinkDirectAsync(system)
         self._update(connected=True)
+        self._follow_position_and_attitude()
         return True
+
+    def _follow_position_and_attitude(self) -> None:
+        """Position and attitude (50 Hz each from PX4 on an onboard link) taken on MAVSDK's own
+        thread, stamped as they arrive, for as long as the link lives: the async wrapper's
+        streams wake the event loop for every sample, 100 wake-ups a second for values the tick
+        reads 20 times. (Unsubscribing while samples arrive crashed libmavsdk here; the
+        plugin's end, with the link's, unsubscribes them.)"""
+        plugin, update = self.telemetry_plugin._plugin, self._update  # the synchronous plugin
+
+        def position(pv: Any, _: object) -> None:
+            p, v = pv.position, pv.velocity
+            update(
+                position=np.array([p.north_m, p.east_m, p.down_m]),
+                velocity=np.array([v.north_m_s, v.east_m_s, v.down_m_s]),
+                stamp_s=self.clock(),
+            )
+
+        def attitude(a: Any, _: object) -> None:
+            update(yaw=math.radians(a.yaw_deg))
+
+        plugin.subscribe_position_velocity_ned(position)
+        plugin.subscribe_attitude_euler(attitude)
 
     async def _ours(self) -> Any:
         """The configured autopilot among the systems MAVSDK has heard, or None."""
@@ -121,22 +146,13 @@ class VehicleLink:
         return self._latest
 
     def _update(self, **values: Any) -> None:
-        self._latest = replace(self._latest, **values)
+        with self._latest_lock:
+            self._latest = replace(self._latest, **values)
 
     async def stream_telemetry(self) -> None:
-        """Keep :attr:`telemetry` current; runs until cancelled."""
+        """Keep :attr:`telemetry` current (position and attitude keep themselves); runs until
+        cancelled."""
         t, update = self.telemetry_plugin, self._update
-
-        def position(pv: Any) -> None:
-            p, v = pv.position, pv.velocity
-            update(
-                position=np.array([p.north_m, p.east_m, p.down_m]),
-                velocity=np.array([v.north_m_s, v.east_m_s, v.down_m_s]),
-                stamp_s=self.clock(),
-            )
-
-        def attitude(a: Any) -> None:
-            update(yaw=math.radians(a.yaw_deg))
 
         def armed(value: bool) -> None:
             update(armed=value)
@@ -162,8 +178,6 @@ class VehicleLink:
 
         async with asyncio.TaskGroup() as group:
             for stream, apply in (
-                (t.subscribe_position_velocity_ned(), position),
-                (t.subscribe_attitude_euler(), attitude),
                 (t.subscribe_armed(), armed),
                 (t.subscribe_flight_mode(), mode),
                 (t.subscribe_in_air(), in_air),
