@@ -199,7 +199,8 @@ class VehicleLink:
         try:
             await call()
         except Exception as exc:  # MAVSDK raises its own error per plugin; all mean "refused"
-            raise _refused(what, exc) from exc
+            result = getattr(getattr(exc, "result", None), "name", None) or str(exc)
+            raise LinkError(f"{what}: {result}") from exc
 
     async def perform(self, request: VehicleAction) -> None:
         """Ask the autopilot for ``request``; :class:`LinkError` if it refuses or is silent."""
@@ -219,10 +220,13 @@ class VehicleLink:
         await self._call(action.value, call)
 
     async def send(self, sp: Setpoint) -> None:
-        """Position + velocity feed-forward, yaw in degrees as MAVSDK wants it. Called on the
-        loop: MAVSDK sends it and returns (56 us median here; through the async wrapper's
-        executor hop 310 us, and a wake-up of the loop when it is done)."""
-        self.send_now(sp)
+        """Position + velocity feed-forward, yaw in degrees as MAVSDK wants it."""
+        yaw = math.degrees(sp.yaw)
+        position = PositionNedYaw(*(float(v) for v in sp.position), yaw)
+        velocity = VelocityNedYaw(*(float(v) for v in sp.velocity), yaw)
+        await self._call(
+            "setpoint", lambda: self.offboard.set_position_velocity_ned(position, velocity)
+        )
 
     async def serve_parameters(
         self, values: dict[str, float], changed: Callable[[str, float], None]
@@ -265,21 +269,15 @@ class VehicleLink:
                 group.create_task(follow(name))
 
     def send_now(self, sp: Setpoint) -> None:
-        """The same from any thread (the stall guard's, when the loop is stuck). It uses the
-        plugin inside the async wrapper: a second Offboard plugin would stream too."""
+        """The same, blocking, from any thread (the stall guard's, when the loop is stuck). It
+        uses the plugin inside the async wrapper: a second Offboard plugin would stream too."""
         yaw = math.degrees(sp.yaw)
         position = PositionNedYaw(*(float(v) for v in sp.position), yaw)
         velocity = VelocityNedYaw(*(float(v) for v in sp.velocity), yaw)
         try:
             self.offboard._plugin.set_position_velocity_ned(position, velocity)
         except Exception as exc:
-            raise _refused("setpoint", exc) from exc
-
-
-def _refused(what: str, exc: Exception) -> LinkError:
-    """MAVSDK's error as ours: its result's name when it has one."""
-    result = getattr(getattr(exc, "result", None), "name", None) or str(exc)
-    return LinkError(f"{what}: {result}")
+            raise LinkError(f"brake setpoint: {exc}") from exc
 
 
 async def _follow(stream: AsyncIterator[Any], apply: Callable[[Any], None]) -> None:
