@@ -10,7 +10,9 @@ the put to the first setpoint the autopilot stub receives that differs from the 
 before it: the report's way through Zenoh, ingest, the next control tick, MAVSDK and the UDP
 link, all of it. (With the daemon in this process too, as the in-the-loop tests fly it, every
 hand-off along that way also waits for this process's GIL: 2-3 ms more at the median.) The
-target (issue 19): p99 within one tick (50 ms at 20 Hz) + 3 ms. Run:
+target (issue 19): p99 within one tick (50 ms at 20 Hz) + 3 ms. The wall's phase against the
+tick is most of each figure; the lead takes it out: how long before a setpoint reaches the stub
+a report must be put to be in it. Run:
 ``python benchmarks/reaction.py``.
 """
 
@@ -61,13 +63,29 @@ async def until(predicate: Callable[[], bool], timeout_s: float) -> None:
             await asyncio.sleep(0.005)
 
 
+def since(stub: Any, put: float) -> list[tuple[float, Any]]:
+    """The setpoints the stub received since the put, oldest first, and the one before. Only
+    those are looked at: this polls in the simulator's process."""
+    log = list(stub.setpoint_log)  # a copy: the simulator's thread appends
+    newest = list(itertools.takewhile(lambda entry: entry[0] >= put, reversed(log)))
+    return log[-len(newest) - 1 :]
+
+
+def first_tick_s(stub: Any, put: float) -> float:
+    """Since the put: how long until the first setpoint of a tick reached the stub. MAVSDK sends
+    the last setpoint again between ticks; a tick's moves its position on (the vehicle's plus
+    one tick's travel), a repeat does not."""
+    received = since(stub, put)
+    for (_, old), (t, new) in itertools.pairwise(received):
+        if t >= put and not np.array_equal(old.position, new.position):
+            return float(t - put)
+    return math.nan
+
+
 def answer_s(stub: Any, put: float, before: np.ndarray) -> float | None:
     """Since the put: how long until the first setpoint whose velocity is not ``before``'s
-    (more than ``CHANGE_MPS`` apart; at cruise in the open they are equal to the millimetre).
-    Only the setpoints since the put are looked at: this polls in the simulator's process."""
-    log = list(stub.setpoint_log)  # a copy: the simulator's thread appends
-    since = list(itertools.takewhile(lambda entry: entry[0] >= put, reversed(log)))
-    for t, sp in reversed(since):
+    (more than ``CHANGE_MPS`` apart; at cruise in the open they are equal to the millimetre)."""
+    for t, sp in since(stub, put)[1:]:
         if float(np.linalg.norm(sp.velocity[:2] - before[:2])) > CHANGE_MPS:
             return float(t - put)
     return None
@@ -111,7 +129,8 @@ def flying(scenario: Scenario, world: World, **sections: Any) -> Iterator[tuple[
             daemon.wait(10)
 
 
-async def measure(trials: int) -> list[float]:
+async def measure(trials: int) -> list[tuple[float, float]]:
+    """For each wall: the reaction and the time to the first tick's setpoint after the put [ms]."""
     scenario, world = load(resolve("symmetric"))
     far = GoalSpec(position=(50.0 + METRES_PER_TRIAL * trials, 0.0))
     limit = 60.0 + 5.0 * trials
@@ -139,8 +158,9 @@ async def measure(trials: int) -> list[float]:
             publisher.put(report.to_json())
 
             await until(lambda: answer_s(stub, put, before) is not None, 5.0)  # noqa: B023
-            reactions.append((answer_s(stub, put, before) or math.nan) * 1e3)
-            print(f"wall {seq + 1}: {reactions[-1]:.1f} ms", flush=True)
+            reaction = (answer_s(stub, put, before) or math.nan) * 1e3
+            reactions.append((reaction, first_tick_s(stub, put) * 1e3))
+            print(f"wall {seq + 1}: {reaction:.1f} ms", flush=True)
             await asyncio.sleep(SETTLE_S)  # pacing the trials, not waiting for an event
         publisher.undeclare()
         session.close()
@@ -151,13 +171,30 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--trials", type=int, default=30)
     args = parser.parse_args()
-    ms = asyncio.run(measure(args.trials))
+    walls = asyncio.run(measure(args.trials))
+    ms = [reaction for reaction, _ in walls]
     p99 = float(np.percentile(ms, 99))
     print(
         f"reaction over {len(ms)} walls: p50 {statistics.median(ms):.1f} ms, "
         f"p99 {p99:.1f} ms, max {max(ms):.1f} ms (target p99 <= {TICK_MS + 3:g} ms: "
         f"{'met' if p99 <= TICK_MS + 3 else 'missed'}); mean {statistics.fmean(ms):.1f} ms, "
         f"of which half a tick ({TICK_MS / 2:g} ms) is waiting for the next tick"
+    )
+    print(lead(walls))
+
+
+def lead(walls: list[tuple[float, float]]) -> str:
+    """How long before a setpoint reaches the stub a report must be put to be in it: the
+    tick's phase taken out. A wall answered by the first tick's setpoint after its put was
+    early enough; one answered later was not (that tick had read its reports already)."""
+    caught = [first for reaction, first in walls if reaction == first]
+    missed = [first for reaction, first in walls if reaction > first]
+    in_time = f"{min(caught):.1f} ms" if caught else "-"
+    too_late = f"{max(missed):.1f} ms" if missed else "-"
+    return (
+        f"lead: the first tick's setpoint after the put answered {len(caught)} of {len(walls)} "
+        f"walls; the shortest lead that was in time {in_time}, the longest too late {too_late} "
+        "(the report's way through Zenoh to the daemon, and from the tick's start to the stub)"
     )
 
 
