@@ -79,10 +79,9 @@ class Sensor:
         spec, rng = self.spec, self.rng
         objects = []
         distances = self.world.shape_distances(position, t) if self.world.shapes else ()
-        for shape, distance in zip(self.world.shapes, distances, strict=True):
-            if distance > spec.range_m:
-                continue
-            seen = self._in_view(position, yaw, np.array([shape.center_at(t)]))[0]
+        near = [s for s, d in zip(self.world.shapes, distances, strict=True) if d <= spec.range_m]
+        centres = np.array([s.center_at(t) for s in near], dtype=np.float64).reshape(-1, 2)
+        for shape, seen in zip(near, self._in_view(position, yaw, centres), strict=True):
             if not seen or rng.random() < spec.dropout:
                 continue
             objects.append(self._object(shape, t))
