@@ -63,9 +63,9 @@ def main() -> None:
     )
     planners = {"apf": descent.plan, "astar": search.astar, "pyastar2d": pyastar2d_plan}
     for name, grid, start, goal in problems():
-        for plan in planners.values():
-            plan(grid, start, goal)  # the first call of each pays for nothing the others do not
-        optimum, reference = search.astar(grid, start, goal), pyastar2d_plan(grid, start, goal)
+        # the first call of each pays for nothing the others do not
+        first = {p: plan(grid, start, goal) for p, plan in planners.items()}
+        optimum, reference = first["astar"], first["pyastar2d"]
         cuts = sum(
             not legal_move(grid.blocked, x, y, nx - x, ny - y)
             for (x, y), (nx, ny) in pairwise(reference.path)
