@@ -10,11 +10,20 @@ navigating at the end (it once measured an idle daemon waiting for the wrong sys
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
+
+import zenoh
+
+from companion.shell.zenoh_session import ZenohConfig, loopback, open_session
+from sim import companion_process
+from sim.companion_config import companion_config
+from sim.scenario import load, resolve
 
 REPO = Path(__file__).resolve().parents[1]
 INSTANCE = 5
@@ -28,12 +37,6 @@ def cpu_seconds(pid: int) -> float:
 
 def daemon_state() -> str | None:
     """The daemon's mission state, asked over Zenoh (its status queryable)."""
-    import json
-
-    import zenoh
-
-    from companion.shell.zenoh_session import ZenohConfig, loopback, open_session
-
     config = ZenohConfig(mode="client", connect=[loopback(7447 + INSTANCE)])
     with open_session(config) as session:
         for reply in session.get(f"fleet/drone{INSTANCE}/status", timeout=5.0):
@@ -43,44 +46,41 @@ def daemon_state() -> str | None:
 
 
 def main() -> None:
-    companion = Path(sys.executable).with_name("companion")
+    scenario, _ = load(resolve("u-trap"))
+    config = companion_config(scenario, INSTANCE, loopback(7447 + INSTANCE))
     sim = subprocess.Popen(
         [sys.executable, "-m", "sim", "u-trap", "--instance", str(INSTANCE)],
         cwd=REPO,
         stdout=subprocess.DEVNULL,
     )
-    env = os.environ | {
-        "COMPANION_VEHICLE__ID": f"drone{INSTANCE}",
-        "COMPANION_MAVLINK__URL": f"udpin://127.0.0.1:{14540 + INSTANCE}",
-        "COMPANION_MAVLINK__SYSTEM_ID": str(1 + INSTANCE),  # the stub of instance i
-        "COMPANION_ZENOH__CONNECT": f'["tcp/127.0.0.1:{7447 + INSTANCE}"]',
-    }
-    daemon = subprocess.Popen(
-        [str(companion), "run", "--config", "configs/sim.toml", "--log-level", "WARNING"],
-        cwd=REPO,
-        env=env,
-    )
-    try:
-        deadline = time.monotonic() + 120.0
-        while daemon_state() != "navigating":  # start-up and take-off
-            if time.monotonic() > deadline or daemon.poll() is not None:
-                raise SystemExit("the daemon never started navigating: no figure")
-            time.sleep(0.2)
-        before, began = cpu_seconds(daemon.pid), time.monotonic()
-        time.sleep(WINDOW_S)
-        used = cpu_seconds(daemon.pid) - before
-        share = 100.0 * used / (time.monotonic() - began)
-        state = daemon_state()
-        if state != "navigating":  # an idle daemon's CPU is not the figure
-            raise SystemExit(f"the daemon was not flying at the end but {state!r}: no figure")
-        print(
-            f"daemon process CPU over {WINDOW_S:.0f} s of flight at 20 Hz: {share:.1f} % of one "
-            "core (target 10 %)"
-        )
-    finally:
-        for process in (daemon, sim):
-            process.terminate()
-            process.wait(10)
+    with (
+        tempfile.TemporaryDirectory() as scratch,
+        companion_process.running(config, Path(scratch), "--log-level", "WARNING") as daemon,
+    ):
+        try:
+            print(
+                f"daemon process CPU over {WINDOW_S:.0f} s of flight at 20 Hz: "
+                f"{flown_share(daemon):.1f} % of one core (target 10 %)"
+            )
+        finally:
+            companion_process.stop(sim)
+
+
+def flown_share(daemon: subprocess.Popen[bytes]) -> float:
+    """The daemon's CPU [% of a core] over ``WINDOW_S`` of navigating."""
+    deadline = time.monotonic() + 120.0
+    while daemon_state() != "navigating":  # start-up and take-off
+        if time.monotonic() > deadline or daemon.poll() is not None:
+            raise SystemExit("the daemon never started navigating: no figure")
+        time.sleep(0.2)
+    before, began = cpu_seconds(daemon.pid), time.monotonic()
+    time.sleep(WINDOW_S)
+    used = cpu_seconds(daemon.pid) - before
+    share = 100.0 * used / (time.monotonic() - began)
+    state = daemon_state()
+    if state != "navigating":  # an idle daemon's CPU is not the figure
+        raise SystemExit(f"the daemon was not flying at the end but {state!r}: no figure")
+    return share
 
 
 if __name__ == "__main__":

@@ -24,8 +24,6 @@ import contextlib
 import itertools
 import math
 import statistics
-import subprocess
-import sys
 import tempfile
 import time
 from collections.abc import Callable, Iterator
@@ -35,8 +33,8 @@ from typing import Any
 import numpy as np
 
 from companion.core.wire import DEFAULT_PREFIX, ObstacleReport, obstacle_key
-from companion.shell.config import as_toml
 from companion.shell.zenoh_session import ZenohConfig, free_local_port, loopback, open_session
+from sim import companion_process
 from sim.app import SimOptions
 from sim.companion_config import companion_config
 from sim.realtime import SimThread
@@ -117,16 +115,12 @@ def flying(scenario: Scenario, world: World, **sections: Any) -> Iterator[tuple[
     endpoint = loopback(free_local_port())
     config = companion_config(scenario, INSTANCE, endpoint, **sections)
     options = SimOptions(INSTANCE, ZenohConfig(listen=[endpoint]))
-    with tempfile.TemporaryDirectory() as scratch, SimThread(options, scenario, world) as sim:
-        path = Path(scratch) / "companion.toml"
-        path.write_text(as_toml(config))
-        run = [sys.executable, "-m", "companion", "run", "--config", str(path)]
-        daemon = subprocess.Popen([*run, "--log-level", "WARNING"])
-        try:
-            yield sim.server.autopilot, endpoint, config.vehicle.id
-        finally:
-            daemon.terminate()
-            daemon.wait(10)
+    with (
+        tempfile.TemporaryDirectory() as scratch,
+        SimThread(options, scenario, world) as sim,
+        companion_process.running(config, Path(scratch), "--log-level", "WARNING"),
+    ):
+        yield sim.server.autopilot, endpoint, config.vehicle.id
 
 
 async def measure(trials: int) -> list[tuple[float, float]]:

@@ -18,13 +18,11 @@ setpoints/s.
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
 import math
 import os
 import socket
 import subprocess
-import sys
 import tempfile
 import threading
 import time
@@ -34,8 +32,8 @@ from typing import Any
 import zenoh
 
 from companion.core.wire import DetectedObject, ObstacleReport
-from companion.shell.config import as_toml
 from companion.shell.zenoh_session import ZenohConfig, free_local_port, loopback, open_session
+from sim import companion_process
 from sim.app import SimOptions
 from sim.companion_config import companion_config
 from sim.realtime import SimThread
@@ -124,11 +122,10 @@ def main() -> None:
         SimThread(SimOptions(INSTANCE, ZenohConfig(listen=[endpoint])), scenario, world) as sim,
     ):
         config = companion_config(scenario, INSTANCE, endpoint)
-        path = Path(folder) / "companion.toml"
-        path.write_text(as_toml(config))
         watchdog = Watchdog(Path(folder))
-        daemon = subprocess.Popen(
-            [sys.executable, "-m", "companion", "run", "--config", str(path)],
+        daemon = companion_process.start(
+            config,
+            Path(folder),
             env=os.environ | {"NOTIFY_SOCKET": str(watchdog.path)},
             stderr=subprocess.DEVNULL,
         )
@@ -171,9 +168,7 @@ def main() -> None:
             stop.set()
             flooder.join(timeout=5)
             gcs.close()
-            daemon.terminate()
-            with contextlib.suppress(subprocess.TimeoutExpired):
-                daemon.wait(timeout=15)
+            companion_process.stop(daemon)
             watchdog.stop.set()
 
 

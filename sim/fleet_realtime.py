@@ -13,7 +13,6 @@ from __future__ import annotations
 import contextlib
 import json
 import math
-import signal
 import subprocess
 import sys
 import tempfile
@@ -28,8 +27,8 @@ import numpy.typing as npt
 
 from companion.core.record import TruthRecord
 from companion.core.wire import DEFAULT_PREFIX
-from companion.shell.config import as_toml
 from companion.shell.zenoh_session import ZenohConfig, free_local_port, loopback, open_session
+from sim import companion_process
 from sim.app import SimOptions
 from sim.companion_config import companion_config
 from sim.fleet import Separations
@@ -124,17 +123,7 @@ def router(port: int, mesh: list[int], log: Path) -> Iterator[subprocess.Popen[s
                 raise RuntimeError(f"companion router did not start: {log.read_text()[-500:]}")
             yield process
         finally:
-            _stop(process)
-
-
-def _stop(process: subprocess.Popen[str]) -> None:
-    if process.poll() is None:
-        process.send_signal(signal.SIGTERM)
-        try:
-            process.wait(15)
-        except subprocess.TimeoutExpired:
-            process.kill()
-            process.wait(5)
+            companion_process.stop(process)
 
 
 def fly(
@@ -170,16 +159,9 @@ def fly(
             config = companion_config(
                 member, instance, None, vehicle={"id": name}, fleet={"enabled": True}, zenoh=client
             )
-            path = folder / f"{name}.toml"
-            path.write_text(as_toml(config))
             log = stack.enter_context((folder / f"{name}.log").open("w"))
-            process = subprocess.Popen(
-                [sys.executable, "-m", "companion", "run", "--config", str(path)],
-                stdout=log,
-                stderr=subprocess.STDOUT,
-            )
-            stack.callback(_stop, process)  # type: ignore[arg-type]
-            companions.append(process)
+            daemon = companion_process.running(config, folder, stdout=log, stderr=subprocess.STDOUT)
+            companions.append(stack.enter_context(daemon))
         began = time.monotonic()
         killed_at: float | None = None
         departed: float | None = None

@@ -10,7 +10,6 @@ import math
 import re
 import signal
 import subprocess
-import sys
 from collections.abc import AsyncIterator, Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -20,9 +19,9 @@ import numpy as np
 import zenoh
 
 from companion import __version__
-from companion.shell.config import as_toml
 from companion.shell.flight_log import read
 from companion.shell.zenoh_session import ZenohConfig, free_local_port, loopback, open_session
+from sim import companion_process
 from sim.app import SimOptions
 from sim.companion_config import companion_config
 from sim.realtime import SimThread
@@ -59,15 +58,10 @@ def companion_run(tmp_path: Path, instance: int, endpoint: str) -> subprocess.Po
     """``companion run`` in its own process, configured for simulator ``instance``, its flight
     logs in ``tmp_path/flights``."""
     scenario, _ = load(resolve("forest"))
-    config = tmp_path / "companion.toml"
     logs = {"enabled": True, "folder": str(tmp_path / "flights")}
     view = {"enabled": True, "port": 0}
-    config.write_text(as_toml(companion_config(scenario, instance, endpoint, log=logs, view=view)))
-    return subprocess.Popen(
-        [sys.executable, "-m", "companion", "run", "--config", str(config)],
-        stderr=subprocess.PIPE,
-        text=True,
-    )
+    config = companion_config(scenario, instance, endpoint, log=logs, view=view)
+    return companion_process.start(config, tmp_path, stderr=subprocess.PIPE, text=True)
 
 
 @contextlib.asynccontextmanager
