@@ -108,6 +108,25 @@ def test_a_whole_flight_with_telemetry_that_agrees_with_truth() -> None:
     run(flight(), timeout=90)
 
 
+def test_a_second_wait_for_the_autopilot_keeps_the_first_binding() -> None:
+    """Bound once, the link answers at once and keeps its plugins: a second binding would
+    subscribe position and attitude twice (and drop the first plugin while samples arrive)."""
+    instance = 32
+
+    async def flight() -> None:
+        url = f"udpin://127.0.0.1:{ports(instance)[1]}"
+        async with (
+            AutopilotServer(config(instance)),
+            VehicleLink(url, system_id=1 + instance) as link,
+        ):
+            assert await link.wait_for_autopilot(10.0)
+            bound = link.system, link.telemetry_plugin
+            assert await link.wait_for_autopilot(0.0)
+            assert (link.system, link.telemetry_plugin) == bound
+
+    run(flight(), timeout=30)
+
+
 def test_the_links_telemetry_agrees_with_truth_and_is_fresh() -> None:
     """VehicleLink takes position and attitude on MAVSDK's own thread: what it holds is the
     truth of one 50 Hz sample ago, stamped as it arrived, and the yaw follows a turn."""

@@ -91,7 +91,11 @@ class VehicleLink:
 
     async def wait_for_autopilot(self, timeout_s: float) -> bool:
         """Until the configured autopilot is heard (True) or ``timeout_s`` passes (False). A
-        heartbeat from another system id, even first, never binds the link to it."""
+        heartbeat from another system id, even first, never binds the link to it; once bound it
+        stays bound (its telemetry subscriptions live as long as the link), so a second call
+        returns True at once."""
+        if self.system is not None:
+            return True
         try:
             async with asyncio.timeout(timeout_s):
                 while (found := await self._ours()) is None:
