@@ -23,7 +23,16 @@ import numpy.typing as npt
 from pydantic import Field
 
 from companion.core.compiled import compiled, doubled, inlined
-from companion.core.grid import STEPS, BoolGrid, Cell, Grid, connected, goal_side_of, legal_move
+from companion.core.grid import (
+    STEPS,
+    BoolGrid,
+    Cell,
+    Grid,
+    cells_of,
+    connected,
+    goal_side_of,
+    legal_move,
+)
 from companion.core.planning import PlanResult, check_endpoints
 from companion.core.potential import FieldConfig, PotentialField, potential_at, raise_field
 from companion.core.section import Section
@@ -133,8 +142,7 @@ def plan(
         c.p_max,
         c.attraction_gain,
     )
-    cells = tuple((int(x), int(y)) for x, y in path)
-    placed = tuple((int(x), int(y)) for x, y in virtual)
+    cells, placed = cells_of(path), cells_of(virtual)
     if ended == REACHED:
         stats = {"field_updates": int(updated), "pocket_floods": int(floods)}
         return PlanResult(NAME, True, cells, virtual_obstacles=placed, stats=stats, field=field)

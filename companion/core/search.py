@@ -12,7 +12,7 @@ import numpy as np
 import numpy.typing as npt
 
 from companion.core.compiled import compiled
-from companion.core.grid import SQRT2, STEPS, BoolGrid, Cell, Grid, legal_move
+from companion.core.grid import SQRT2, STEPS, BoolGrid, Cell, Grid, cells_of, legal_move
 from companion.core.heap import pop as heap_pop
 from companion.core.heap import push as heap_push
 from companion.core.planning import PlanResult, check_endpoints
@@ -37,7 +37,7 @@ def search(grid: Grid, start: Cell, goal: Cell, name: str, weight: float) -> Pla
     if path.shape[0] == 0:
         detail = "no path joins start and goal (the search exhausted the reachable cells)"
         return PlanResult(name, False, (start,), "unreachable", detail, stats=stats)
-    return PlanResult(name, True, tuple((int(x), int(y)) for x, y in path), stats=stats)
+    return PlanResult(name, True, cells_of(path), stats=stats)
 
 
 def astar(grid: Grid, start: Cell, goal: Cell) -> PlanResult:

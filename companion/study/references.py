@@ -13,7 +13,7 @@ import importlib.util
 
 import numpy as np
 
-from companion.core.grid import MOVES, STEP_COSTS, Cell, Grid, move_masks
+from companion.core.grid import MOVES, STEP_COSTS, Cell, Grid, cells_of, move_masks
 from companion.core.planning import PlanResult, check_endpoints
 from companion.core.search import octile
 from companion.study.config import StudyConfig
@@ -30,7 +30,7 @@ def pyastar2d_plan(
     rows = pyastar2d.astar_path(weights, start[::-1], goal[::-1], allow_diagonal=True)
     if rows is None:
         return PlanResult("pyastar2d", False, (start,), "unreachable", "no path found")
-    return PlanResult("pyastar2d", True, tuple((int(x), int(y)) for y, x in rows))
+    return PlanResult("pyastar2d", True, cells_of(rows[:, ::-1]))
 
 
 def networkx_plan(

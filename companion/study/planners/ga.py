@@ -17,7 +17,7 @@ import itertools
 import numpy as np
 import numpy.typing as npt
 
-from companion.core.grid import SQRT2, Cell, Grid
+from companion.core.grid import SQRT2, Cell, Grid, cells_of
 from companion.core.planning import PlanResult, check_endpoints
 from companion.study.config import GeneticConfig, StudyConfig
 
@@ -136,7 +136,7 @@ def plan(grid: Grid, start: Cell, goal: Cell, config: StudyConfig | None = None)
     best = population[int(np.argmin(scores))]
     cells = decode(start, best, goal)
     _, collisions = fitness(cells, grid.blocked, ga.collision_penalty)
-    path = tuple((int(x), int(y)) for x, y in cells)
+    path = cells_of(cells)
     stats = {
         "nodes_expanded": evaluations,
         "generations": ga.generations,
