@@ -20,8 +20,6 @@ import numpy.typing as npt
 from scipy import ndimage
 
 from companion.core.compiled import compiled, inlined
-from companion.core.heap import pop as heap_pop
-from companion.core.heap import push as heap_push
 
 Cell = tuple[int, int]
 BoolGrid = npt.NDArray[np.bool_]
@@ -234,30 +232,35 @@ def connected(blocked: BoolGrid, a: Cell, b: Cell) -> bool:
     other end, and stop when they meet (joined) or one runs out of cells (not). In the open
     they meet after about a straight line's cells, where labelling visits the whole grid.
     """
-    return bool(_connected(np.ascontiguousarray(blocked), a[0], a[1], b[0], b[1]))
+    return bool(connected_at(np.ascontiguousarray(blocked), a[0], a[1], b[0], b[1]))
 
 
 @compiled("boolean(boolean[:, ::1], int64, int64, int64, int64)")
-def _connected(blocked: BoolGrid, ax: int, ay: int, bx: int, by: int) -> bool:
+def connected_at(blocked: BoolGrid, ax: int, ay: int, bx: int, by: int) -> bool:
+    """:func:`connected`'s floods, each queued in buckets by its taxicab distance to the other
+    end: a small integer, so a push and a pop take a step each where a heap's took a sift (the
+    check was 0.27 ms at 200^2 in the open, most of a plan there)."""
+    if ax == bx and ay == by:
+        return True
     height, width = blocked.shape
     mark = np.zeros(height * width, dtype=np.int8)  # 1: reached from a, 2: from b
-    ends = ((ax, ay, bx, by), (bx, by, ax, ay))
-    heaps = [np.empty((256, 4)), np.empty((256, 4))]
-    sizes = [1, 1]
-    for side in range(2):
-        x, y, tx, ty = ends[side]
-        mark[y * width + x] = side + 1
-        heaps[side][0, 0], heaps[side][0, 1] = 0.0, 0.0
-        heaps[side][0, 2], heaps[side][0, 3] = 0.0, y * width + x
-    pushed = 0
-    while sizes[0] > 0 and sizes[1] > 0:
+    following = np.empty(height * width, dtype=np.int64)  # the next cell in its bucket
+    heads = np.full((2, width + height), -1, dtype=np.int64)  # the first cell of each bucket
+    lowest = np.zeros(2, dtype=np.int64)  # no bucket below is filled
+    queued = np.zeros(2, dtype=np.int64)
+    toward = np.array([[bx, by], [ax, ay]], dtype=np.int64)
+    for side, at in enumerate((ay * width + ax, by * width + bx)):
+        key = abs(at % width - toward[side, 0]) + abs(at // width - toward[side, 1])
+        mark[at], following[at], heads[side, key] = side + 1, -1, at
+        lowest[side], queued[side] = key, 1
+    while True:
         for side in range(2):
-            heap = heaps[side]
-            at = int(heap[0, 3])
-            heap_pop(heap, sizes[side])
-            sizes[side] -= 1
+            while heads[side, lowest[side]] == -1:
+                lowest[side] += 1
+            at = heads[side, lowest[side]]
+            heads[side, lowest[side]] = following[at]
+            queued[side] -= 1
             y, x = at // width, at % width
-            tx, ty = ends[side][2], ends[side][3]
             for nx, ny in ((x + 1, y), (x - 1, y), (x, y + 1), (x, y - 1)):
                 if not (0 <= nx < width and 0 <= ny < height) or blocked[ny, nx]:
                     continue
@@ -265,15 +268,12 @@ def _connected(blocked: BoolGrid, ax: int, ay: int, bx: int, by: int) -> bool:
                 if mark[near] == 2 - side:
                     return True  # the other end's flood was here
                 if mark[near] == 0:
-                    mark[near] = side + 1
-                    pushed += 1
-                    key = abs(nx - tx) + abs(ny - ty)
-                    heap = heap_push(heap, sizes[side], key, 0.0, pushed, near)
-                    sizes[side] += 1
-            heaps[side] = heap
-            if sizes[side] == 0:
-                break
-    return ax == bx and ay == by
+                    key = abs(nx - toward[side, 0]) + abs(ny - toward[side, 1])
+                    mark[near], following[near], heads[side, key] = side + 1, heads[side, key], near
+                    lowest[side] = min(lowest[side], key)
+                    queued[side] += 1
+            if queued[side] == 0:
+                return False
 
 
 def goal_side(blocked: BoolGrid, seeds: Sequence[Cell], goal: Cell) -> list[bool]:
