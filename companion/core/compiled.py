@@ -3,13 +3,16 @@ a Python loop over cells costs microseconds each where compiled code costs nanos
 
 Every kernel is compiled for one explicit signature when its module is imported, never on its
 first call: a first call that compiled would stall the control tick for seconds. The machine code
-is cached on disk (``__pycache__`` beside the source, or ``NUMBA_CACHE_DIR``), so an import after
-the first takes milliseconds.
+is cached on disk (under ``__pycache__`` beside this file, or ``NUMBA_CACHE_DIR``), so an import
+after the first takes milliseconds, in a folder per version of the core (:func:`cache_folder`).
 """
 
 from __future__ import annotations
 
+import hashlib
+import os
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any, TypeVar, cast
 
 import numba
@@ -17,6 +20,22 @@ import numpy as np
 import numpy.typing as npt
 
 Kernel = TypeVar("Kernel", bound=Callable[..., Any])
+
+
+def cache_folder(sources: Path, base: Path) -> Path:
+    """``base`` / a hash of every module in ``sources``. Numba checks a cached kernel against its
+    own file only: one whose helper in another module had changed (the heap, a grid rule) loaded
+    the machine code of the old helper, here and after an upgrade."""
+    digest = hashlib.sha256()
+    for path in sorted(sources.glob("*.py")):
+        digest.update(path.name.encode() + b"\0" + path.read_bytes())
+    return base / f"kernels-{digest.hexdigest()[:16]}"
+
+
+HERE = Path(__file__).parent
+numba.config.CACHE_DIR = str(  # type: ignore[attr-defined]  # numba's config is untyped
+    cache_folder(HERE, Path(os.environ.get("NUMBA_CACHE_DIR") or HERE / "__pycache__"))
+)
 
 
 def compiled(signature: str) -> Callable[[Kernel], Kernel]:
