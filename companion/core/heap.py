@@ -1,13 +1,14 @@
 """A binary min-heap for compiled searches: one row per entry, ``key, tie, order, node``, popped
 in that lexicographic order. A row is one cache line, so a sift touches one line per level; the
-heap grows by doubling (the caller keeps the returned array). Start one as ``np.empty((n, 4))``."""
+heap grows by doubling (the caller keeps the returned array). Start one as ``np.empty((n, 4))``.
+Both are spliced into the search that calls them (``compiled.spliced``)."""
 
 from __future__ import annotations
 
 import numpy as np
 import numpy.typing as npt
 
-from companion.core.compiled import compiled, doubled, inlined
+from companion.core.compiled import doubled, inlined, spliced
 
 Heap = npt.NDArray[np.float64]
 
@@ -27,7 +28,7 @@ def _swap(heap: Heap, i: int, j: int) -> None:
         heap[i, k], heap[j, k] = heap[j, k], heap[i, k]
 
 
-@compiled("float64[:, ::1](float64[:, ::1], int64, float64, float64, float64, int64)")
+@spliced
 def push(heap: Heap, size: int, key: float, tie: float, order: float, node: int) -> Heap:
     """Add an entry to the ``size`` in ``heap``; returns the heap (a larger one when it grew)."""
     if size == heap.shape[0]:
@@ -40,7 +41,7 @@ def push(heap: Heap, size: int, key: float, tie: float, order: float, node: int)
     return heap
 
 
-@compiled("void(float64[:, ::1], int64)")
+@spliced
 def pop(heap: Heap, size: int) -> None:
     """Remove the first entry of the ``size`` in ``heap`` (read it at ``heap[0]`` before)."""
     size -= 1
