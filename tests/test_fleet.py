@@ -67,6 +67,18 @@ def test_the_keys_name_the_cell_and_a_vehicle_listens_to_the_nine_around_it() ->
     assert not heard.listens_to((1.0, 1.0), "fleet/cell/2/0/x/state")
 
 
+def test_state_goes_out_at_the_configured_rate_from_jittered_ticks_with_no_burst() -> None:
+    """20 Hz ticks, each a few ms early or late, and a 0.1 s period: ten sends a second (it
+    used to wait a whole period from the last send, so every 2 or 3 ticks, 7.7 a second);
+    after a 2 s stall one send, not a burst to catch up."""
+    sender = Fleet(CONFIG, "a", "fleet")
+    rng = np.random.default_rng(0)
+    ticks = np.arange(0.0, 10.0, 0.05) + rng.uniform(-0.005, 0.005, 200)
+    assert sum(sender.due(float(t)) for t in ticks) in (99, 100, 101)
+    after_stall = [sender.due(12.0 + 0.05 * k) for k in range(4)]
+    assert after_stall == [True, False, True, False]
+
+
 @pytest.mark.parametrize(
     ("key", "payload", "kind"),
     [

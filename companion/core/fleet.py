@@ -189,7 +189,7 @@ class Fleet:
         self.rejected: dict[str, int] = {}
         self.received = 0
         self.received_bytes = 0
-        self.last_sent = -math.inf
+        self.next_send = -math.inf
         self.isolated = False
         """No router to hear the fleet through (the shell's word): the neighbours go stale."""
 
@@ -279,9 +279,15 @@ class Fleet:
     # -- what goes out ------------------------------------------------------------------------
 
     def due(self, now: float) -> bool:
-        if now - self.last_sent < self.config.period_s:
+        """On a fixed cadence of ``period_s``, not ``period_s`` after the last send: with 20 Hz
+        ticks a send waited for the first tick a whole period on, every 2 or 3 ticks, about
+        7.7 a second where 10 were configured. After a gap (a stall) it starts again from now,
+        with no burst to catch up."""
+        if now < self.next_send:
             return False
-        self.last_sent = now
+        self.next_send += self.config.period_s
+        if self.next_send <= now:
+            self.next_send = now + self.config.period_s
         return True
 
     def message(
