@@ -166,8 +166,10 @@ def travel(blocked: BoolGrid, start: Cell) -> FloatArray:
     """Length in cells of the shortest legal path from free ``start`` to every cell (octile
     moves without corner cutting, a diagonal 1.4), inf where none joins: what going round an
     obstacle costs, where the straight line goes through it. Dial's bucket queue on the
-    integer costs (5 and 7): every cell once, no heap."""
-    steps = _travel(np.ascontiguousarray(blocked), start[0], start[1]).reshape(blocked.shape)
+    integer costs (5 and 7): every cell once, no heap; each cell's legal moves looked up in
+    :func:`move_masks` (0.7-1.0 ms over a 160^2 window, where testing them took 1.6-1.8)."""
+    masks = move_masks(blocked).ravel()
+    steps = _travel(masks, blocked.shape[1], start[0], start[1]).reshape(blocked.shape)
     out = steps / ORTHOGONAL_COST
     out[steps < 0] = np.inf
     return out
@@ -182,13 +184,19 @@ def open_travel(dx: npt.NDArray[np.int64], dy: npt.NDArray[np.int64]) -> FloatAr
     return np.asarray(np.maximum(ax, ay) + extra * np.minimum(ax, ay), dtype=np.float64)
 
 
-@compiled("int64[::1](boolean[:, ::1], int64, int64)")
-def _travel(blocked: BoolGrid, sx: int, sy: int) -> npt.NDArray[np.int64]:
-    """:func:`travel` in integer costs, row-major, -1 where unreachable. A ring of eight
-    buckets (one per cost modulo 8, more than the dearest step) holds each cell once per
-    distance it is given; no division in the loop but one per cell taken."""
-    height, width = blocked.shape
-    n = height * width
+@compiled("int64[::1](uint8[::1], int64, int64, int64)")
+def _travel(masks: npt.NDArray[np.uint8], width: int, sx: int, sy: int) -> npt.NDArray[np.int64]:
+    """:func:`travel` in integer costs, row-major, -1 where unreachable, from the legal moves'
+    bits of each cell (``masks``, row-major, rows of ``width``). A ring of eight buckets (one
+    per cost modulo 8, more than the dearest step) holds each cell once per distance it is
+    given; no division in the loop."""
+    n = masks.shape[0]
+    offset = np.empty(8, dtype=np.int64)  # a move as a step along the row-major cells
+    price = np.empty(8, dtype=np.int64)
+    for k in range(8):
+        dx, dy = STEPS[k, 0], STEPS[k, 1]
+        offset[k] = dy * width + dx
+        price[k] = DIAGONAL_COST if dx != 0 and dy != 0 else ORTHOGONAL_COST
     cost = np.full(n, -1, dtype=np.int64)
     queue = np.empty((8, n), dtype=np.int64)
     head = np.zeros(8, dtype=np.int64)
@@ -206,14 +214,12 @@ def _travel(blocked: BoolGrid, sx: int, sy: int) -> npt.NDArray[np.int64]:
             waiting -= 1
             if cost[node] != d:
                 continue  # given a shorter distance since it was queued here
-            y = node // width
-            x = node - y * width
+            legal = masks[node]
             for k in range(8):
-                dx, dy = STEPS[k, 0], STEPS[k, 1]
-                if not legal_move(blocked, x, y, dx, dy):
+                if not (legal >> k) & 1:
                     continue
-                near = node + dy * width + dx
-                new = d + (DIAGONAL_COST if dx != 0 and dy != 0 else ORTHOGONAL_COST)
+                near = node + offset[k]
+                new = d + price[k]
                 if cost[near] < 0 or new < cost[near]:
                     cost[near] = new
                     nb = new & 7
