@@ -53,17 +53,18 @@ def main() -> None:
         cwd=REPO,
         stdout=subprocess.DEVNULL,
     )
-    with (
-        tempfile.TemporaryDirectory() as scratch,
-        companion_process.running(config, Path(scratch), "--log-level", "WARNING") as daemon,
-    ):
-        try:
-            print(
-                f"daemon process CPU over {WINDOW_S:.0f} s of flight at 20 Hz: "
-                f"{flown_share(daemon):.1f} % of one core (target 10 %)"
-            )
-        finally:
-            companion_process.stop(sim)
+    try:
+        with (
+            tempfile.TemporaryDirectory() as scratch,
+            companion_process.running(config, Path(scratch), "--log-level", "WARNING") as daemon,
+        ):
+            share = flown_share(daemon)
+        print(
+            f"daemon process CPU over {WINDOW_S:.0f} s of flight at 20 Hz: {share:.1f} % of one "
+            "core (target 10 %)"
+        )
+    finally:  # after the daemon, which brakes and holds the vehicle on its way out
+        companion_process.stop(sim)
 
 
 def flown_share(daemon: subprocess.Popen[bytes]) -> float:
