@@ -50,10 +50,10 @@ def inlined(fn: Kernel) -> Kernel:
 
 
 def spliced(fn: Kernel) -> Kernel:
-    """A helper numba splices into each caller's code itself, where LLVM left an
-    :func:`inlined` one a call: the heap's sifts (A* 0.75-0.85 x the time with them spliced in).
-    Not the default: splicing every helper in (the move rule, the buffer's doubling) made A*
-    1.3-1.6 x slower and the full plan no faster."""
+    """A helper numba splices into each caller's code itself, where LLVM left it a call
+    (compiled on its own, or :func:`inlined`): the heap's sifts (A* 0.67-0.84 x the time with
+    them spliced in). Measured, not a rule: splicing every helper in (the move rule, a buffer's
+    doubling) made A* 1.3-1.6 x slower, and the move rule alone the window's travel 2-3 x."""
     return cast(Kernel, numba.njit(inline="always", cache=True, nogil=True)(fn))
 
 

@@ -167,7 +167,7 @@ def travel(blocked: BoolGrid, start: Cell) -> FloatArray:
     moves without corner cutting, a diagonal 1.4), inf where none joins: what going round an
     obstacle costs, where the straight line goes through it. Dial's bucket queue on the
     integer costs (5 and 7): every cell once, no heap; each cell's legal moves looked up in
-    :func:`move_masks` (0.7-1.0 ms over a 160^2 window, where testing them took 1.6-1.8)."""
+    :func:`move_masks` (0.8-1.2 ms over a 160^2 window, where testing them took 1.6-1.8)."""
     masks = move_masks(blocked).ravel()
     steps = _travel(masks, blocked.shape[1], start[0], start[1]).reshape(blocked.shape)
     out = steps / ORTHOGONAL_COST
@@ -238,11 +238,11 @@ def connected(blocked: BoolGrid, a: Cell, b: Cell) -> bool:
     other end, and stop when they meet (joined) or one runs out of cells (not). In the open
     they meet after about a straight line's cells, where labelling visits the whole grid.
     """
-    return bool(connected_at(np.ascontiguousarray(blocked), a[0], a[1], b[0], b[1]))
+    return bool(_connected(np.ascontiguousarray(blocked), a[0], a[1], b[0], b[1]))
 
 
 @compiled("boolean(boolean[:, ::1], int64, int64, int64, int64)")
-def connected_at(blocked: BoolGrid, ax: int, ay: int, bx: int, by: int) -> bool:
+def _connected(blocked: BoolGrid, ax: int, ay: int, bx: int, by: int) -> bool:
     """:func:`connected`'s floods, each queued in buckets by its taxicab distance to the other
     end: a small integer, so a push and a pop take a step each where a heap's took a sift (the
     check was 0.27 ms at 200^2 in the open, most of a plan there)."""
