@@ -3,7 +3,9 @@
 Each scenario flown in lockstep with the suite's default timing (``realistic``) and its flight log
 written as ``companion sim --lockstep`` writes it (MCAP, scenes included), ``--runs`` times; prints
 the median wall time and the simulated time it covered (take-off included) for each, and their
-ratio: the speed-up over real time. Run: ``python benchmarks/lockstep_speed.py``.
+ratio: the speed-up over real time; and the core's tick (its step and the setpoint's hand-over,
+the flight log's ``tick_ms``) at the median and the 99th percentile over every run's ticks.
+Run: ``python benchmarks/lockstep_speed.py``.
 """
 
 from __future__ import annotations
@@ -14,20 +16,23 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
+
 from sim import flight
 from sim.scenario import SHIPPED, load, resolve
 
 SCENARIOS = ("u-trap", "forest", "movingai-room")
 
 
-def fly_once(name: str, folder: Path) -> tuple[float, float]:
-    """Wall seconds and simulated seconds of one lockstep flight of ``name``."""
+def fly_once(name: str, folder: Path) -> tuple[float, float, list[float]]:
+    """Wall seconds, simulated seconds and the tick times [ms] of one lockstep flight of
+    ``name``."""
     path = resolve(name)
     scenario, _ = load(path)
     began = time.perf_counter()
     log = flight.fly(scenario, path.parent, "lockstep", folder / f"{name}.mcap")
     wall = time.perf_counter() - began
-    return wall, log.ticks[-1].t
+    return wall, log.ticks[-1].t, [r.tick_ms for r in log.ticks]
 
 
 def main() -> None:
@@ -40,11 +45,14 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as scratch:
         for name in options.scenario or SCENARIOS:
             flights = [fly_once(name, Path(scratch)) for _ in range(options.runs)]
-            wall = statistics.median(w for w, _ in flights)
-            simulated = statistics.median(s for _, s in flights)
+            wall = statistics.median(w for w, _, _ in flights)
+            simulated = statistics.median(s for _, s, _ in flights)
+            ticks = np.concatenate([t for _, _, t in flights])
+            p50, p99 = np.percentile(ticks, [50, 99])
             print(
                 f"{name}: wall {wall:.2f} s for {simulated:.1f} s simulated, "
-                f"speed {simulated / wall:.1f} x real time (median of {options.runs})",
+                f"speed {simulated / wall:.1f} x real time (median of {options.runs}); "
+                f"tick p50 {p50:.2f} ms, tick_p99 {p99:.2f} ms",
                 flush=True,
             )
 

@@ -12,8 +12,10 @@ link, all of it. (With the daemon in this process too, as the in-the-loop tests 
 hand-off along that way also waits for this process's GIL: 2-3 ms more at the median.) The
 target (issue 19): p99 within one tick (50 ms at 20 Hz) + 3 ms. The wall's phase against the
 tick is most of each figure; the lead takes it out: how long before a setpoint reaches the stub
-a report must be put to be in it. Run:
-``python benchmarks/reaction.py``.
+a report must be put to be in it. ``--lockstep`` flies the same walls on the same core in
+lockstep, with no network and no other process, and prints the core's tick times: those of the
+ticks that first saw a wall, of those inside its inflation (the vehicle braking into the
+margin), and of all. Run: ``python benchmarks/reaction.py [--lockstep]``.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import contextlib
+import heapq
 import itertools
 import math
 import statistics
@@ -32,11 +35,15 @@ from typing import Any
 
 import numpy as np
 
+from companion.core.companion import Arrival
+from companion.core.record import TickRecord
 from companion.core.wire import DEFAULT_PREFIX, ObstacleReport, obstacle_key
+from companion.shell.flight_log import FlightLogWriter
 from companion.shell.zenoh_session import ZenohConfig, free_local_port, loopback, open_session
-from sim import companion_process
+from sim import companion_process, lockstep
 from sim.app import SimOptions
 from sim.companion_config import companion_config
+from sim.flight import header_for
 from sim.realtime import SimThread
 from sim.scenario import GoalSpec, Scenario, load, resolve
 from sim.world import World
@@ -123,16 +130,23 @@ def flying(scenario: Scenario, world: World, **sections: Any) -> Iterator[tuple[
         yield sim.server.autopilot, endpoint, config.vehicle.id
 
 
-async def measure(trials: int) -> list[tuple[float, float]]:
-    """For each wall: the reaction and the time to the first tick's setpoint after the put [ms]."""
+def open_ground(trials: int) -> tuple[Scenario, World, dict[str, Any]]:
+    """Open ground to cruise across for ``trials`` walls, and the config's sections for it."""
     scenario, world = load(resolve("symmetric"))
     far = GoalSpec(position=(50.0 + METRES_PER_TRIAL * trials, 0.0))
     limit = 60.0 + 5.0 * trials
     scenario = scenario.model_copy(update={"obstacles": [], "goal": far, "time_limit_s": limit})
-    world = type(world)()
-    forget = {"point_decay_s": SETTLE_S - 0.5}  # each wall gone before the next
-    fence = {"north_max": far.position[0] + 50.0}  # more trials than its 1 km allows
-    with flying(scenario, world, grid=forget, geofence=fence) as (stub, endpoint, vehicle):
+    sections = {
+        "grid": {"point_decay_s": SETTLE_S - 0.5},  # each wall gone before the next
+        "geofence": {"north_max": far.position[0] + 50.0},  # more trials than its 1 km allows
+    }
+    return scenario, type(world)(), sections
+
+
+async def measure(trials: int) -> list[tuple[float, float]]:
+    """For each wall: the reaction and the time to the first tick's setpoint after the put [ms]."""
+    scenario, world, sections = open_ground(trials)
+    with flying(scenario, world, **sections) as (stub, endpoint, vehicle):
         session = open_session(ZenohConfig(mode="client", connect=[endpoint], listen=[]))
         publisher = session.declare_publisher(obstacle_key(DEFAULT_PREFIX, vehicle, "bench"))
 
@@ -161,10 +175,47 @@ async def measure(trials: int) -> list[tuple[float, float]]:
         return reactions
 
 
+def in_lockstep(trials: int) -> dict[str, list[float]]:
+    """The same walls in lockstep: the tick times [ms] of the ticks that first saw a wall, of
+    those inside the inflation, and of all."""
+    scenario, world, sections = open_ground(trials)
+    config = companion_config(scenario, **sections)
+    header = header_for(scenario, Path("."), "lockstep", config.grid.resolution_m, None)
+    ticks: list[TickRecord] = []
+    flight = lockstep.Flight(scenario, world, FlightLogWriter(header), config, ticks.append)
+    walls: list[float] = []
+
+    def put(t: float) -> None:
+        """A wall when cruising, ``SETTLE_S`` after the last (the sensor's phase: the physics
+        step's against the tick's)."""
+        state = flight.stub.state
+        cruising = np.linalg.norm(state.velocity[:2]) > 1.8
+        if len(walls) < trials and cruising and t - (walls[-1] if walls else 0.0) >= SETTLE_S:
+            report = wall(state.position, state.velocity, len(walls))
+            payload = report.model_copy(update={"stamp_s": t}).to_json()
+            heapq.heappush(flight.reports, (t, next(flight.order), Arrival("bench", payload, t)))
+            walls.append(t)
+
+    lockstep.run([flight], scenario.time_limit_s, on_step=put)
+    seen = [next(r.tick_ms for r in ticks if r.t >= t) for t in walls]
+    inflated = [r.tick_ms for r in ticks if "inside_inflation" in r.reasons]
+    return {
+        "first_sees_a_wall": seen,
+        "inside_inflation": inflated,
+        "all": [r.tick_ms for r in ticks],
+    }
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--trials", type=int, default=30)
+    parser.add_argument("--lockstep", action="store_true", help="the core's ticks, offline")
     args = parser.parse_args()
+    if args.lockstep:
+        for name, ms in in_lockstep(args.trials).items():
+            p50, p99 = np.percentile(ms, [50, 99])
+            print(f"ticks {name} ({len(ms)}): {name}_p50 {p50:.2f} ms, {name}_p99 {p99:.2f} ms")
+        return
     walls = asyncio.run(measure(args.trials))
     ms = [reaction for reaction, _ in walls]
     p99 = float(np.percentile(ms, 99))

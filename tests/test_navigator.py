@@ -6,11 +6,18 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from scipy import ndimage
 
 from companion.core.config import NAVIGATION_BUDGETS
 from companion.core.descent import PlannerConfig
 from companion.core.grid import connected
-from companion.core.navigator import Navigator, NavigatorConfig, coarse_route, path_length_cells
+from companion.core.navigator import (
+    Navigator,
+    NavigatorConfig,
+    coarse_route,
+    nearest_free,
+    path_length_cells,
+)
 from companion.core.rolling_grid import GridConfig, RollingGrid
 
 pytestmark = pytest.mark.own_clock
@@ -121,3 +128,27 @@ def test_the_coarse_route_goes_through_a_gap_that_straddles_its_cells() -> None:
         assert path, "a route exists"
         assert path_length_cells(path) < 40, path  # through the gap (34-35), not round the end (62)
         assert all(not occupancy[y, x] for x, y in path)
+
+
+def test_the_nearest_free_cell_is_the_whole_windows_feature_transform_ties_and_all() -> None:
+    """Searched in a growing square around the cell, the nearest free cell is the one the
+    transform of the whole window gives, also where several are equally near (a grid is full
+    of such ties, and a different pick would fly differently)."""
+    rng = np.random.default_rng(7)
+    checked = 0
+    for _ in range(300):
+        height, width = (int(n) for n in rng.integers(10, 120, size=2))
+        yy, xx = np.ogrid[:height, :width]
+        occupancy = np.zeros((height, width), dtype=np.bool_)
+        for _ in range(int(rng.integers(1, 30))):
+            cy, cx, r = (int(n) for n in rng.integers(0, [height, width, 20]))
+            occupancy |= (yy - cy) ** 2 + (xx - cx) ** 2 <= r * r
+        if occupancy.all():
+            continue
+        _, (iy, ix) = ndimage.distance_transform_edt(occupancy, return_indices=True)
+        ys, xs = np.nonzero(occupancy)
+        for k in rng.integers(0, len(xs), size=min(len(xs), 10)):
+            x, y = int(xs[k]), int(ys[k])
+            assert nearest_free(occupancy, (x, y)) == (int(ix[y, x]), int(iy[y, x]))
+            checked += 1
+    assert checked > 2000
