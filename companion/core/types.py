@@ -5,6 +5,7 @@ Kept apart from the stages that transform them, so a stage's module is only its 
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import NamedTuple
@@ -74,8 +75,9 @@ class Telemetry:
     def altitude_m(self) -> float:
         return float(-self.position[2]) if math.isfinite(self.position[2]) else 0.0
 
-    @property
+    @functools.cached_property
     def has_position(self) -> bool:
+        """Once per sample: a tick asks about ten times (5 % of a tick as a property)."""
         return bool(np.all(np.isfinite(self.position)))
 
     @property

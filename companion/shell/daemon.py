@@ -262,6 +262,19 @@ class Daemon:
         self.parameters, self.neighbours, self.neighbours_lost = [], [], []
         now = self.clock()
         out = self.core.step(inputs, now)
+        sent = None  # first: what follows can wait, the setpoint cannot
+        if out.setpoint is not None:
+            try:
+                await vehicle.send(out.setpoint)
+                sent = out.setpoint
+                self.counters["setpoints"] += 1
+            except LinkError as exc:
+                self.counters["setpoint_failed"] += 1
+                log.debug("setpoint: %s", exc)
+        with self._guard_lock:
+            self._guard.streaming = self.core.mission.mode in OFFBOARD_MODES
+            if sent is not None:
+                self._guard.setpoint = sent
         for change in out.changes:
             log.info("%s", change)
             if change.startswith("state "):  # not "autopilot says": it would echo its own words
@@ -280,19 +293,6 @@ class Daemon:
         for request in out.actions:
             assert self._group is not None
             self._group.create_task(self._perform(vehicle, request), name=request.action.value)
-        sent = None
-        if out.setpoint is not None:
-            try:
-                await vehicle.send(out.setpoint)
-                sent = out.setpoint
-                self.counters["setpoints"] += 1
-            except LinkError as exc:
-                self.counters["setpoint_failed"] += 1
-                log.debug("setpoint: %s", exc)
-        with self._guard_lock:
-            self._guard.streaming = self.core.mission.mode in OFFBOARD_MODES
-            if sent is not None:
-                self._guard.setpoint = sent
         if self.bus is not None:
             for publication in out.publish:
                 body = publication.body
