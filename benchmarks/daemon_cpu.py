@@ -1,6 +1,6 @@
 """CPU of the whole daemon process while it flies: `companion run` against `python -m sim`.
 
-Starts the simulator (u-trap, instance 5) and the daemon as separate processes, as on a drone,
+Starts the simulator (u-trap, instance 33) and the daemon as separate processes, as on a drone,
 and reads the daemon's user + system CPU time from /proc over 15 s of flight, from the moment
 its status first says ``navigating`` (past start-up and take-off: a fixed wait once measured
 start-up's imports on a busy machine); refuses to give a figure unless the daemon was still
@@ -26,7 +26,7 @@ from sim.companion_config import companion_config
 from sim.scenario import load, resolve
 
 REPO = Path(__file__).resolve().parents[1]
-INSTANCE = 5
+INSTANCE = 33
 WINDOW_S = 15.0
 
 

@@ -48,7 +48,7 @@ from sim.realtime import SimThread
 from sim.scenario import GoalSpec, Scenario, load, resolve
 from sim.world import World
 
-INSTANCE = 8
+INSTANCE = 34
 AHEAD_M = 2.0
 WIDTH_M = 4.0
 SETTLE_S = 3.0

@@ -39,7 +39,7 @@ from sim.companion_config import companion_config
 from sim.realtime import SimThread
 from sim.scenario import load, resolve
 
-INSTANCE = 31
+INSTANCE = 35
 WATCHDOG_S = 5.0
 WARM_UP_S = 300.0
 """The setpoint rate is counted from then: take-off and the first legs are not its figure."""

@@ -60,7 +60,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=3)
     parser.add_argument("--scenario", default="u-trap")
-    parser.add_argument("--instance", type=int, default=30)
+    parser.add_argument("--instance", type=int, default=38)
     args = parser.parse_args()
     period = 0.05
     rows: dict[str, list[Any]] = {k: [] for k in ("jitter", "overrun", "p50", "p99", "lost")}

@@ -24,7 +24,7 @@ from companion.shell.live_view import TOPICS, LiveView
 from sim import realtime
 from sim.scenario import load, resolve
 
-INSTANCE = 9
+INSTANCE = 38
 WINDOW_S = 15.0
 RUNS = 3
 
