@@ -399,3 +399,28 @@ def test_the_pool_for_blocking_calls_has_all_its_threads_before_flight() -> None
         assert all(f.result(timeout=5.0) for f in busy)
     finally:
         pool.shutdown()
+
+
+def test_a_scene_is_made_only_on_the_ticks_a_sink_is_due() -> None:
+    """A sink with a period gets one scene a period, and the core makes none between (a 5 Hz
+    OBSTACLE_DISTANCE made one every tick); a sink without one gets every tick's."""
+    now = [0.0]
+    config = CompanionConfig.model_validate(FAST | {"mavlink": {"obstacle_distance_hz": 0.0}})
+    daemon = Daemon(config, clock=lambda: now[0])
+    every: list[object] = []
+    seldom: list[object] = []
+    vehicle = FakeVehicle()
+
+    async def second(start: float) -> int:
+        """Twenty ticks at 20 Hz from ``start``; how many made a scene."""
+        made = 0
+        for k in range(20):
+            now[0] = start + 0.05 * k
+            made += (await daemon.tick(vehicle)).scene is not None
+        return made
+
+    daemon.show_scenes(seldom.append, 0.2)
+    assert run(second(100.0)) == len(seldom) == 5
+    daemon.show_scenes(every.append)
+    assert run(second(101.0)) == len(every) == 20
+    assert len(seldom) == 10

@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from companion.core.cadence import Cadence
 from companion.core.command import Command, is_goal, parse, preempts
 from companion.core.config import CoreConfig
 from companion.core.fleet import Fleet, neighbourhood
@@ -217,8 +218,8 @@ class Companion:
         self.notice_stamp = -math.inf
         self.local_goal: tuple[float, float] | None = None
         self.reasons: tuple[str, ...] = ()
-        self.last_status = -math.inf
-        self.last_state = -math.inf
+        self.status_cadence = Cadence(c.control.status_period_s)
+        self.state_cadence = Cadence(c.control.state_period_s)
         self.last_step = math.inf
         self.stalled_at = -math.inf
         """When the last gap between two steps longer than ``control.stall_s`` ended."""
@@ -577,16 +578,13 @@ class Companion:
         self, now: float, setpoint: Setpoint | None, tick: Tick | None
     ) -> tuple[Publication, ...]:
         """State and tracks every ``state_period_s``, status every ``status_period_s``."""
-        control = self.config.control
         out: tuple[Publication, ...] = ()
-        if now - self.last_state >= control.state_period_s:
-            self.last_state = now
+        if self.state_cadence.due(now):
             out += (
                 Publication("state", self.state(now, setpoint)),
                 Publication("tracks", self.tracks_message(now, tick)),
             )
-        if now - self.last_status >= control.status_period_s:
-            self.last_status = now
+        if self.status_cadence.due(now):
             out += (Publication("status", self.status(now)),)
         tel = self.telemetry
         if self.fleet is not None and tel.has_position and self.fleet.due(now):

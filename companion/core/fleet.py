@@ -34,6 +34,7 @@ from typing import Any, Literal
 import numpy as np
 from pydantic import ConfigDict, Field, ValidationError
 
+from companion.core.cadence import Cadence
 from companion.core.section import Section
 from companion.core.types import TrackEstimate
 from companion.core.wire import Vector2, WireModel
@@ -189,7 +190,7 @@ class Fleet:
         self.rejected: dict[str, int] = {}
         self.received = 0
         self.received_bytes = 0
-        self.next_send = -math.inf
+        self.sends = Cadence(self.config.period_s)
         self.isolated = False
         """No router to hear the fleet through (the shell's word): the neighbours go stale."""
 
@@ -279,16 +280,8 @@ class Fleet:
     # -- what goes out ------------------------------------------------------------------------
 
     def due(self, now: float) -> bool:
-        """On a fixed cadence of ``period_s``, not ``period_s`` after the last send: with 20 Hz
-        ticks a send waited for the first tick a whole period on, every 2 or 3 ticks, about
-        7.7 a second where 10 were configured. After a gap (a stall) it starts again from now,
-        with no burst to catch up."""
-        if now < self.next_send:
-            return False
-        self.next_send += self.config.period_s
-        if self.next_send <= now:
-            self.next_send = now + self.config.period_s
-        return True
+        """Whether this tick sends, every ``period_s`` (:class:`Cadence`)."""
+        return self.sends.due(now)
 
     def message(
         self,

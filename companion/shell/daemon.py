@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from companion.core import autopilot_sensors
+from companion.core.cadence import Cadence
 from companion.core.companion import (
     ActionResult,
     Arrival,
@@ -145,17 +146,16 @@ class Daemon:
         self._guard_lock = threading.Lock()
         self._stop_guard = threading.Event()
         self._group: asyncio.TaskGroup | None = None
-        self.scene_sinks: list[Callable[[Scene], None]] = []
-        self.last_obstacle_distance = -math.inf
+        self.scene_sinks: list[tuple[Callable[[Scene], None], Cadence]] = []
         self.said = Throttle(STATUSTEXT_INTERVAL_S)
         if config.mavlink.obstacle_distance_hz > 0:
-            self.show_scenes(self._obstacle_distance)
+            self.show_scenes(self._obstacle_distance, 1.0 / config.mavlink.obstacle_distance_hz)
 
-    def show_scenes(self, sink: Callable[[Scene], None]) -> None:
-        """Hand every tick's :class:`Scene` to ``sink`` (a live view, a log), after its setpoint
-        has gone out."""
-        self.scene_sinks.append(sink)
-        self.core.scenes = True
+    def show_scenes(self, sink: Callable[[Scene], None], period_s: float = 0.0) -> None:
+        """Hand a tick's :class:`Scene` to ``sink`` after its setpoint has gone out: every
+        tick's, or one every ``period_s``. The core makes a scene only on the ticks some sink
+        is due (at 20 Hz, OBSTACLE_DISTANCE's 5 Hz alone made one every tick: 5 % of a step)."""
+        self.scene_sinks.append((sink, Cadence(period_s)))
 
     # -- the MAVLink component: what the autopilot and the ground station see ---------------
 
@@ -184,14 +184,8 @@ class Daemon:
             )
 
     def _obstacle_distance(self, scene: Scene) -> None:
-        period = 1.0 / self.config.mavlink.obstacle_distance_hz
-        if (
-            scene.window is None
-            or scene.position is None
-            or scene.t - self.last_obstacle_distance < period
-        ):
+        if scene.window is None or scene.position is None:
             return
-        self.last_obstacle_distance = scene.t
         inflation = self.config.vehicle.radius_m + self.config.grid.safety_margin_m
         at = (scene.position[0], scene.position[1])
         self._mavlink(
@@ -261,6 +255,8 @@ class Daemon:
         self.reports, self.commands, self.sources_lost, self.results = [], [], [], []
         self.parameters, self.neighbours, self.neighbours_lost = [], [], []
         now = self.clock()
+        due = [sink for sink, cadence in self.scene_sinks if cadence.due(now)]
+        self.core.scenes = bool(due)
         out = self.core.step(inputs, now)
         sent = None  # first: what follows can wait, the setpoint cannot
         if out.setpoint is not None:
@@ -302,7 +298,7 @@ class Daemon:
                 self.bus.publish(key, json.dumps(body).encode(), publication.schema)
             self._listen_to_neighbours(self.bus)
         if out.scene is not None:
-            for sink in self.scene_sinks:
+            for sink in due:
                 sink(out.scene)
         return out
 
