@@ -40,10 +40,10 @@ from scipy import ndimage
 from companion.core import descent
 from companion.core.compiled import compiled
 from companion.core.descent import PlannerConfig
-from companion.core.grid import Cell, Grid, connected, open_travel, region, travel
+from companion.core.grid import Cell, Grid, cells_of, connected, open_travel, region, travel
 from companion.core.planning import PlanResult, ScalarField
 from companion.core.rolling_grid import BoolGrid, RollingGrid
-from companion.core.search import astar
+from companion.core.search import astar, search_kernel
 from companion.core.section import Section
 from companion.core.types import Setpoint
 
@@ -344,25 +344,12 @@ def coarse_route(occupancy: BoolGrid, start: Cell, target: Cell) -> list[Cell]:
         for dx in (0, 1):
             part = occupancy[dy::2, dx::2]
             pooled[: part.shape[0], : part.shape[1]] &= part
-    cs, ct = (start[0] // 2, start[1] // 2), (target[0] // 2, target[1] // 2)
-    result = astar(Grid(pooled), cs, ct)
-    if not result.reached:
+    ends = np.array([start[0] // 2, start[1] // 2, target[0] // 2, target[1] // 2])
+    coarse, _, _ = search_kernel(pooled, ends, 1.0)  # A*; its ends free (their fine cells are)
+    if not len(coarse):
         return []
-    corners = [start, *(_free_cell(occupancy, cell) for cell in result.path[1:-1]), target]
-    if not all(line_free(occupancy, a, b) for a, b in itertools.pairwise(corners)):
-        return []
-    return corners
-
-
-def _free_cell(occupancy: BoolGrid, coarse: Cell) -> Cell:
-    """A free fine cell of a coarse one (it has one: the pooling says so)."""
-    h, w = occupancy.shape
-    x, y = coarse
-    for dx, dy in ((1, 1), (0, 0), (1, 0), (0, 1)):
-        fx, fy = min(2 * x + dx, w - 1), min(2 * y + dy, h - 1)
-        if not occupancy[fy, fx]:
-            return (fx, fy)
-    return (min(2 * x + 1, w - 1), min(2 * y + 1, h - 1))
+    corners = _drawn_back(np.ascontiguousarray(occupancy), coarse, *start, *target)
+    return list(cells_of(corners))
 
 
 NEAREST_FREE_REACH_CELLS = 8
@@ -439,6 +426,36 @@ def _sampled_free(
         if not (0 <= cx < width and 0 <= cy < height) or occupancy[cy, cx]:
             return False
     return True
+
+
+@compiled("int64[:, ::1](boolean[:, ::1], int64[:, ::1], int64, int64, int64, int64)")
+def _drawn_back(
+    occupancy: BoolGrid, coarse: npt.NDArray[np.int64], sx: int, sy: int, tx: int, ty: int
+) -> npt.NDArray[np.int64]:
+    """The coarse route's corners on the fine cells: the start, a free fine cell of each coarse
+    cell between (it has one: the pooling says so), the target; none if a straight line
+    between two of them crosses a blocked cell (``line_free``'s test). One kernel: the
+    Python loops over the corners and lines were 75 of a route's 130 us at 160^2."""
+    height, width = occupancy.shape
+    n = max(coarse.shape[0], 2)  # start and target in one coarse cell: a line between them
+    corners = np.empty((n, 2), dtype=np.int64)
+    corners[0, 0], corners[0, 1] = sx, sy
+    corners[n - 1, 0], corners[n - 1, 1] = tx, ty
+    for k in range(1, n - 1):
+        x, y = coarse[k, 0], coarse[k, 1]
+        fx, fy = min(2 * x + 1, width - 1), min(2 * y + 1, height - 1)
+        for dx, dy in ((1, 1), (0, 0), (1, 0), (0, 1)):
+            cx, cy = min(2 * x + dx, width - 1), min(2 * y + dy, height - 1)
+            if not occupancy[cy, cx]:
+                fx, fy = cx, cy
+                break
+        corners[k, 0], corners[k, 1] = fx, fy
+    for k in range(n - 1):
+        ax, ay, bx, by = corners[k, 0], corners[k, 1], corners[k + 1, 0], corners[k + 1, 1]
+        steps = max(abs(bx - ax), abs(by - ay)) * 3 + 1
+        if not _sampled_free(occupancy, ax, ay, bx, by, steps, True):
+            return np.empty((0, 2), dtype=np.int64)
+    return corners
 
 
 def toward(start: Cell, target: Cell, cells: float) -> Cell:

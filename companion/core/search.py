@@ -32,7 +32,8 @@ def search(grid: Grid, start: Cell, goal: Cell, name: str, weight: float) -> Pla
     ``weight`` times :func:`octile` (1: A*, 0: Dijkstra)."""
     check_endpoints(grid, start, goal)
     blocked = np.ascontiguousarray(grid.blocked)
-    path, expanded, pushed = _search(blocked, np.array([*start, *goal], dtype=np.int64), weight)
+    ends = np.array([*start, *goal], dtype=np.int64)
+    path, expanded, pushed = search_kernel(blocked, ends, weight)
     stats = {"nodes_expanded": int(expanded), "nodes_pushed": int(pushed)}
     if path.shape[0] == 0:
         detail = "no path joins start and goal (the search exhausted the reachable cells)"
@@ -46,7 +47,7 @@ def astar(grid: Grid, start: Cell, goal: Cell) -> PlanResult:
 
 
 @compiled("Tuple((int64[:, ::1], int64, int64))(boolean[:, ::1], int64[::1], float64)")
-def _search(
+def search_kernel(
     blocked: BoolGrid, ends: npt.NDArray[np.int64], weight: float
 ) -> tuple[npt.NDArray[np.int64], int, int]:
     """:func:`search` on ``blocked`` from ``ends[:2]`` to ``ends[2:]``: the path's ``(x, y)``

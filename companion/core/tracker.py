@@ -179,7 +179,10 @@ class Tracker:
 
     def step(self, reports: Iterable[ObstacleReport], now: float) -> list[TrackEstimate]:
         for report in sorted(reports, key=lambda r: r.stamp_s):
-            self._scan(report)
+            # a points-only scan with no track has nothing to fuse and no track to miss; its
+            # scan was 0.2 ms of empty arrays, for each report of a sensor that sends points
+            if report.objects or len(self.life):
+                self._scan(report)
         self._keep(now - self.life["last_update"] <= self.config.delete_after_s)
         return self.estimates(now)
 
