@@ -19,7 +19,7 @@ def jittered_ticks(seconds: float, start: float = 0.0) -> list[float]:
 
 @pytest.mark.parametrize("period_s", [0.1, 0.2, 1.0])
 def test_at_jittered_ticks_it_is_due_as_often_as_its_period_asks(period_s: float) -> None:
-    """A period after the last time gave 78 of 100 at 0.1 s; the cadence gives them all."""
+    """A period after the last time gave 77 of 100 at 0.1 s; the cadence gives them all."""
     cadence = Cadence(period_s)
     due = sum(cadence.due(t) for t in jittered_ticks(10.0))
     assert due == round(10.0 / period_s)

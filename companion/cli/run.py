@@ -7,10 +7,12 @@ import asyncio
 import contextlib
 import logging
 import signal
+import time
 from pathlib import Path
 from typing import Any
 
 from companion import __version__
+from companion.core import compiled
 from companion.errors import InputError
 from companion.shell import logs
 from companion.shell.config import CompanionConfig, documented_defaults
@@ -79,6 +81,8 @@ def run_daemon(args: argparse.Namespace) -> int:
     config = load_checked(args.config, args.view)  # a bad value stops start-up, in one line
     logs.configure(args.log_level, args.log_format)
     log.info("%s", startup_line(config, args.config))
+    for stale in compiled.prune(compiled.FOLDER, time.time()):
+        log.info("deleted another version's compiled kernels, unused for 30 days: %s", stale)
 
     flights = (
         ServiceLog(config.log, config.vehicle.id, config.grid.resolution_m)

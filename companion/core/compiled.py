@@ -9,8 +9,10 @@ after the first takes milliseconds, in a folder per version of the core (:func:`
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
+import shutil
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any, TypeVar, cast
@@ -32,10 +34,30 @@ def cache_folder(sources: Path, base: Path) -> Path:
     return base / f"kernels-{digest.hexdigest()[:16]}"
 
 
+STALE_S = 30 * 86400.0
+"""Another version's kernels unused this long are deleted (:func:`prune`)."""
+
+
+def prune(folder: Path, now: float, stale_s: float = STALE_S) -> list[Path]:
+    """Mark ``folder`` (this version's kernels) used at ``now`` and delete its siblings (other
+    versions' kernels) unused for ``stale_s``: each upgrade left one behind, about 1.5 MB, for
+    ever. Two versions may share the cache, so only the long unused go; a folder that cannot be
+    touched or deleted is left as it is. Returns the folders deleted."""
+    with contextlib.suppress(OSError):
+        folder.mkdir(parents=True, exist_ok=True)
+        os.utime(folder, (now, now))
+    deleted = []
+    for other in folder.parent.glob("kernels-*"):
+        with contextlib.suppress(OSError):
+            if other != folder and other.is_dir() and now - other.stat().st_mtime > stale_s:
+                shutil.rmtree(other)
+                deleted.append(other)
+    return deleted
+
+
 HERE = Path(__file__).parent
-numba.config.CACHE_DIR = str(  # type: ignore[attr-defined]  # numba's config is untyped
-    cache_folder(HERE, Path(os.environ.get("NUMBA_CACHE_DIR") or HERE / "__pycache__"))
-)
+FOLDER = cache_folder(HERE, Path(os.environ.get("NUMBA_CACHE_DIR") or HERE / "__pycache__"))
+numba.config.CACHE_DIR = str(FOLDER)  # type: ignore[attr-defined]  # numba's config is untyped
 
 
 def compiled(signature: str) -> Callable[[Kernel], Kernel]:
