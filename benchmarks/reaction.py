@@ -23,7 +23,6 @@ from __future__ import annotations
 import argparse
 import asyncio
 import contextlib
-import heapq
 import itertools
 import math
 import statistics
@@ -193,7 +192,7 @@ def in_lockstep(trials: int) -> dict[str, list[float]]:
         if len(walls) < trials and cruising and t - (walls[-1] if walls else 0.0) >= SETTLE_S:
             report = wall(state.position, state.velocity, len(walls))
             payload = report.model_copy(update={"stamp_s": t}).to_json()
-            heapq.heappush(flight.reports, (t, next(flight.order), Arrival("bench", payload, t)))
+            flight.report(Arrival("bench", payload, t))
             walls.append(t)
 
     lockstep.run([flight], scenario.time_limit_s, on_step=put)

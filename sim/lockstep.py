@@ -212,6 +212,11 @@ class Flight:
             self.log.truth(record)
         self.steps.clear()
 
+    def report(self, arrival: Arrival) -> None:
+        """An obstacle report (the flight's sensor's, or one from outside), arriving at
+        ``arrival.at_s``."""
+        heapq.heappush(self.reports, (arrival.at_s, next(self.order), arrival))
+
     def deliver(self, arrival: Arrival) -> None:
         """A neighbour's fleet message, arriving at ``arrival.at_s``."""
         heapq.heappush(self.fleet, (arrival.at_s, next(self.order), arrival))
@@ -237,7 +242,7 @@ class Flight:
                 scan.key if scan.keyed else "",
                 scan.attachment,
             )
-            heapq.heappush(self.reports, (arrival.at_s, next(self.order), arrival))
+            self.report(arrival)
         elif now == clock.sample:
             delay = timing.latency(rng, timing.telemetry_latency_s, timing.telemetry_jitter_s)
             sample = link.telemetry(now)

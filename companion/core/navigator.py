@@ -344,7 +344,7 @@ def coarse_route(occupancy: BoolGrid, start: Cell, target: Cell) -> list[Cell]:
         for dx in (0, 1):
             part = occupancy[dy::2, dx::2]
             pooled[: part.shape[0], : part.shape[1]] &= part
-    ends = np.array([start[0] // 2, start[1] // 2, target[0] // 2, target[1] // 2])
+    ends = np.array([start[0] // 2, start[1] // 2, target[0] // 2, target[1] // 2], np.int64)
     coarse, _, _ = search_kernel(pooled, ends, 1.0)  # A*; its ends free (their fine cells are)
     if not len(coarse):
         return []
@@ -379,8 +379,7 @@ def nearest_free(occupancy: BoolGrid, cell: Cell) -> Cell:
 
 def line_free(occupancy: BoolGrid, a: Cell, b: Cell) -> bool:
     """True if every cell the segment from ``a`` to ``b`` passes (sampled at 1/3 cell) is free."""
-    steps = max(abs(b[0] - a[0]), abs(b[1] - a[1])) * 3 + 1
-    return _sampled_free(np.ascontiguousarray(occupancy), *a, *b, steps, True)
+    return _line_free(np.ascontiguousarray(occupancy), *a, *b)
 
 
 def visible_carrot(
@@ -428,13 +427,20 @@ def _sampled_free(
     return True
 
 
+@compiled("boolean(boolean[:, ::1], int64, int64, int64, int64)")
+def _line_free(occupancy: BoolGrid, ax: int, ay: int, bx: int, by: int) -> bool:
+    """:func:`line_free` between the centres of cells ``a`` and ``b``."""
+    steps = max(abs(bx - ax), abs(by - ay)) * 3 + 1
+    return _sampled_free(occupancy, ax, ay, bx, by, steps, True)
+
+
 @compiled("int64[:, ::1](boolean[:, ::1], int64[:, ::1], int64, int64, int64, int64)")
 def _drawn_back(
     occupancy: BoolGrid, coarse: npt.NDArray[np.int64], sx: int, sy: int, tx: int, ty: int
 ) -> npt.NDArray[np.int64]:
     """The coarse route's corners on the fine cells: the start, a free fine cell of each coarse
     cell between (it has one: the pooling says so), the target; none if a straight line
-    between two of them crosses a blocked cell (``line_free``'s test). One kernel: the
+    between two of them crosses a blocked cell (:func:`line_free`'s test). One kernel: the
     Python loops over the corners and lines were 75 of a route's 130 us at 160^2."""
     height, width = occupancy.shape
     n = max(coarse.shape[0], 2)  # start and target in one coarse cell: a line between them
@@ -451,9 +457,8 @@ def _drawn_back(
                 break
         corners[k, 0], corners[k, 1] = fx, fy
     for k in range(n - 1):
-        ax, ay, bx, by = corners[k, 0], corners[k, 1], corners[k + 1, 0], corners[k + 1, 1]
-        steps = max(abs(bx - ax), abs(by - ay)) * 3 + 1
-        if not _sampled_free(occupancy, ax, ay, bx, by, steps, True):
+        (ax, ay), (bx, by) = corners[k], corners[k + 1]
+        if not _line_free(occupancy, ax, ay, bx, by):
             return np.empty((0, 2), dtype=np.int64)
     return corners
 
