@@ -224,11 +224,13 @@ class VehicleLink:
         await self._call(action.value, call)
 
     async def send(self, sp: Setpoint) -> None:
-        """:meth:`send_now`, on the loop: MAVSDK takes the setpoint, sends it and returns
-        (about 55 us). Through the async wrapper's executor the same call waited for a thread
-        and a wake-up after, 0.2-0.4 ms and up to 2-4 ms between the step and the autopilot,
-        on the way of every reaction."""
-        self.send_now(sp)
+        """Position + velocity feed-forward, yaw in degrees as MAVSDK wants it."""
+        yaw = math.degrees(sp.yaw)
+        position = PositionNedYaw(*(float(v) for v in sp.position), yaw)
+        velocity = VelocityNedYaw(*(float(v) for v in sp.velocity), yaw)
+        await self._call(
+            "setpoint", lambda: self.offboard.set_position_velocity_ned(position, velocity)
+        )
 
     async def serve_parameters(
         self, values: dict[str, float], changed: Callable[[str, float], None]
@@ -271,16 +273,15 @@ class VehicleLink:
                 group.create_task(follow(name))
 
     def send_now(self, sp: Setpoint) -> None:
-        """Position + velocity feed-forward, yaw in degrees as MAVSDK wants it; blocking, from
-        any thread (also the stall guard's, when the loop is stuck). It uses the plugin inside
-        the async wrapper: a second Offboard plugin would stream too."""
+        """The same, blocking, from any thread (the stall guard's, when the loop is stuck). It
+        uses the plugin inside the async wrapper: a second Offboard plugin would stream too."""
         yaw = math.degrees(sp.yaw)
         position = PositionNedYaw(*(float(v) for v in sp.position), yaw)
         velocity = VelocityNedYaw(*(float(v) for v in sp.velocity), yaw)
         try:
             self.offboard._plugin.set_position_velocity_ned(position, velocity)
         except Exception as exc:
-            raise LinkError(f"setpoint: {exc}") from exc
+            raise LinkError(f"brake setpoint: {exc}") from exc
 
 
 async def _follow(stream: AsyncIterator[Any], apply: Callable[[Any], None]) -> None:
