@@ -228,6 +228,8 @@ class Autopilot:
         """Failsafe conditions that have acted and not cleared since (each acts once)."""
         self.injected: set[str] = set()
         """Failures injected with MAV_CMD_INJECT_FAILURE (``gps``, ``rc``)."""
+        self.scheduled = frozenset(f.kind for f in config.failures)
+        """The kinds of failure the scenario schedules (asked about several times a step)."""
         self.counters: Counter[str] = Counter()
         self.requested: deque[tuple[Link, int]] = deque()
         """Messages a command asked for, sent on its link after its ACK."""
@@ -281,8 +283,9 @@ class Autopilot:
         return int(base | (mavlink.MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0))
 
     def _failing(self, kind: str, t: float) -> bool:
-        return kind in self.injected or any(
-            f.kind == kind and f.active(t) for f in self.config.failures
+        return kind in self.injected or (
+            kind in self.scheduled
+            and any(f.kind == kind and f.active(t) for f in self.config.failures)
         )
 
     # -- input -----------------------------------------------------------------------------
@@ -770,11 +773,12 @@ class Autopilot:
             self._say(mavlink.MAV_SEVERITY_WARNING, "Low battery level")
 
     def _watch_geofence(self, t: float) -> None:
-        offset = self.state.position - self.home
+        north, east, down = self.state.position.tolist()  # home is on the ground: down 0
+        home_north, home_east = self.config.start[:2]
         horizontal, vertical = self.params["GF_MAX_HOR_DIST"], self.params["GF_MAX_VER_DIST"]
-        outside = (horizontal > 0 and float(np.hypot(*offset[:2])) > horizontal) or (
-            vertical > 0 and -offset[2] > vertical
-        )
+        outside = (
+            horizontal > 0 and float(np.hypot(north - home_north, east - home_east)) > horizontal
+        ) or (vertical > 0 and -down > vertical)
         if not outside:
             self._clear("geofence")
             return

@@ -78,8 +78,9 @@ class AutopilotLink:
 
     def __init__(self, stub: px4.Autopilot) -> None:
         self.stub = stub
-        self.fix = Telemetry.unknown()
-        """The last telemetry with a position in it (MAVSDK keeps the last one it heard)."""
+        unknown = Telemetry.unknown()
+        self.fix = (unknown.position, unknown.velocity, unknown.yaw, unknown.stamp_s)
+        """The last position, velocity, yaw and their stamp (MAVSDK keeps the last it heard)."""
 
     def perform(self, request: VehicleAction, now: float) -> ActionResult:
         def command(cmd: int, *params: float) -> int:
@@ -113,25 +114,22 @@ class AutopilotLink:
         """What MAVSDK would say now: the position only while the estimate is valid (PX4 stops
         LOCAL_POSITION_NED without one), the latest warning the autopilot sent."""
         stub, s = self.stub, self.stub.state
-        if stub.position_valid:
-            self.fix = replace(
-                self.fix,
-                position=s.position.copy(),
-                velocity=s.velocity.copy(),
-                yaw=s.yaw,
-                stamp_s=now,
-            )
-        warnings = [
-            (t, text) for t, level, text in stub.texts if level <= mavlink.MAV_SEVERITY_WARNING
-        ]
-        notice_stamp, notice = warnings[-1] if warnings else (-math.inf, "")
-        return replace(
-            self.fix,
+        valid = stub.position_valid
+        if valid:
+            self.fix = (s.position.copy(), s.velocity.copy(), s.yaw, now)
+        warning = mavlink.MAV_SEVERITY_WARNING
+        notice_stamp, notice = next(
+            ((t, text) for t, level, text in reversed(stub.texts) if level <= warning),
+            (-math.inf, ""),
+        )
+        return Telemetry(
+            *self.fix[:3],
             armed=stub.armed,
             flight_mode=FLIGHT_MODES[stub.mode],
             in_air=stub.landed_state != mavlink.MAV_LANDED_STATE_ON_GROUND,
-            healthy=stub.prearm_ok and stub.position_valid,
+            healthy=stub.prearm_ok and valid,
             connected=True,
+            stamp_s=self.fix[3],
             battery=stub.battery,
             notice=notice,
             notice_stamp_s=notice_stamp,

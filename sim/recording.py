@@ -8,7 +8,6 @@ from pathlib import Path
 from typing import Literal
 
 import numpy as np
-import numpy.typing as npt
 
 from companion.core.record import Header, TruthRecord
 from sim.scenario import Scenario, with_absolute_map
@@ -34,31 +33,31 @@ def header_for(
     )
 
 
-def _rounded(position: npt.NDArray[np.float64]) -> tuple[float, float, float]:
-    n, e, d = (round(float(v), 3) for v in position)
-    return (n, e, d)
-
-
 def truth_record(t: float, state: State, world: World) -> TruthRecord:
     return truth_records([(t, state)], world)[0]
 
 
 def truth_records(steps: Sequence[tuple[float, State]], world: World) -> list[TruthRecord]:
     """The truth at each ``(t, state)``; in a world where nothing moves, the clearances in one
-    vectorised call."""
-    points = np.array([s.position[:2] for _, s in steps], dtype=np.float64).reshape(-1, 2)
+    vectorised call. Each field comes out of numpy once, as Python floats, and is rounded
+    there: a truth record per physics step (100 a second)."""
+    positions = np.array([s.position for _, s in steps], dtype=np.float64).reshape(-1, 3)
+    velocities = np.array([s.velocity for _, s in steps], dtype=np.float64).reshape(-1, 3)
+    speeds = np.hypot(velocities[:, 0], velocities[:, 1]).tolist()
     if world.moving:
         clearances = [
-            world.clearance((p[0], p[1]), t) for p, (t, _) in zip(points, steps, strict=True)
+            world.clearance((p[0], p[1]), t) for p, (t, _) in zip(positions, steps, strict=True)
         ]
     else:
-        clearances = list(world.clearances(points, 0.0))
+        clearances = world.clearances(positions[:, :2], 0.0).tolist()
     return [
         TruthRecord.model_construct(
             t=round(t, 4),
-            position=_rounded(state.position),
-            speed_mps=round(float(np.hypot(*state.velocity[:2])), 3),
+            position=(round(n, 3), round(e, 3), round(d, 3)),
+            speed_mps=round(speed, 3),
             clearance_m=round(float(c), 3),
         )
-        for (t, state), c in zip(steps, clearances, strict=True)
+        for (t, _), (n, e, d), speed, c in zip(
+            steps, positions.tolist(), speeds, clearances, strict=True
+        )
     ]

@@ -10,7 +10,7 @@ The ground is ``down = 0``; the vehicle cannot go below it.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
@@ -57,35 +57,42 @@ class State:
         return cls(np.array([north, east, down]), np.zeros(3), yaw, np.zeros(3))
 
 
-def _clip_norm(v: npt.NDArray[np.float64], limit: float) -> npt.NDArray[np.float64]:
-    norm = float(np.hypot(v[0], v[1]))
-    return v * (limit / norm) if norm > limit else v
-
-
-def commanded_velocity(state: State, setpoint: Setpoint, limits: Limits) -> Vector3:
-    """``v_ff + K_p (p_sp - p)`` within the speed limits (up is negative down)."""
-    command = np.zeros(3) if setpoint.velocity is None else setpoint.velocity.astype(np.float64)
+def commanded_velocity(
+    position: list[float], setpoint: Setpoint, limits: Limits
+) -> tuple[float, float, float]:
+    """``v_ff + K_p (p_sp - p)`` within the speed limits (up is negative down). In plain
+    floats, with numpy's operations in numpy's order: the same bits, at half the time of
+    numpy's calls on 3-vectors (100 steps a second)."""
+    n, e, d = (0.0, 0.0, 0.0) if setpoint.velocity is None else setpoint.velocity.tolist()
     if setpoint.position is not None:
-        command = command + limits.position_gain * (setpoint.position - state.position)
-    command[:2] = _clip_norm(command[:2], limits.max_speed_mps)
-    command[2] = min(max(command[2], -limits.max_climb_mps), limits.max_descent_mps)
-    return command
+        k = limits.position_gain
+        sn, se, sd = setpoint.position.tolist()
+        n, e, d = n + k * (sn - position[0]), e + k * (se - position[1]), d + k * (sd - position[2])
+    norm = float(np.hypot(n, e))  # numpy's hypot: math.hypot rounds differently
+    if norm > limits.max_speed_mps:
+        n, e = n * (limits.max_speed_mps / norm), e * (limits.max_speed_mps / norm)
+    return n, e, min(max(d, -limits.max_climb_mps), limits.max_descent_mps)
 
 
 def step(state: State, setpoint: Setpoint, limits: Limits, dt: float) -> State:
     """Advance ``dt`` seconds following ``setpoint``."""
-    accel = limits.velocity_gain * (commanded_velocity(state, setpoint, limits) - state.velocity)
-    norm = float(np.linalg.norm(accel))
+    position = state.position.tolist()
+    velocity = state.velocity.tolist()
+    command = commanded_velocity(position, setpoint, limits)
+    k = limits.velocity_gain
+    accel = np.array([k * (c - v) for c, v in zip(command, velocity, strict=True)])
+    norm = math.sqrt(float(accel.dot(accel)))  # as np.linalg.norm sums: to the last bit
     if norm > limits.max_accel_mps2:
         accel *= limits.max_accel_mps2 / norm
-    velocity = state.velocity + accel * dt
-    position = state.position + 0.5 * (state.velocity + velocity) * dt
+    a = accel.tolist()
+    moved = [v + a_i * dt for v, a_i in zip(velocity, a, strict=True)]
+    position = [p + 0.5 * (v + w) * dt for p, v, w in zip(position, velocity, moved, strict=True)]
     if position[2] > 0.0:  # on the ground
         position[2] = 0.0
-        velocity[2] = min(velocity[2], 0.0)
+        moved[2] = min(moved[2], 0.0)
     yaw = state.yaw
     if setpoint.yaw is not None:
         error = math.remainder(setpoint.yaw - yaw, math.tau)
         turn = max(-limits.max_yaw_rate_rps * dt, min(limits.max_yaw_rate_rps * dt, error))
         yaw = math.remainder(yaw + turn, math.tau)
-    return replace(state, position=position, velocity=velocity, yaw=yaw, acceleration=accel)
+    return State(np.array(position), np.array(moved), yaw, accel)

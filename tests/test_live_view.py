@@ -11,8 +11,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
 
-from companion.shell.live_view import TOPICS, ellipse
+from companion.shell.live_view import TOPICS, ellipse, runs
 from tests.aio import run
 from tests.foxglove_client import connect
 
@@ -79,3 +82,16 @@ def test_a_tracks_ellipse_has_the_covariances_2_sigma_axes(cov: list[list[float]
     assert (major, minor) == pytest.approx((4 * np.sqrt(values[1]), 4 * np.sqrt(values[0])))
     north, east = vectors[:, 1]  # the major axis, [n, e]
     assert abs(np.cos(angle) * east + np.sin(angle) * north) == pytest.approx(1.0)  # ENU x, y
+
+
+@given(arrays(np.bool_, st.tuples(st.integers(1, 12), st.integers(1, 12))))
+def test_the_virtual_cells_runs_cover_exactly_the_set_cells_each_run_as_long_as_it_goes(
+    cells: np.ndarray,
+) -> None:
+    drawn = np.zeros_like(cells)
+    for y, start, end in runs(cells):
+        assert not drawn[y, start:end].any()  # no cell drawn twice
+        drawn[y, start:end] = True
+        assert start == 0 or not cells[y, start - 1]
+        assert end == cells.shape[1] or not cells[y, end]
+    assert (drawn == cells).all()

@@ -172,6 +172,16 @@ def _track_entities(t: float, tracks: Sequence[TrackEstimate]) -> list[SceneEnti
     return entities
 
 
+def runs(cells: npt.NDArray[np.bool_]) -> list[tuple[int, int, int]]:
+    """Each row's runs of set cells, ``(y, x_start, x_end)`` with the end excluded: one cube a
+    run draws what one a cell drew, in a fifth of the primitives (an escape's virtual
+    obstacles lie in lines)."""
+    edges = np.diff(np.pad(cells, ((0, 0), (1, 1))).astype(np.int8), axis=1)
+    rows, starts = np.nonzero(edges == 1)
+    ends = np.nonzero(edges == -1)[1]
+    return list(zip(rows.tolist(), starts.tolist(), ends.tolist(), strict=True))
+
+
 def scene_update(scene: Scene, t: float) -> SceneUpdate:
     """The scene's entities, stamped ``t`` (UNIX time)."""
     entities = _track_entities(t, scene.tracks)
@@ -208,12 +218,12 @@ def scene_update(scene: Scene, t: float) -> SceneUpdate:
         w = scene.window
         north0, east0 = w.corner_m()
         r = w.resolution_m
-        for y, x in zip(*np.nonzero(w.virtual), strict=True):
-            centre = enu(north0 + (y + 0.5) * r, east0 + (x + 0.5) * r, -0.25)
+        for y, x0, x1 in runs(w.virtual):
+            centre = enu(north0 + (y + 0.5) * r, east0 + (x0 + x1) / 2 * r, -0.25)
             cubes.append(
                 CubePrimitive(
                     pose=Pose(position=centre, orientation=IDENTITY),
-                    size=Vector3(x=r, y=r, z=0.5),
+                    size=Vector3(x=(x1 - x0) * r, y=r, z=0.5),
                     color=VIRTUAL,
                 )
             )
