@@ -10,12 +10,15 @@ the put to the first setpoint the autopilot stub receives that differs from the 
 before it: the report's way through Zenoh, ingest, the next control tick, MAVSDK and the UDP
 link, all of it. (With the daemon in this process too, as the in-the-loop tests fly it, every
 hand-off along that way also waits for this process's GIL: 2-3 ms more at the median.) The
-target (issue 19): p99 within one tick (50 ms at 20 Hz) + 3 ms. The wall's phase against the
-tick is most of each figure; the lead takes it out: how long before a setpoint reaches the stub
-a report must be put to be in it. ``--lockstep`` flies the same walls on the same core in
-lockstep, with no network and no other process, and prints the core's tick times: those of the
-ticks that first saw a wall, of those inside its inflation (the vehicle braking into the
-margin), and of all. Run: ``python benchmarks/reaction.py [--lockstep]``.
+target (issue 19): p99 within one tick (50 ms at 20 Hz) + 3 ms. A report's arrival brings the
+next tick forward (``control.early_ticks``), no sooner than half a period after the last: a
+wall put in a tick's first half waits for that, one put later is answered at once. The lead
+takes the phase out: how long before a setpoint reaches the stub a report must be put to be in
+it. ``--no-early-ticks`` ticks on the schedule only, as the daemon did before. ``--lockstep``
+flies the same walls on the same core in lockstep, with no network and no other process, and
+prints the core's tick times: those of the ticks that first saw a wall, of those inside its
+inflation (the vehicle braking into the margin), and of all.
+Run: ``python benchmarks/reaction.py [--lockstep] [--no-early-ticks]``.
 """
 
 from __future__ import annotations
@@ -129,8 +132,9 @@ def flying(scenario: Scenario, world: World, **sections: Any) -> Iterator[tuple[
         yield sim.server.autopilot, endpoint, config.vehicle.id
 
 
-def open_ground(trials: int) -> tuple[Scenario, World, dict[str, Any]]:
-    """Open ground to cruise across for ``trials`` walls, and the config's sections for it."""
+def open_ground(trials: int, early: bool) -> tuple[Scenario, World, dict[str, Any]]:
+    """Open ground to cruise across for ``trials`` walls, and the config's sections for it
+    (``early``: ``control.early_ticks``)."""
     scenario, world = load(resolve("symmetric"))
     far = GoalSpec(position=(50.0 + METRES_PER_TRIAL * trials, 0.0))
     limit = 60.0 + 5.0 * trials
@@ -138,13 +142,14 @@ def open_ground(trials: int) -> tuple[Scenario, World, dict[str, Any]]:
     sections = {
         "grid": {"point_decay_s": SETTLE_S - 0.5},  # each wall gone before the next
         "geofence": {"north_max": far.position[0] + 50.0},  # more trials than its 1 km allows
+        "control": {"early_ticks": early},
     }
     return scenario, type(world)(), sections
 
 
-async def measure(trials: int) -> list[tuple[float, float]]:
+async def measure(trials: int, early: bool) -> list[tuple[float, float]]:
     """For each wall: the reaction and the time to the first tick's setpoint after the put [ms]."""
-    scenario, world, sections = open_ground(trials)
+    scenario, world, sections = open_ground(trials, early)
     with flying(scenario, world, **sections) as (stub, endpoint, vehicle):
         session = open_session(ZenohConfig(mode="client", connect=[endpoint], listen=[]))
         publisher = session.declare_publisher(obstacle_key(DEFAULT_PREFIX, vehicle, "bench"))
@@ -174,10 +179,10 @@ async def measure(trials: int) -> list[tuple[float, float]]:
         return reactions
 
 
-def in_lockstep(trials: int) -> dict[str, list[float]]:
+def in_lockstep(trials: int, early: bool) -> dict[str, list[float]]:
     """The same walls in lockstep: the tick times [ms] of the ticks that first saw a wall, of
     those inside the inflation, and of all."""
-    scenario, world, sections = open_ground(trials)
+    scenario, world, sections = open_ground(trials, early)
     config = companion_config(scenario, **sections)
     header = header_for(scenario, Path("."), "lockstep", config.grid.resolution_m, None)
     ticks: list[TickRecord] = []
@@ -209,20 +214,23 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--trials", type=int, default=30)
     parser.add_argument("--lockstep", action="store_true", help="the core's ticks, offline")
+    parser.add_argument(
+        "--no-early-ticks", action="store_true", help="ticks on the schedule only (as before)"
+    )
     args = parser.parse_args()
+    early = not args.no_early_ticks
     if args.lockstep:
-        for name, ms in in_lockstep(args.trials).items():
+        for name, ms in in_lockstep(args.trials, early).items():
             p50, p99 = np.percentile(ms, [50, 99])
             print(f"ticks {name} ({len(ms)}): {name}_p50 {p50:.2f} ms, {name}_p99 {p99:.2f} ms")
         return
-    walls = asyncio.run(measure(args.trials))
+    walls = asyncio.run(measure(args.trials, early))
     ms = [reaction for reaction, _ in walls]
     p99 = float(np.percentile(ms, 99))
     print(
         f"reaction over {len(ms)} walls: p50 {statistics.median(ms):.1f} ms, "
         f"p99 {p99:.1f} ms, max {max(ms):.1f} ms (target p99 <= {TICK_MS + 3:g} ms: "
-        f"{'met' if p99 <= TICK_MS + 3 else 'missed'}); mean {statistics.fmean(ms):.1f} ms, "
-        f"of which half a tick ({TICK_MS / 2:g} ms) is waiting for the next tick"
+        f"{'met' if p99 <= TICK_MS + 3 else 'missed'}); mean {statistics.fmean(ms):.1f} ms"
     )
     print(lead(walls))
 

@@ -146,6 +146,8 @@ class Clock:
     tick_nominal: float
     brake: float = math.inf
     """The stall guard's brake, when a tick is late by ``stall_s``."""
+    early: float = math.inf
+    """No early tick before this: half a period after the last (none during an overrun)."""
 
 
 class Flight:
@@ -214,6 +216,17 @@ class Flight:
         """An obstacle report (the flight's sensor's, or one from outside), arriving at
         ``arrival.at_s``."""
         heapq.heappush(self.reports, (arrival.at_s, next(self.order), arrival))
+        self._bring_forward()
+
+    def _bring_forward(self) -> None:
+        """The daemon's early tick (``control.early_ticks``): the next report's arrival, though
+        no sooner than ``clock.early``, brings the next tick forward; the schedule goes on from
+        it, a period at a time (keeping the old one gave gaps of 75 ms, and longer flights)."""
+        c = self.clock
+        if self.reports and self.config.control.early_ticks:
+            at = max(self.reports[0][0], c.early)
+            if at < c.tick:
+                c.tick = c.tick_nominal = at
 
     def deliver(self, arrival: Arrival) -> None:
         """A neighbour's fleet message, arriving at ``arrival.at_s``."""
@@ -289,6 +302,7 @@ class Flight:
         _schedule_tick(
             self.clock, now, self.tick_period, self.config.control.stall_s, self.timing, self.rng
         )
+        self._bring_forward()
         return out
 
 
@@ -318,7 +332,9 @@ def run(
         for flight in flights:
             flight.physics(t)
         if on_step is not None:
-            on_step(t)
+            on_step(t)  # which may put reports, and so bring ticks forward
+            due = [(f.next_event, i) for i, f in enumerate(flights)]
+            heapq.heapify(due)
         horizon = t + PHYSICS_DT_S
         while due[0][0] < horizon:
             now, i = heapq.heappop(due)
@@ -380,5 +396,6 @@ def _schedule_tick(
     clock.tick = max(
         clock.tick_nominal + jitter if timing.tick_jitter_s else clock.tick_nominal, now + 1e-6
     )
+    clock.early = now + period / 2 if periods == 1 else math.inf  # an overrun's loop is busy
     if clock.tick - now > stall_s:
         clock.brake = now + stall_s

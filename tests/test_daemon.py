@@ -424,3 +424,39 @@ def test_a_scene_is_made_only_on_the_ticks_a_sink_is_due() -> None:
     daemon.show_scenes(every.append)
     assert run(second(101.0)) == len(every) == 20
     assert len(seldom) == 10
+
+
+async def _tick_after_put(early: bool, into_period_s: float) -> float:
+    """Ticks 0.5 s apart and no sensor but this test: how long after a report put
+    ``into_period_s`` after a tick the next tick comes."""
+    control = {"rate_hz": 2.0, "stall_s": 1.0, "early_ticks": early}
+    daemon = Daemon(CompanionConfig.model_validate({"control": control}))
+    bus = FakeBus()
+    task = asyncio.create_task(daemon.run(FakeVehicle(), bus))
+    try:
+        ticks = daemon.stats.ticks
+        await condition(lambda: len(ticks) >= 2, 5.0, every=0.001)
+        seen = len(ticks)
+        await asyncio.sleep(into_period_s)  # pacing the put against the tick, not a wait
+        report = ObstacleReport(source="lidar", seq=0, stamp_s=time.time())
+        bus.put(daemon.keys.obstacles_from("lidar"), report.to_json())
+        put = time.monotonic()
+        await condition(lambda: len(ticks) > seen, 1.0, every=0.001)
+        return time.monotonic() - put
+    finally:
+        task.cancel()
+        with contextlib.suppress(asyncio.CancelledError):
+            await task
+
+
+def test_a_report_arriving_between_ticks_brings_the_next_tick_forward_to_it() -> None:
+    """``control.early_ticks``: a report put 0.3 s into a 0.5 s period is answered by a tick
+    at once, not 0.2 s later on the schedule (the reaction's p99 had been a period + 3 ms)."""
+    assert run(_tick_after_put(True, 0.3), timeout=10) < 0.1
+    assert run(_tick_after_put(False, 0.3), timeout=10) > 0.15
+
+
+def test_an_early_tick_comes_no_sooner_than_half_a_period_after_the_last() -> None:
+    """A report just after a tick waits for half a period (0.25 s), not the whole."""
+    waited = run(_tick_after_put(True, 0.0), timeout=10)
+    assert 0.2 < waited < 0.3

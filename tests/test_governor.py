@@ -188,3 +188,18 @@ def test_inside_a_neighbours_margin_the_way_ahead_stops_before_a_trees_margin() 
     free = free_distance_of(grid, occupancy, 5.0, grid.footprints(tracks), 0.0)
     assert 0.0 < free(0.0, 0.0, 1.0, 0.0) < 0.5  # north: away from it, towards the tree
     assert free(0.0, 0.0, 0.0, -1.0) == 0.0  # towards the neighbour
+
+
+@pytest.mark.parametrize("since_last_s", [0.025, 0.05])
+def test_an_early_ticks_change_of_velocity_is_limited_over_the_time_since_the_last(
+    since_last_s: float,
+) -> None:
+    """A report's early tick comes half a period after the last: the velocity may change by
+    the acceleration limit over that half, not over a whole tick."""
+    here = np.array([0.0, 0.0, -5.0])
+    turn = Setpoint(here, np.array([0.0, 2.0, 0.0]), 0.0)
+    cruise = np.array([2.0, 0.0, 0.0])
+    out = govern(turn, here, cruise, open_space, CONFIG, DT, since_last_s=since_last_s)
+    change = float(np.linalg.norm(out.setpoint.velocity - cruise))
+    assert change == pytest.approx(CONFIG.max_accel_mps2 * since_last_s)
+    assert "accel_limit" in out.reasons

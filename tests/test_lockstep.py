@@ -8,9 +8,14 @@ from pathlib import Path
 
 import pytest
 
-from sim import flight, suite
+from companion.core.companion import Arrival
+from companion.core.record import TickRecord
+from companion.shell.flight_log import FlightLogWriter
+from sim import flight, lockstep, suite
+from sim.companion_config import companion_config
 from sim.generate import generated
-from sim.scenario import SHIPPED, load
+from sim.recording import header_for
+from sim.scenario import SHIPPED, build_world, load
 from sim.summary import summarize
 from tests.flying import assert_flown_well
 
@@ -58,3 +63,33 @@ def test_a_lockstep_flight_starts_on_the_ground_and_goes_through_the_mission() -
     assert states[:4] == ["ready", "arming", "takeoff", "navigating"]
     assert log.truth[0].position[2] == pytest.approx(0.0, abs=0.05)  # armed on the ground
     assert log.ticks[-1].reached
+
+
+@pytest.mark.parametrize("early", [True, False])
+def test_a_report_between_ticks_brings_the_next_tick_forward_as_the_daemons_does(
+    early: bool,
+) -> None:
+    """``control.early_ticks``: the tick after a report's arrival comes at the arrival, though
+    no sooner than half a period after the last tick; without, on the schedule."""
+    path = SHIPPED / "paper-example.toml"
+    scenario, _ = load(path)
+    config = companion_config(scenario, control={"early_ticks": early})
+    header = header_for(scenario, path.parent, "lockstep", config.grid.resolution_m)
+    ticks: list[TickRecord] = []
+    world = build_world(scenario, path.parent)
+    f = lockstep.Flight(scenario, world, FlightLogWriter(header), config, ticks.append)
+    arrivals: list[float] = []
+
+    def put(t: float) -> None:  # every 0.3 s, at phases the 0.1 s steps turn through
+        if t >= 8.0 and t - (arrivals[-1] if arrivals else 0.0) >= 0.3 and len(arrivals) < 12:
+            arrivals.append(t + 0.003 * len(arrivals) % 0.05)
+            f.report(Arrival("test", b"{}", arrivals[-1]))
+
+    lockstep.run([f], scenario.time_limit_s, on_step=put)
+    times = [r.t for r in ticks]
+    assert len(arrivals) == 12
+    for at in arrivals:
+        last = max(t for t in times if t < at - 1e-4)
+        answer = min(t for t in times if t >= at - 1e-4)
+        expected = max(at, last + 0.025) if early else last + 0.05
+        assert answer == pytest.approx(expected, abs=2e-4)

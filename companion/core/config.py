@@ -41,6 +41,11 @@ class ControlSection(Section):
     """The control loop."""
 
     rate_hz: float = Field(20.0, gt=0, le=200, description="control ticks per second [Hz]")
+    early_ticks: bool = Field(
+        True,
+        description="a report arriving between ticks brings the next tick forward to it "
+        "(no sooner than half a period after the last)",
+    )
     stall_s: float = Field(
         0.25, gt=0, description="a tick this late is a stall: a brake setpoint goes out [s]"
     )

@@ -3,10 +3,10 @@
 Independent of the planner, in this order, each step adding its reason code when it acts:
 finite numbers (else ``non_finite``: brake), inside the geofence (``geofence``), horizontal speed
 within the limit (``speed_limit``), the change from the last setpoint within the acceleration
-limit over one tick (``accel_limit``; a brake to zero is not limited), and stopping before the
-nearest occupied cell ahead: ``|v| <= sqrt(2 a (d - margin))`` with ``d`` the free distance
-along the direction of travel (``braking_distance``). A brake setpoint holds the current
-position with zero velocity.
+limit over the time since it, at most a tick (``accel_limit``; a brake to zero is not limited),
+and stopping before the nearest occupied cell ahead: ``|v| <= sqrt(2 a (d - margin))`` with
+``d`` the free distance along the direction of travel (``braking_distance``). A brake setpoint
+holds the current position with zero velocity.
 
 The autopilot follows ``v_ff + K_p (p_sp - p)``, so a position target far ahead would drive the
 vehicle past any velocity cap: when the vehicle is to move, the horizontal target is placed one
@@ -63,8 +63,11 @@ def govern(
     config: GovernorConfig,
     dt: float,
     geofence: Geofence | None = None,
+    since_last_s: float | None = None,
 ) -> Governed:
-    """Shape ``candidate`` into a safe setpoint, from the vehicle at ``position``."""
+    """Shape ``candidate`` into a safe setpoint, from the vehicle at ``position``, one tick
+    (``dt``) ahead; the velocity changes from the last setpoint's by at most the acceleration
+    limit over ``since_last_s`` (default ``dt``): a report's early tick comes sooner."""
     fallback_yaw = candidate.yaw if math.isfinite(candidate.yaw) else 0.0
     if not candidate.finite() or not np.all(np.isfinite(position)):
         safe_position = position if np.all(np.isfinite(position)) else np.zeros(3)
@@ -90,8 +93,9 @@ def govern(
     change = velocity - previous_velocity
     step = float(np.linalg.norm(change))
     braking = not np.any(velocity)  # a stop is never rate-limited: stopping is always allowed
-    if step > config.max_accel_mps2 * dt and not braking:
-        velocity = previous_velocity + change * (config.max_accel_mps2 * dt / step)
+    interval = dt if since_last_s is None else since_last_s
+    if step > config.max_accel_mps2 * interval and not braking:
+        velocity = previous_velocity + change * (config.max_accel_mps2 * interval / step)
         reasons.append("accel_limit")
     speed = math.hypot(velocity[0], velocity[1])
     if speed > 1e-6:

@@ -9,6 +9,7 @@ value here, not an exception: older than ``slow_after_s`` the speed is halved
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -58,6 +59,7 @@ class Pipeline:
     dt: float
     geofence: Geofence | None = None
     last_velocity: Vector3 = field(default_factory=lambda: np.zeros(3))
+    last_tick_s: float = -math.inf
 
     @classmethod
     def build(
@@ -123,8 +125,17 @@ class Pipeline:
         top = self.governor.max_speed_mps
         reach = top * top / (2.0 * self.governor.max_accel_mps2) + self.governor.braking_margin_m
         free = free_distance_of(self.grid, occupancy, reach + self.grid.resolution, footprints, now)
+        since_last = min(now - self.last_tick_s, self.dt)  # an early tick's, or one tick
+        self.last_tick_s = now
         governed = govern(
-            candidate, position, self.last_velocity, free, self.governor, self.dt, self.geofence
+            candidate,
+            position,
+            self.last_velocity,
+            free,
+            self.governor,
+            self.dt,
+            self.geofence,
+            since_last,
         )
         self.last_velocity = governed.setpoint.velocity
         reasons += governed.reasons

@@ -14,6 +14,7 @@ re-send the stale one forever). Losing the autopilot link never ends the process
 from __future__ import annotations
 
 import asyncio
+import contextlib
 import gc
 import json
 import logging
@@ -24,7 +25,7 @@ import statistics
 import threading
 import time
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from typing import Any
@@ -122,6 +123,8 @@ class Daemon:
         self.core = Companion(config, epoch if recorder is not None else None)
         self.stats = LoopStats()
         self.reports: list[Arrival] = []
+        self.reported = asyncio.Event()
+        """Set when an obstacle report arrives: an early tick (``control.early_ticks``)."""
         self.commands: list[Arrival] = []
         self.sources_lost: list[str] = []
         self.neighbours: list[Arrival] = []
@@ -196,20 +199,24 @@ class Daemon:
     # -- inputs, on the loop --------------------------------------------------------------
 
     def on_obstacles(self, items: list[Item]) -> None:
-        self.reports.extend(Arrival(Keys.last(k), p, at) for k, p, at, _ in items)
+        self._report(Arrival(Keys.last(k), p, at) for k, p, at, _ in items)
 
     def on_ros(self, sensor: str) -> Callable[[list[Item]], None]:
         """Deliveries for ROS 2 sensor ``sensor``: judged with their key and attachment."""
 
         def deliver(items: list[Item]) -> None:
-            self.reports.extend(Arrival(sensor, p, at, k, extra) for k, p, at, extra in items)
+            self._report(Arrival(sensor, p, at, k, extra) for k, p, at, extra in items)
 
         return deliver
 
     def on_autopilot_sensor(self, name: str, fields: bytes, at: float) -> None:
         """The flight controller's range sensors (``companion/core/autopilot_sensors.py``)."""
-        arrival = Arrival(autopilot_sensors.ARRIVAL_NAME, fields, at, autopilot_sensors.key(name))
-        self.reports.append(arrival)
+        key = autopilot_sensors.key(name)
+        self._report([Arrival(autopilot_sensors.ARRIVAL_NAME, fields, at, key)])
+
+    def _report(self, arrivals: Iterable[Arrival]) -> None:
+        self.reports.extend(arrivals)
+        self.reported.set()
 
     def on_command(self, items: list[Item]) -> None:
         self.commands.extend(Arrival(self.keys.command_topic(k), p, at) for k, p, at, _ in items)
@@ -342,7 +349,24 @@ class Daemon:
             next_tick += period
             if next_tick < loop.time():  # fell behind: do not burst to catch up
                 next_tick = loop.time()
+            elif self.config.control.early_ticks and await self._reported(
+                began + period / 2, next_tick
+            ):
+                next_tick = loop.time()  # an early tick: the schedule goes on from it
             await asyncio.sleep(next_tick - loop.time())
+
+    async def _reported(self, earliest: float, until: float) -> bool:
+        """Whether an obstacle report came before ``until`` (loop time), waited for until
+        then, but answered no sooner than ``earliest``. The tick answers it at once, not up to
+        a period later: the reaction's p99 had been a period and 3 ms (``docs/speed.md``)."""
+        loop = asyncio.get_running_loop()
+        await asyncio.sleep(min(earliest, until) - loop.time())
+        self.reported.clear()
+        if not self.reports:
+            with contextlib.suppress(TimeoutError):
+                async with asyncio.timeout_at(until):
+                    await self.reported.wait()
+        return loop.time() < until
 
     def stall_guard(self, vehicle: VehiclePort) -> None:
         """On its own thread: a late tick means the stale setpoint is replaced by a brake."""
