@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import asyncio
 import socket
-import statistics
 import threading
 import time
 from collections.abc import Awaitable, Callable
@@ -335,11 +334,15 @@ def test_the_ground_station_sees_the_companion_and_tunes_it_in_flight() -> None:
                 gs.mav.param_request_read_send(1, COMPANION, b"CA_CRUISE_SPD", -1)
                 after = (await heard(value(b"CA_CRUISE_SPD"), mark)).param_value
                 texts = [m.text for m in list(gs.heard) if m.get_type() == "STATUSTEXT"]
-        cell = 0.25  # the planning window's resolution
+        config = f.daemon.config
+        cell = config.grid.resolution_m
         assert len(errors) >= 5
         assert max(beyond) <= cell, beyond  # never farther than a cell beyond the truth then
-        assert statistics.median(abs(x) for x in errors) <= cell, errors
-        # nearer than the truth by up to the tracks' 2-sigma inflation: conservative
+        # nearer than the truth, conservative, by at most the painting's two roundings to cells
+        # (the evidence's, the inflation disc's) and the tracks' k-sigma growth (a confirmed
+        # track's sigma is below the measurement's)
+        growth = config.grid.uncertainty_sigmas * config.tracker.measurement_sigma_m
+        assert min(errors) >= -(2 * cell + growth), errors
         assert "companion: state takeoff -> navigating: takeoff al" in texts  # 50 chars
         assert beat.get_srcSystem() == 1
         assert cruise == 2.0  # the scenario's cruise speed
