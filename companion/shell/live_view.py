@@ -176,10 +176,13 @@ def runs(cells: npt.NDArray[np.bool_]) -> list[tuple[int, int, int]]:
     """Each row's runs of set cells, ``(y, x_start, x_end)`` with the end excluded: one cube a
     run draws what one a cell drew, in a fifth of the primitives (an escape's virtual
     obstacles lie in lines)."""
-    edges = np.diff(np.pad(cells, ((0, 0), (1, 1))).astype(np.int8), axis=1)
+    lit = np.flatnonzero(cells.any(axis=1))  # only the rows that hold a run: a few
+    if not len(lit):
+        return []
+    edges = np.diff(cells[lit].view(np.int8), axis=1, prepend=0, append=0)
     rows, starts = np.nonzero(edges == 1)
     ends = np.nonzero(edges == -1)[1]
-    return list(zip(rows.tolist(), starts.tolist(), ends.tolist(), strict=True))
+    return list(zip(lit[rows].tolist(), starts.tolist(), ends.tolist(), strict=True))
 
 
 def scene_update(scene: Scene, t: float) -> SceneUpdate:
