@@ -16,8 +16,9 @@ from __future__ import annotations
 import bisect
 import math
 from collections import Counter, deque
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from functools import cached_property, partial
 from typing import Any
 
 import numpy as np
@@ -30,7 +31,7 @@ from companion.core.ingest import Ingest, Pose
 from companion.core.mission import OFFBOARD_MODES, Action, Inputs, Mission, Mode, step
 from companion.core.perception import Perception, Received
 from companion.core.pipeline import Pipeline, Tick
-from companion.core.record import TickRecord, millimetres, tick_record
+from companion.core.record import TickRecord, millimetre_rows, millimetres, tick_record
 from companion.core.scene import Scene, Window
 from companion.core.tracker import Tracker
 from companion.core.tunables import tuned, values
@@ -114,17 +115,47 @@ def output_schema(topic: str) -> str:
 
 @dataclass(frozen=True)
 class Publication:
-    """A message for the network: the last part of its key and its JSON body (which names its
-    schema, :func:`output_schema`)."""
+    """A message for the network: the last part of its key and what builds its JSON body (which
+    names its schema, :func:`output_schema`) from the tick's values. The body is built when a
+    shell reads it: lockstep sends none, and the tracks' body was 8 % of its flights."""
 
     topic: str
-    body: dict[str, Any]
+    make: Callable[[], dict[str, Any]]
     key: str | None = None
     """The full key, for a message not under the vehicle's own keys (the fleet's cells)."""
+
+    @cached_property
+    def body(self) -> dict[str, Any]:
+        return self.make()
 
     @property
     def schema(self) -> str:
         return output_schema(self.topic)
+
+
+def tracks_message(now: float, tracks: Sequence[TrackEstimate]) -> dict[str, Any]:
+    """The fused tracks predicted to ``now``, with their position covariance (local NED)."""
+    rows = millimetre_rows(
+        [(*t.position_m, *t.velocity_mps, *t.covariance[:2, :2].flat) for t in tracks]
+    )
+    return {
+        "schema": output_schema("tracks"),
+        "stamp_s": round(now, 3),
+        "frame": "local_ned",
+        "tracks": [
+            {
+                "id": t.id,
+                "position_m": row[0:2],
+                "velocity_mps": row[2:4],
+                "covariance_m2": [row[4:6], row[6:8]],
+                "size_m": t.size_m,
+                "shape": t.shape,
+                "confirmed": t.confirmed,
+                "sources": list(t.sources),
+            }
+            for t, row in zip(tracks, rows, strict=True)
+        ],
+    }
 
 
 @dataclass(frozen=True)
@@ -553,39 +584,20 @@ class Companion:
             "local_goal": self.local_goal,
         }
 
-    def tracks_message(self, now: float, tick: Tick | None = None) -> dict[str, Any]:
-        """The fused tracks predicted to ``now``, with their position covariance (local NED)."""
-        return {
-            "schema": output_schema("tracks"),
-            "stamp_s": round(now, 3),
-            "frame": "local_ned",
-            "tracks": [
-                {
-                    "id": t.id,
-                    "position_m": millimetres(t.position_m),
-                    "velocity_mps": millimetres(t.velocity_mps),
-                    "covariance_m2": [millimetres(row[:2]) for row in t.covariance[:2]],
-                    "size_m": t.size_m,
-                    "shape": t.shape,
-                    "confirmed": t.confirmed,
-                    "sources": list(t.sources),
-                }
-                for t in self.tracks(now, tick)
-            ],
-        }
-
     def _publications(
         self, now: float, setpoint: Setpoint | None, tick: Tick | None
     ) -> tuple[Publication, ...]:
         """State and tracks every ``state_period_s``, status every ``status_period_s``."""
         out: tuple[Publication, ...] = ()
         if self.state_cadence.due(now):
+            state = self.state(now, setpoint)
             out += (
-                Publication("state", self.state(now, setpoint)),
-                Publication("tracks", self.tracks_message(now, tick)),
+                Publication("state", lambda: state),
+                Publication("tracks", partial(tracks_message, now, self.tracks(now, tick))),
             )
         if self.status_cadence.due(now):
-            out += (Publication("status", self.status(now)),)
+            status = self.status(now)
+            out += (Publication("status", lambda: status),)
         tel = self.telemetry
         if self.fleet is not None and tel.has_position and self.fleet.due(now):
             decision = tick.decision if tick is not None else None
@@ -599,7 +611,7 @@ class Companion:
                 path,
                 speed,
             )
-            out += (Publication("fleet_state", body, key),)  # schema companion.fleet_state/1
+            out += (Publication("fleet_state", lambda: body, key),)  # companion.fleet_state/1
         return out
 
     def _record(self, now: float, tick: Tick | None, sent: Setpoint | None) -> TickRecord | None:

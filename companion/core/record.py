@@ -13,6 +13,8 @@ import math
 from collections.abc import Iterable, Sequence
 from typing import Annotated, Any, Literal
 
+import numpy as np
+import numpy.typing as npt
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter
 
 from companion.core.pipeline import Tick
@@ -86,6 +88,27 @@ def millimetres(values: Iterable[float]) -> Any:
     return rounded if all(map(math.isfinite, rounded)) else None
 
 
+def millimetre_rows(values: npt.ArrayLike) -> Any:
+    """Each row of a 2-D array rounded to the millimetre, every value as ``round(v, 3)``
+    rounds it: ``rint(v * 1000) / 1000`` is the float nearest the decimal ``round`` makes,
+    unless ``v * 1000`` lay within its own rounding error of a half or beyond numpy's exact
+    integers; those few go through ``round``. For many rows at once (a tick's tracks, the
+    physics steps'): ``round`` costs 0.5 us a value, and a tick's fifty tracks were 4 % of
+    lockstep."""
+    v = np.asarray(values, dtype=np.float64)
+    if not v.size:
+        return []
+    scaled = v * 1000.0
+    out = np.rint(scaled) / 1000.0
+    with np.errstate(invalid="ignore"):  # inf - inf: such a value is doubtful anyway
+        near_half = np.abs(scaled - np.floor(scaled) - 0.5) <= 4 * np.abs(np.spacing(scaled))
+    doubtful = near_half | ~(np.abs(scaled) < 2.0**52)
+    rows: list[list[float]] = out.tolist()
+    for i, j in zip(*np.nonzero(doubtful), strict=True):
+        rows[i][j] = round(float(v[i, j]), 3)
+    return [tuple(row) for row in rows]
+
+
 def tick_record(
     t: float,
     state: str,
@@ -117,7 +140,9 @@ def tick_record(
         local_goal=millimetres(decision.local_goal) if decision and decision.local_goal else None,
         reasons=tick.reasons if tick is not None else (),
         virtual=tuple(millimetres(grid.to_world(c)) for c in decision.virtual) if decision else (),
-        tracks=tuple(millimetres((*k.position_m, max(k.size_m))) for k in tracks if k.confirmed),
+        tracks=tuple(
+            millimetre_rows([(*k.position_m, max(k.size_m)) for k in tracks if k.confirmed])
+        ),
         tick_ms=round(tick_ms, 3),
         reached=bool(decision and decision.reached),
     )

@@ -1,0 +1,36 @@
+"""The flight log's rounding: numpy's, checked against Python's round value for value."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from hypothesis import given
+from hypothesis import strategies as st
+
+from companion.core.record import millimetre_rows
+
+finite = st.floats(allow_nan=False, allow_infinity=False, min_value=-1e7, max_value=1e7)
+# a millimetre's half and the floats either side of it: where rint(v * 1000) can go wrong
+halves = st.builds(
+    lambda k, step: (
+        float(np.nextafter((k + 0.5) / 1000, math.inf * step)) if step else (k + 0.5) / 1000
+    ),
+    st.integers(-(10**9), 10**9),
+    st.sampled_from([-1, 0, 1]),
+)
+
+
+@given(st.lists(st.tuples(finite | halves, finite | halves, finite | halves), max_size=20))
+def test_millimetre_rows_round_every_value_as_python_does(rows: list[tuple[float, ...]]) -> None:
+    got = millimetre_rows(rows)
+    want = [tuple(round(v, 3) for v in row) for row in rows]
+    assert got == want
+    assert [tuple(math.copysign(1, v) for v in r) for r in got] == [
+        tuple(math.copysign(1, v) for v in r) for r in want
+    ]  # -0.0 stays -0.0, as JSON writes it
+
+
+def test_a_row_past_numpys_reach_is_rounded_by_python() -> None:
+    row = (2.0**60 + 2.0**8, math.inf, -math.inf)
+    assert millimetre_rows([row]) == [tuple(round(v, 3) for v in row)]
