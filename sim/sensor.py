@@ -14,7 +14,7 @@ import asyncio
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -50,7 +50,6 @@ class Sensor:
 
     def _object(self, shape: Shape, t: float) -> DetectedObject:
         sigma = self.spec.noise_m
-        kind: Literal["box", "circle"]
         if isinstance(shape, Polygon):
             lo, hi = shape.vertices.min(axis=0), shape.vertices.max(axis=0)
             centre, size, kind = (lo + hi) / 2, hi - lo, "box"
@@ -65,9 +64,7 @@ class Sensor:
             velocity = np.array(shape.velocity) + self.rng.normal(0, sigma, 2) if moving else None
         measured = centre + self.rng.normal(0.0, sigma, 2)
         variance = max(sigma, 1e-3) ** 2
-        # built from the world's own shapes, so not validated (a third of the scan); the
-        # companion validates the report's bytes as it does any sensor's
-        return DetectedObject.model_construct(
+        return DetectedObject(
             position_m=(float(measured[0]), float(measured[1])),
             size_m=(float(size[0]), float(size[1])),
             shape=kind,
