@@ -91,19 +91,19 @@ def millimetres(values: Iterable[float]) -> Any:
 def millimetre_rows(values: npt.ArrayLike) -> Any:
     """Each row of a 2-D array rounded to the millimetre, every value as ``round(v, 3)``
     rounds it: ``rint(v * 1000) / 1000`` is the float nearest the decimal ``round`` makes,
-    unless ``v * 1000`` lay within its own rounding error of a half or beyond numpy's exact
-    integers; those few go through ``round``. For many rows at once (a tick's tracks, the
-    physics steps'): ``round`` costs 0.5 us a value, and a tick's fifty tracks were 4 % of
-    lockstep."""
+    unless ``v * 1000`` lay within its own rounding error of a half (or the values are not
+    all finite and below 1e9); those go through ``round``. For many rows at once (a tick's
+    tracks, its physics steps): ``round`` costs 0.5 us a value, and a tick's fifty tracks
+    were 4 % of lockstep."""
     v = np.asarray(values, dtype=np.float64)
     if not v.size:
         return []
+    if not np.abs(v).max() < 1e9:  # NaN, inf, or where rint's error would not stay small
+        return [tuple(round(x, 3) for x in row) for row in v.tolist()]
     scaled = v * 1000.0
-    out = np.rint(scaled) / 1000.0
-    with np.errstate(invalid="ignore"):  # inf - inf: such a value is doubtful anyway
-        near_half = np.abs(scaled - np.floor(scaled) - 0.5) <= 4 * np.abs(np.spacing(scaled))
-    doubtful = near_half | ~(np.abs(scaled) < 2.0**52)
-    rows: list[list[float]] = out.tolist()
+    rounded = np.rint(scaled)
+    rows: list[list[float]] = (rounded / 1000.0).tolist()
+    doubtful = np.abs(scaled - rounded) > 0.5 - np.abs(scaled) * 2.0**-50  # 8 x the error
     for i, j in zip(*np.nonzero(doubtful), strict=True):
         rows[i][j] = round(float(v[i, j]), 3)
     return [tuple(row) for row in rows]
