@@ -9,7 +9,7 @@ from typing import Literal
 
 import numpy as np
 
-from companion.core.record import Header, TruthRecord, millimetre_rows
+from companion.core.record import Header, TruthRecord
 from sim.scenario import Scenario, with_absolute_map
 from sim.vehicle import State
 from sim.world import World
@@ -39,21 +39,25 @@ def truth_record(t: float, state: State, world: World) -> TruthRecord:
 
 def truth_records(steps: Sequence[tuple[float, State]], world: World) -> list[TruthRecord]:
     """The truth at each ``(t, state)``; in a world where nothing moves, the clearances in one
-    vectorised call. The fields are rounded together (:func:`millimetre_rows`): a truth record
-    per physics step (100 a second)."""
+    vectorised call. Each field comes out of numpy once, as Python floats, and is rounded
+    there: a truth record per physics step (100 a second)."""
     positions = np.array([s.position for _, s in steps], dtype=np.float64).reshape(-1, 3)
     velocities = np.array([s.velocity for _, s in steps], dtype=np.float64).reshape(-1, 3)
-    speeds = np.hypot(velocities[:, 0], velocities[:, 1])
+    speeds = np.hypot(velocities[:, 0], velocities[:, 1]).tolist()
     if world.moving:
-        clearances = np.array(
-            [world.clearance((p[0], p[1]), t) for p, (t, _) in zip(positions, steps, strict=True)]
-        )
+        clearances = [
+            world.clearance((p[0], p[1]), t) for p, (t, _) in zip(positions, steps, strict=True)
+        ]
     else:
-        clearances = world.clearances(positions[:, :2], 0.0)
-    fields = millimetre_rows(np.column_stack((positions, speeds, clearances)))
+        clearances = world.clearances(positions[:, :2], 0.0).tolist()
     return [
         TruthRecord.model_construct(
-            t=round(t, 4), position=(n, e, d), speed_mps=speed, clearance_m=clearance
+            t=round(t, 4),
+            position=(round(n, 3), round(e, 3), round(d, 3)),
+            speed_mps=round(speed, 3),
+            clearance_m=round(float(c), 3),
         )
-        for (t, _), (n, e, d, speed, clearance) in zip(steps, fields, strict=True)
+        for (t, _), (n, e, d), speed, c in zip(
+            steps, positions.tolist(), speeds, clearances, strict=True
+        )
     ]

@@ -21,7 +21,7 @@ halves = st.builds(
 )
 
 
-@given(st.lists(st.tuples(finite | halves, finite | halves, finite | halves), max_size=20))
+@given(st.lists(st.tuples(finite | halves, finite | halves, finite | halves), max_size=30))
 def test_millimetre_rows_round_every_value_as_python_does(rows: list[tuple[float, ...]]) -> None:
     got = millimetre_rows(rows)
     want = [tuple(round(v, 3) for v in row) for row in rows]
@@ -32,5 +32,5 @@ def test_millimetre_rows_round_every_value_as_python_does(rows: list[tuple[float
 
 
 def test_a_row_past_numpys_reach_is_rounded_by_python() -> None:
-    row = (2.0**60 + 2.0**8, math.inf, -math.inf)
-    assert millimetre_rows([row]) == [tuple(round(v, 3) for v in row)]
+    rows = [(0.0625, 1.0, -2.5)] * 20 + [(2.0**60 + 2.0**8, math.inf, -math.inf)]
+    assert millimetre_rows(rows) == [tuple(round(v, 3) for v in row) for row in rows]

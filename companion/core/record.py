@@ -14,7 +14,6 @@ from collections.abc import Iterable, Sequence
 from typing import Annotated, Any, Literal
 
 import numpy as np
-import numpy.typing as npt
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter
 
 from companion.core.pipeline import Tick
@@ -88,25 +87,27 @@ def millimetres(values: Iterable[float]) -> Any:
     return rounded if all(map(math.isfinite, rounded)) else None
 
 
-def millimetre_rows(values: npt.ArrayLike) -> Any:
-    """Each row of a 2-D array rounded to the millimetre, every value as ``round(v, 3)``
-    rounds it: ``rint(v * 1000) / 1000`` is the float nearest the decimal ``round`` makes,
-    unless ``v * 1000`` lay within its own rounding error of a half (or the values are not
-    all finite and below 1e9); those go through ``round``. For many rows at once (a tick's
-    tracks, its physics steps): ``round`` costs 0.5 us a value, and a tick's fifty tracks
-    were 4 % of lockstep."""
-    v = np.asarray(values, dtype=np.float64)
-    if not v.size:
-        return []
-    if not np.abs(v).max() < 1e9:  # NaN, inf, or where rint's error would not stay small
-        return [tuple(round(x, 3) for x in row) for row in v.tolist()]
+NUMPY_ROUNDING_FROM = 40
+"""Values in a batch from which numpy's dozen calls cost less than ``round``'s 1 us each."""
+
+
+def millimetre_rows(rows: Sequence[Sequence[float]]) -> Any:
+    """Rows rounded to the millimetre, every value as :func:`millimetres` rounds it, and in
+    numpy for a large batch (a tick's tracks: fifty were 4 % of lockstep): ``rint(v * 1000) /
+    1000`` is the float nearest the decimal ``round(v, 3)`` makes, unless ``v * 1000`` lay
+    within its own rounding error of a half, where ``round`` decides."""
+    v = None
+    if rows and len(rows) * len(rows[0]) >= NUMPY_ROUNDING_FROM:
+        v = np.asarray(rows, dtype=np.float64)
+    if v is None or not np.abs(v).max() < 1e9:  # or not finite, or past rint's reach
+        return [tuple([round(float(x), 3) for x in row]) for row in rows]
     scaled = v * 1000.0
     rounded = np.rint(scaled)
-    rows: list[list[float]] = (rounded / 1000.0).tolist()
+    out: list[list[float]] = (rounded / 1000.0).tolist()
     doubtful = np.abs(scaled - rounded) > 0.5 - np.abs(scaled) * 2.0**-50  # 8 x the error
     for i, j in zip(*np.nonzero(doubtful), strict=True):
-        rows[i][j] = round(float(v[i, j]), 3)
-    return [tuple(row) for row in rows]
+        out[i][j] = round(float(v[i, j]), 3)
+    return [tuple(row) for row in out]
 
 
 def tick_record(
