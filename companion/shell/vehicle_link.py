@@ -224,10 +224,8 @@ class VehicleLink:
         await self._call(action.value, call)
 
     async def send(self, sp: Setpoint) -> None:
-        """Position + velocity feed-forward, yaw in degrees as MAVSDK wants it."""
-        yaw = math.degrees(sp.yaw)
-        position = PositionNedYaw(*(float(v) for v in sp.position), yaw)
-        velocity = VelocityNedYaw(*(float(v) for v in sp.velocity), yaw)
+        """Position + velocity feed-forward (:func:`_mavsdk_setpoint`)."""
+        position, velocity = _mavsdk_setpoint(sp)
         await self._call(
             "setpoint", lambda: self.offboard.set_position_velocity_ned(position, velocity)
         )
@@ -275,13 +273,19 @@ class VehicleLink:
     def send_now(self, sp: Setpoint) -> None:
         """The same, blocking, from any thread (the stall guard's, when the loop is stuck). It
         uses the plugin inside the async wrapper: a second Offboard plugin would stream too."""
-        yaw = math.degrees(sp.yaw)
-        position = PositionNedYaw(*(float(v) for v in sp.position), yaw)
-        velocity = VelocityNedYaw(*(float(v) for v in sp.velocity), yaw)
+        position, velocity = _mavsdk_setpoint(sp)
         try:
             self.offboard._plugin.set_position_velocity_ned(position, velocity)
         except Exception as exc:
             raise LinkError(f"brake setpoint: {exc}") from exc
+
+
+def _mavsdk_setpoint(sp: Setpoint) -> tuple[PositionNedYaw, VelocityNedYaw]:
+    """The setpoint as MAVSDK's offboard plugin takes it: yaw in degrees."""
+    yaw = math.degrees(sp.yaw)
+    position = PositionNedYaw(*(float(v) for v in sp.position), yaw)
+    velocity = VelocityNedYaw(*(float(v) for v in sp.velocity), yaw)
+    return position, velocity
 
 
 async def _follow(stream: AsyncIterator[Any], apply: Callable[[Any], None]) -> None:
