@@ -9,8 +9,9 @@ from pathlib import Path
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
+from pydantic_core import from_json
 
-from companion.core.ingest import Ingest, Rejection, to_local
+from companion.core.ingest import Ingest, Rejection, parsed, to_local
 from companion.core.section import validate
 from companion.core.wire import DetectedObject, ObstacleReport
 from companion.errors import ConfigError
@@ -123,3 +124,43 @@ def test_zenoh_config_carries_tls_and_user_password(tmp_path: Path) -> None:
 def test_bad_zenoh_config_is_refused(fields: dict[str, object], message: str) -> None:
     with pytest.raises(ConfigError, match=message):
         validate(ZenohConfig, fields, "test.toml")
+
+
+def _same(a: object, b: object) -> bool:
+    """Equal values of equal types, floats with the sign of zero (no NaN: it is refused)."""
+    if isinstance(a, float) and isinstance(b, float):
+        return a == b and math.copysign(1.0, a) == math.copysign(1.0, b)
+    if isinstance(a, list) and isinstance(b, list):
+        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b, strict=True))
+    if isinstance(a, dict) and isinstance(b, dict):
+        return list(a) == list(b) and all(_same(a[k], b[k]) for k in a)
+    return type(a) is type(b) and a == b
+
+
+REPORT = ObstacleReport(
+    source="lidar",
+    seq=3,
+    stamp_s=12.345,
+    objects=(DetectedObject(position_m=(1.5, -2.25), size_m=(1.0, 1.0), sensor_id="t\u00e9"),),
+    points_m=((0.1, 0.2),),
+).to_json()
+
+
+@given(
+    st.one_of(
+        st.binary(max_size=64),
+        st.floats().map(lambda x: json.dumps({"a": x}).encode()),
+        st.tuples(
+            st.integers(0, len(REPORT)), st.integers(0, 3), st.binary(min_size=0, max_size=3)
+        ).map(lambda c: REPORT[: c[0]] + c[2] + REPORT[c[0] + c[1] :]),
+    )
+)
+def test_the_fast_json_reader_reads_what_pythons_reads_as_the_same_value(payload: bytes) -> None:
+    """``ingest.parsed`` takes pydantic's reader where it reads: never a value, or a verdict,
+    that Python's reader (the reference, which names NaN) would not give."""
+    try:
+        fast = from_json(payload, allow_inf_nan=False)
+    except ValueError:
+        return
+    assert _same(json.loads(payload), fast)
+    assert _same(parsed(payload), fast)

@@ -34,6 +34,7 @@ from typing import Any
 
 import numpy as np
 from pydantic import Field, ValidationError
+from pydantic_core import from_json
 
 from companion.core import autopilot_sensors, ros
 from companion.core.ros import RosSection, RosSensor
@@ -161,6 +162,17 @@ def _refuse_constant(name: str) -> float:
     raise _NotFiniteError(name)
 
 
+def parsed(payload: bytes) -> Any:
+    """The payload's JSON value. pydantic's reader (jiter) first: a report's 3 KB in 20 us
+    against Python's 66; whatever it reads, Python's reader reads as the same value (a test).
+    What it refuses (NaN, a byte-order mark, a lone surrogate, deep nesting) goes to Python's,
+    which reads it or names what is wrong: ``not_finite`` apart from ``invalid_json``."""
+    try:
+        return from_json(payload, allow_inf_nan=False)
+    except ValueError:
+        return json.loads(payload, parse_constant=_refuse_constant)
+
+
 def _rotate(vector: tuple[float, float], yaw: float) -> tuple[float, float]:
     c, s = math.cos(yaw), math.sin(yaw)
     return (c * vector[0] - s * vector[1], s * vector[0] + c * vector[1])
@@ -285,7 +297,7 @@ class Ingest:
         if len(payload) > c.max_payload_bytes:
             return Rejection("too_large", source, f"{len(payload)} bytes > {c.max_payload_bytes}")
         try:
-            data = json.loads(payload, parse_constant=_refuse_constant)
+            data = parsed(payload)
         except _NotFiniteError as exc:
             return Rejection("not_finite", source, f"{exc} in the report")
         except (ValueError, UnicodeDecodeError, RecursionError) as exc:  # '[' * 5000 recurses
