@@ -203,3 +203,34 @@ def test_an_early_ticks_change_of_velocity_is_limited_over_the_time_since_the_la
     change = float(np.linalg.norm(out.setpoint.velocity - cruise))
     assert change == pytest.approx(CONFIG.max_accel_mps2 * since_last_s)
     assert "accel_limit" in out.reasons
+
+
+@given(
+    st.integers(0, 2**32 - 1),
+    st.floats(-30.0, 30.0),
+    st.floats(-30.0, 30.0),
+    st.floats(0.0, 2 * math.pi),
+    st.floats(0.5, 12.0),
+)
+def test_the_free_distance_ahead_is_the_first_occupied_sample_of_the_ray(
+    seed: int, north: float, east: float, heading: float, reach: float
+) -> None:
+    """Outside the margins ``free`` is the distance to the sample, every half cell, before the
+    first on an occupied cell (or past the window's edge): the compiled ray against the
+    samples placed by ``RollingGrid.to_cells``."""
+    grid = RollingGrid(GridConfig(size_m=20.0), 0.4)
+    grid.recentre(north * 0.1, east * 0.1)
+    occupancy = np.random.default_rng(seed).random((grid.cells, grid.cells)) < 0.02
+    x, y = grid.to_cell(north, east)
+    if grid.inside((x, y)):
+        occupancy[y, x] = False
+    dn, de = math.cos(heading), math.sin(heading)
+    step = grid.resolution / 2
+    distances = np.arange(step, reach + step, step)
+    cx, cy, inside = grid.to_cells(np.column_stack((north + dn * distances, east + de * distances)))
+    hit = np.zeros(len(distances), dtype=np.bool_)
+    hit[inside] = occupancy[cy[inside], cx[inside]]
+    first = int(np.argmax(hit)) if hit.any() else len(distances)
+    expected = float(distances[first - 1]) if first > 0 else 0.0
+    free = free_distance_of(grid, occupancy, reach, grid.footprints([]), 0.0)
+    assert free(north, east, dn, de) == expected

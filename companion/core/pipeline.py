@@ -18,6 +18,7 @@ import numpy as np
 import numpy.typing as npt
 from pydantic import Field
 
+from companion.core.compiled import compiled
 from companion.core.descent import PlannerConfig
 from companion.core.governor import FreeDistance, GovernorConfig, govern
 from companion.core.navigator import Decision, Navigator, NavigatorConfig
@@ -173,13 +174,8 @@ def free_distance_of(
     step = grid.resolution / 2
     distances = np.arange(step, reach_m + step, step)
     within = distances[distances <= 2.0 * grid.resolution + 1e-9]
+    window = np.ascontiguousarray(occupancy)
     lazy: dict[str, npt.NDArray[Any]] = {}
-
-    def occupied(at: npt.NDArray[np.float64]) -> npt.NDArray[np.bool_]:
-        x, y, inside = grid.to_cells(at)
-        hit = np.zeros(len(x), dtype=np.bool_)
-        hit[inside] = occupancy[y[inside], x[inside]]
-        return hit
 
     def to_points(at: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
         """Distance from the cell of each point of ``at`` (P, 2) to the nearest cell of a
@@ -215,11 +211,39 @@ def free_distance_of(
             now_clear = np.append(clearances(tracks, lazy["still"], at[:1])[0], here[-1])
             left = float(np.min(now_clear[real], initial=np.inf)) - grid.radius
             return min(float(within[first - 1]), max(left, CREEP_M))
-        hits = occupied(np.column_stack((north + dn * distances, east + de * distances)))
-        first = int(np.argmax(hits)) if hits.any() else len(distances)
+        ox, oy = grid.origin
+        first = _first_occupied(window, distances, north, east, dn, de, grid.resolution, ox, oy)
         return float(distances[first - 1]) if first > 0 else 0.0
 
     return free
+
+
+@compiled(
+    "int64(boolean[:, ::1], float64[::1], float64, float64, float64, float64, float64,"
+    " int64, int64)"
+)
+def _first_occupied(
+    occupancy: npt.NDArray[np.bool_],
+    distances: npt.NDArray[np.float64],
+    north: float,
+    east: float,
+    dn: float,
+    de: float,
+    resolution: float,
+    ox: int,
+    oy: int,
+) -> int:
+    """The index of the first of ``distances`` along ``(dn, de)`` from ``(north, east)`` that
+    lies on an occupied cell of the window (its origin the world cell ``(ox, oy)``), or their
+    count: the ray the governor brakes for every tick, as :meth:`RollingGrid.to_cells` places
+    points (numpy's arrays of it were 40 us of glue for a microsecond's work)."""
+    height, width = occupancy.shape
+    for k in range(distances.shape[0]):
+        x = int(np.floor((east + de * distances[k]) / resolution)) - ox
+        y = int(np.floor((north + dn * distances[k]) / resolution)) - oy
+        if 0 <= x < width and 0 <= y < height and occupancy[y, x]:
+            return k
+    return distances.shape[0]
 
 
 def clearances(
