@@ -21,10 +21,6 @@ from sim.world import World
 MARGIN_M = 10.0
 """Free space kept around start, goal and obstacles, so detours round the outside count."""
 
-
-CHUNK_DISTANCES = 4_000_000
-"""Cell-to-shape distances worked out at once: a forest's whole grid at once took 2 GB."""
-
 Point = tuple[float, float]
 
 
@@ -46,14 +42,7 @@ class Reference:
         rows, cols = (math.ceil(v) for v in (high - self._low) / resolution_m)
         north = self._low[0] + (np.arange(rows) + 0.5) * resolution_m
         east = self._low[1] + (np.arange(cols) + 0.5) * resolution_m
-        step = max(1, CHUNK_DISTANCES // (cols * max(1, len(world.shapes))))
-        blocked = np.concatenate(
-            [
-                world.clearances(np.stack(np.meshgrid(band, east, indexing="ij"), -1), 0.0)
-                < radius_m
-                for band in np.split(north, range(step, rows, step))
-            ]
-        )
+        blocked = world.nearer_than(north, east, radius_m)
         for x, y in map(self._cell, ends):  # the scenario guarantees clearance there
             blocked[y, x] = False
         self._grid = Grid(blocked)

@@ -22,6 +22,7 @@ from companion.core.polygon import ConvexPolygon
 
 Vector2 = tuple[float, float]
 FloatArray = npt.NDArray[np.float64]
+BoolArray = npt.NDArray[np.bool_]
 NEAREST_CELLS = 16
 """Surface cells whose edges are measured first: the nearest edge is almost always theirs."""
 SURFACE_SPACING_M = 0.25
@@ -47,6 +48,11 @@ class Box:
     def center_at(self, t: float) -> Vector2:
         return moved(self.center, self.velocity, t)
 
+    def bounds(self) -> tuple[Vector2, Vector2]:
+        """The lowest and highest ``[north, east]`` it covers at time 0."""
+        (n, e), (sn, se) = self.center, self.size
+        return (n - sn / 2, e - se / 2), (n + sn / 2, e + se / 2)
+
     def distance(self, at: npt.ArrayLike, t: float) -> FloatArray:
         p = np.asarray(at, dtype=np.float64)
         q = np.abs(p - self.center_at(t)) - np.multiply(self.size, 0.5)
@@ -64,6 +70,10 @@ class Cylinder:
 
     def center_at(self, t: float) -> Vector2:
         return moved(self.center, self.velocity, t)
+
+    def bounds(self) -> tuple[Vector2, Vector2]:
+        (n, e), r = self.center, self.radius
+        return (n - r, e - r), (n + r, e + r)
 
     def distance(self, at: npt.ArrayLike, t: float) -> FloatArray:
         p = np.asarray(at, dtype=np.float64)
@@ -84,6 +94,10 @@ class Polygon:
     def center_at(self, t: float) -> Vector2:
         n, e = self.shape.vertices.mean(axis=0)
         return (float(n), float(e))
+
+    def bounds(self) -> tuple[Vector2, Vector2]:
+        (ln, le), (hn, he) = self.vertices.min(axis=0), self.vertices.max(axis=0)
+        return (float(ln), float(le)), (float(hn), float(he))
 
     def distance(self, at: npt.ArrayLike, t: float) -> FloatArray:
         p = np.asarray(at, dtype=np.float64)
@@ -179,6 +193,58 @@ class CellMap:
         gap = np.hypot(np.maximum(q[..., 0], 0.0), np.maximum(q[..., 1], 0.0))
         return np.asarray(gap.min(axis=-1), dtype=np.float64)
 
+    def nearer_than(self, north: FloatArray, east: FloatArray, radius: float) -> BoolArray:
+        """``distance < radius`` on the grid of points ``north`` x ``east`` (each ascending):
+        inside a blocked cell, or nearer than ``radius`` to an edge of a surface cell, each
+        surface cell measured, as :meth:`_edge_distance` measures, only at the points of its
+        square grown by ``radius`` (the nearest-cell search from every point of a room map's
+        grid took 300 ms)."""
+        h, w = self.blocked.shape
+        y = np.floor(north / self.resolution).astype(np.int64)
+        x = np.floor(east / self.resolution).astype(np.int64)
+        rows, cols = (y >= 0) & (y < h), (x >= 0) & (x < w)
+        out = np.zeros((len(north), len(east)), dtype=np.bool_)
+        out[np.ix_(rows, cols)] = self.blocked[np.ix_(y[rows], x[cols])]
+        half = self.resolution / 2
+        c = self._centres
+        if not len(c):
+            return out
+        i, valid_i = _windows(north, c[:, 0] - half - radius, c[:, 0] + half + radius)
+        j, valid_j = _windows(east, c[:, 1] - half - radius, c[:, 1] + half + radius)
+        qn = np.maximum(np.abs(c[:, 0, None] - north[i]) - half, 0.0)
+        qe = np.maximum(np.abs(c[:, 1, None] - east[j]) - half, 0.0)
+        chunk = max(1, CHUNK_DISTANCES // (i.shape[1] * j.shape[1]))
+        for k in range(0, len(c), chunk):
+            part = slice(k, k + chunk)
+            near = np.hypot(qn[part, :, None], qe[part, None, :]) < radius
+            near &= valid_i[part, :, None] & valid_j[part, None, :]
+            cell, a, b = np.nonzero(near)
+            out[i[part][cell, a], j[part][cell, b]] = True
+        return out
+
+
+CHUNK_DISTANCES = 4_000_000
+"""Point-to-cell distances worked out at once."""
+
+
+def _span(values: FloatArray, low: float, high: float) -> slice:
+    """The ascending ``values`` within ``[low, high]``, and one more on each side (a value
+    rounded across the bound is measured, never skipped)."""
+    start = int(np.searchsorted(values, low)) - 1
+    return slice(max(start, 0), int(np.searchsorted(values, high, side="right")) + 1)
+
+
+def _windows(
+    values: FloatArray, low: FloatArray, high: FloatArray
+) -> tuple[npt.NDArray[np.intp], BoolArray]:
+    """:func:`_span` for each pair of ``low`` and ``high``, as rows of indices of one width
+    (clipped to ``values``) and which of them are in the span."""
+    start = np.maximum(np.searchsorted(values, low) - 1, 0)
+    stop = np.minimum(np.searchsorted(values, high, side="right") + 1, len(values))
+    width = max(int((stop - start).max()), 1)
+    index = start[:, None] + np.arange(width)
+    return np.minimum(index, len(values) - 1), index < stop[:, None]
+
 
 Shape = Box | Cylinder | Polygon
 
@@ -199,6 +265,21 @@ class World:
         if self.cells is not None:
             nearest = np.minimum(nearest, self.cells.distance(p, t))
         return nearest
+
+    def nearer_than(self, north: FloatArray, east: FloatArray, radius: float) -> BoolArray:
+        """``clearances < radius`` at time 0 on the grid of points ``north`` x ``east`` (each
+        ascending): each shape measured by its own distance, only at the points of its bounds
+        grown by ``radius`` (a forest's whole grid against every tree took 128 ms)."""
+        out = np.zeros((len(north), len(east)), dtype=np.bool_)
+        for shape in self.shapes:
+            (ln, le), (hn, he) = shape.bounds()
+            rows = _span(north, ln - radius, hn + radius)
+            cols = _span(east, le - radius, he + radius)
+            points = np.stack(np.meshgrid(north[rows], east[cols], indexing="ij"), -1)
+            out[rows, cols] |= shape.distance(points, 0.0) < radius
+        if self.cells is not None:
+            out |= self.cells.nearer_than(north, east, radius)
+        return out
 
     def shape_distances(self, at: npt.ArrayLike, t: float) -> FloatArray:
         """Signed distance from each of ``p`` to each shape at ``t``: ``(..., shapes)``; the

@@ -10,7 +10,6 @@ import pytest
 
 from companion.core.record import TickRecord, TruthRecord
 from companion.shell.flight_log import FlightLog, FlightLogWriter, read
-from sim import optimal
 from sim.optimal import Reference, optimal_length
 from sim.recording import header_for
 from sim.scenario import Scenario
@@ -93,18 +92,12 @@ def test_the_reference_path_goes_round_the_inflated_obstacle() -> None:
     assert optimal_length(walled_in, (0.0, 0.0), (20.0, 0.0), 0.5, 0.25) is None
 
 
-def test_a_fleets_shared_reference_sampled_in_bands_gives_each_pair_its_own_length(
-    monkeypatch: pytest.MonkeyPatch,
-) -> None:
+def test_a_fleets_shared_reference_gives_each_pair_its_own_length() -> None:
     world = World(tuple(Box((10.0, e), (1.0, 3.0)) for e in (-8.0, 0.0, 8.0)))
     pairs = [((0.0, e), (20.0, -e)) for e in (-8.0, 0.0, 8.0)]
-    ends = [p for pair in pairs for p in pair]
-    whole = Reference(world, ends, 0.5, 0.25)
-    monkeypatch.setattr(optimal, "CHUNK_DISTANCES", 1)  # one row of cells at a time
-    banded = Reference(world, ends, 0.5, 0.25)
+    shared = Reference(world, [p for pair in pairs for p in pair], 0.5, 0.25)
     for start, goal in pairs:
-        assert banded.length(start, goal) == whole.length(start, goal)
-        assert whole.length(start, goal) == optimal_length(world, start, goal, 0.5, 0.25)
+        assert shared.length(start, goal) == optimal_length(world, start, goal, 0.5, 0.25)
 
 
 def test_the_grid_form_of_clearance_equals_the_point_form() -> None:

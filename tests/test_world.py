@@ -9,6 +9,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+import sim.world
 from companion.core.polygon import ConvexPolygon
 from sim.world import Box, CellMap, Cylinder, Polygon, World
 
@@ -73,3 +74,41 @@ def test_world_clearance_and_collision_use_the_vehicle_radius() -> None:
     assert world.clearance((100.0, 100.0), 0.0) == pytest.approx(
         math.hypot(100.0 - 11.0, 100.0 - 2.0)
     )
+
+
+@given(
+    st.integers(0, 2**32 - 1),
+    st.floats(0.05, 2.0),
+    st.floats(0.1, 1.0),
+    st.floats(-3.0, 3.0),
+    st.floats(-3.0, 3.0),
+    st.booleans(),
+)
+def test_the_configuration_space_on_a_grid_is_the_clearance_below_the_radius(
+    seed: int, radius: float, spacing: float, north0: float, east0: float, with_cells: bool
+) -> None:
+    """``World.nearer_than``, each obstacle measured only around itself, blocks exactly the
+    points whose clearance is under the radius: boxes, discs, a polygon and map cells."""
+    rng = np.random.default_rng(seed)
+    shapes: list[Box | Cylinder | Polygon] = [TRIANGLE]
+    for n, e, a, b in rng.uniform((0.0, 0.0, 0.2, 0.2), (12.0, 12.0, 3.0, 3.0), (4, 4)):
+        shapes += [Box((n, e), (a, b)), Cylinder((e, n), a / 2)]
+    blocked = rng.random((int(rng.integers(1, 9)), int(rng.integers(1, 9)))) < 0.4
+    cells = CellMap(blocked, float(rng.uniform(0.5, 2.0))) if with_cells else None
+    world = World(tuple(shapes), cells)
+    north = north0 + spacing * np.arange(int(rng.integers(1, 60)))
+    east = east0 + spacing * np.arange(int(rng.integers(1, 60)))
+    points = np.stack(np.meshgrid(north, east, indexing="ij"), -1)
+    expected = world.clearances(points, 0.0) < radius
+    assert np.array_equal(world.nearer_than(north, east, radius), expected)
+
+
+def test_map_cells_measured_a_few_at_a_time_block_the_same_points(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    blocked = np.random.default_rng(1).random((20, 20)) < 0.3
+    world = World(cells=CellMap(blocked, 1.0))
+    north = east = np.arange(-2.0, 22.0, 0.25)
+    whole = world.nearer_than(north, east, 0.4)
+    monkeypatch.setattr(sim.world, "CHUNK_DISTANCES", 1)  # one cell at a time
+    assert np.array_equal(world.nearer_than(north, east, 0.4), whole)
