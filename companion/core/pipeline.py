@@ -238,12 +238,13 @@ def _first_occupied(
     count: the ray the governor brakes for every tick, as :meth:`RollingGrid.to_cells` places
     points (numpy's arrays of it were 40 us of glue for a microsecond's work)."""
     height, width = occupancy.shape
-    for k in range(distances.shape[0]):
+    count: int = distances.shape[0]
+    for k in range(count):
         x = int(np.floor((east + de * distances[k]) / resolution)) - ox
         y = int(np.floor((north + dn * distances[k]) / resolution)) - oy
         if 0 <= x < width and 0 <= y < height and occupancy[y, x]:
             return k
-    return distances.shape[0]
+    return count
 
 
 def clearances(
