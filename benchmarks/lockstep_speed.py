@@ -3,8 +3,10 @@
 Each scenario flown in lockstep with the suite's default timing (``realistic``) and its flight log
 written as ``companion sim --lockstep`` writes it (MCAP, scenes included), ``--runs`` times; prints
 the median wall time and the simulated time it covered (take-off included) for each, and their
-ratio: the speed-up over real time; and the core's tick (its step and the setpoint's hand-over,
-the flight log's ``tick_ms``) at the median and the 99th percentile over every run's ticks.
+ratio: the speed-up over real time; the core's tick (its step and the setpoint's hand-over,
+the flight log's ``tick_ms``) at the median and the 99th percentile over every run's ticks; and
+``core_only``, the speed-up if the core's steps were all the time took (the simulator, the
+judge and the log free): the ceiling the core itself puts on lockstep.
 Run: ``python benchmarks/lockstep_speed.py``.
 """
 
@@ -49,10 +51,13 @@ def main() -> None:
             simulated = statistics.median(s for _, s, _ in flights)
             ticks = np.concatenate([t for _, _, t in flights])
             p50, p99 = np.percentile(ticks, [50, 99])
+            stepping = statistics.median(sum(t) / 1000 for _, _, t in flights)
             print(
                 f"{name}: wall {wall:.2f} s for {simulated:.1f} s simulated, "
                 f"speed {simulated / wall:.1f} x real time (median of {options.runs}); "
-                f"tick p50 {p50:.2f} ms, tick_p99 {p99:.2f} ms",
+                f"tick p50 {p50:.2f} ms, tick_p99 {p99:.2f} ms; "
+                f"core_only {simulated / stepping:.1f} x (the core's steps alone, "
+                f"{100 * stepping / wall:.0f} % of the wall)",
                 flush=True,
             )
 
