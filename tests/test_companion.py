@@ -41,6 +41,11 @@ def flying(position: tuple[float, float, float] = (0.0, 0.0, -5.0), yaw: float =
     )
 
 
+def flying_at(t: float) -> Telemetry:
+    """:func:`flying`, its position fresh at ``t``."""
+    return Telemetry(**{**flying().__dict__, "stamp_s": t})
+
+
 def test_nothing_in_the_core_reads_a_clock() -> None:
     clock = re.compile(
         r"\btime\.(time|monotonic|perf_counter)\(|\bdatetime\.now\("
@@ -142,6 +147,33 @@ def test_leaving_the_offboard_states_stops_the_stream_even_during_the_warmup() -
     assert core.mission.mode == Mode.WAITING_FOR_LINK
     assert out.setpoint is None
     assert core.offboard_since is None
+
+
+def test_until_the_autopilot_flies_offboard_the_setpoints_ramp_from_the_vehicles_velocity() -> None:
+    """The warm-up streams setpoints the autopilot does not fly yet: their change of velocity
+    is limited from the vehicle's own, so OFFBOARD starts with a setpoint one acceleration step
+    from how the vehicle moves (it began with a step to cruise speed, the stream having ramped
+    while the vehicle hovered); once OFFBOARD, from the last setpoint, as before."""
+    config = CoreConfig.model_validate(
+        {"control": {"offboard_warmup_s": 5.0}, "mission": {"goal": [40.0, 0.0]}}
+    )
+    core = Companion(config)
+    core.mission = dataclasses.replace(core.mission, mode=Mode.TAKEOFF)
+    step = config.governor.max_accel_mps2 / config.control.rate_hz
+    speeds = []
+    for k in range(40):
+        t = k / config.control.rate_hz
+        autopilot = flying_at(t)
+        if k < 20:  # hovering at the end of the take-off, the stream not flown yet
+            autopilot = Telemetry(**{**autopilot.__dict__, "flight_mode": "TAKEOFF"})
+        report = ObstacleReport(source="s", seq=k, stamp_s=t).to_json()
+        out = core.step(TickInputs(autopilot, [Arrival("s", report, t)]), t)
+        assert out.setpoint is not None
+        speeds.append(float(np.linalg.norm(out.setpoint.velocity)))
+    assert core.mission.mode == Mode.NAVIGATING
+    assert max(speeds[:20]) <= step + 1e-9  # never more than one step from the hovering vehicle
+    assert np.diff(speeds[19:]).max() <= step + 1e-9
+    assert speeds[-1] > 10 * step  # flying offboard, it ramps up from the last setpoint
 
 
 def test_a_goal_outside_the_geofence_is_refused_in_the_config_with_one_line() -> None:

@@ -481,6 +481,7 @@ class Companion:
             goal,
             now - self.last_data_stamp,
             now,
+            following=self.telemetry.flight_mode == "OFFBOARD",
         )
         self.reasons = result.reasons
         if self.fleet is not None and self.fleet.isolated:

@@ -93,8 +93,15 @@ class Pipeline:
         goal: tuple[float, float] | None,
         data_age_s: float,
         now: float,
+        following: bool = True,
     ) -> Tick:
-        """The setpoint for this tick; ``goal`` None holds where the vehicle is."""
+        """The setpoint for this tick; ``goal`` None holds where the vehicle is.
+
+        ``following``: the autopilot flies these setpoints (it is in OFFBOARD). Until it does
+        (the warm-up's stream, a refused or lost OFFBOARD), the change of velocity is limited
+        from the vehicle's own, not from the last setpoint: a stream that ramped up to cruise
+        while the vehicle hovered handed OFFBOARD a step to 2 m/s (PX4 flies a velocity step
+        at the tilt limit), and a new flight began from the last one's velocity."""
         position = state.position
         self.grid.recentre(float(position[0]), float(position[1]))
         self.grid.remember_points(evidence)
@@ -128,6 +135,8 @@ class Pipeline:
         free = free_distance_of(self.grid, occupancy, reach + self.grid.resolution, footprints, now)
         since_last = min(now - self.last_tick_s, self.dt)  # an early tick's, or one tick
         self.last_tick_s = now
+        if not following:
+            self.last_velocity = np.where(np.isfinite(state.velocity), state.velocity, 0.0)
         governed = govern(
             candidate,
             position,
