@@ -227,20 +227,21 @@ CHUNK_DISTANCES = 4_000_000
 """Point-to-cell distances worked out at once."""
 
 
-def _span(values: FloatArray, low: float, high: float) -> slice:
-    """The ascending ``values`` within ``[low, high]``, and one more on each side (a value
-    rounded across the bound is measured, never skipped)."""
-    start = int(np.searchsorted(values, low)) - 1
-    return slice(max(start, 0), int(np.searchsorted(values, high, side="right")) + 1)
+def _spans(
+    values: FloatArray, low: FloatArray, high: FloatArray
+) -> tuple[npt.NDArray[np.intp], npt.NDArray[np.intp]]:
+    """Where the ascending ``values`` within each ``[low, high]`` start and stop (a slice's
+    ends), one more on each side: a value rounded across a bound is measured, never skipped."""
+    start = np.maximum(np.searchsorted(values, low) - 1, 0)
+    return start, np.minimum(np.searchsorted(values, high, side="right") + 1, len(values))
 
 
 def _windows(
     values: FloatArray, low: FloatArray, high: FloatArray
 ) -> tuple[npt.NDArray[np.intp], BoolArray]:
-    """:func:`_span` for each pair of ``low`` and ``high``, as rows of indices of one width
-    (clipped to ``values``) and which of them are in the span."""
-    start = np.maximum(np.searchsorted(values, low) - 1, 0)
-    stop = np.minimum(np.searchsorted(values, high, side="right") + 1, len(values))
+    """:func:`_spans` as rows of indices of one width (clipped to ``values``), and which of
+    them are in their span."""
+    start, stop = _spans(values, low, high)
     width = max(int((stop - start).max()), 1)
     index = start[:, None] + np.arange(width)
     return np.minimum(index, len(values) - 1), index < stop[:, None]
@@ -271,10 +272,12 @@ class World:
         ascending): each shape measured by its own distance, only at the points of its bounds
         grown by ``radius`` (a forest's whole grid against every tree took 128 ms)."""
         out = np.zeros((len(north), len(east)), dtype=np.bool_)
-        for shape in self.shapes:
-            (ln, le), (hn, he) = shape.bounds()
-            rows = _span(north, ln - radius, hn + radius)
-            cols = _span(east, le - radius, he + radius)
+        bounds = np.array([shape.bounds() for shape in self.shapes]).reshape(-1, 2, 2)
+        n0, n1 = _spans(north, bounds[:, 0, 0] - radius, bounds[:, 1, 0] + radius)
+        e0, e1 = _spans(east, bounds[:, 0, 1] - radius, bounds[:, 1, 1] + radius)
+        for shape, rows, cols in zip(
+            self.shapes, map(slice, n0, n1), map(slice, e0, e1), strict=True
+        ):
             points = np.stack(np.meshgrid(north[rows], east[cols], indexing="ij"), -1)
             out[rows, cols] |= shape.distance(points, 0.0) < radius
         if self.cells is not None:
