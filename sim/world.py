@@ -199,12 +199,7 @@ class CellMap:
         surface cell measured, as :meth:`_edge_distance` measures, only at the points of its
         square grown by ``radius`` (the nearest-cell search from every point of a room map's
         grid took 300 ms)."""
-        h, w = self.blocked.shape
-        y = np.floor(north / self.resolution).astype(np.int64)
-        x = np.floor(east / self.resolution).astype(np.int64)
-        rows, cols = (y >= 0) & (y < h), (x >= 0) & (x < w)
-        out = np.zeros((len(north), len(east)), dtype=np.bool_)
-        out[np.ix_(rows, cols)] = self.blocked[np.ix_(y[rows], x[cols])]
+        out = self.occupied(np.stack(np.meshgrid(north, east, indexing="ij"), -1))
         half = self.resolution / 2
         c = self._centres
         if not len(c):
