@@ -319,9 +319,18 @@ def test_the_ground_station_sees_the_companion_and_tunes_it_in_flight() -> None:
                 gs.mav.param_set_send(1, COMPANION, b"CA_CRUISE_SPD", 1.0, REAL32)
                 await heard(lambda m: value(b"CA_CRUISE_SPD")(m) and m.param_value == 1.0, mark)
                 set_at = f.truth.time
-                await condition(lambda: f.truth.time >= set_at + 1.0, 5.0)  # within a second
+                # the governor slows from the old cruise at its acceleration limit, then the
+                # autopilot's velocity loop (a first-order lag, 1 / K_v) closes its lag of up
+                # to a * 1 / K_v: four time constants leave under 2 % of it (at one second, CI
+                # saw 1.099 still closing)
+                limits = Limits()
+                settled = set_at + (
+                    (cruise - 1.0) / f.daemon.config.governor.max_accel_mps2
+                    + 4.0 / limits.velocity_gain
+                )
+                await condition(lambda: f.truth.time >= settled, 8.0)
                 speeds = []
-                while f.truth.time < set_at + 2.5:
+                while f.truth.time < settled + 1.5:
                     speeds.append(float(np.hypot(*f.truth.state.velocity[:2])))
                     await asyncio.sleep(0.05)
                 mark = gs.mark()
@@ -346,10 +355,10 @@ def test_the_ground_station_sees_the_companion_and_tunes_it_in_flight() -> None:
         assert "companion: state takeoff -> navigating: takeoff al" in texts  # 50 chars
         assert beat.get_srcSystem() == 1
         assert cruise == 2.0  # the scenario's cruise speed
-        # flown at the new cruise speed a second after: the setpoint's position leads the
+        # flown at the new cruise speed once settled: the setpoint's position leads the
         # vehicle by one tick's travel, which the autopilot's position gain turns into up to
         # K_p * 1.0 m/s * 50 ms more (5 %) on fresh telemetry, and steering round the trees
-        lead = Limits().position_gain * 1.0 / f.daemon.config.control.rate_hz
+        lead = limits.position_gain * 1.0 / config.control.rate_hz
         assert max(speeds) <= 1.0 + lead + 0.03, speeds
         assert refused.severity == mavlink.MAV_SEVERITY_WARNING
         assert after == 1.0  # the refused value never took
