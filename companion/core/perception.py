@@ -65,7 +65,7 @@ class Perception:
         for r in newest.values():
             if r.points_m:
                 self.evidence.append(Evidence(r.source, r.stamp_s, r.points_m))
-        self.tracker.step(newest.values(), now)
+        self.tracker.update(newest.values(), now)
         return verdicts
 
     def drain_evidence(self) -> list[Evidence]:

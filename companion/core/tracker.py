@@ -178,13 +178,18 @@ class Tracker:
         return int(self.life["confirmed"].sum())
 
     def step(self, reports: Iterable[ObstacleReport], now: float) -> list[TrackEstimate]:
+        self.update(reports, now)
+        return self.estimates(now)
+
+    def update(self, reports: Iterable[ObstacleReport], now: float) -> None:
+        """``step`` without the estimates: the daemon's tick asks for them once, after the
+        reports (building them here too was 1.3 % of a lockstep forest flight)."""
         for report in sorted(reports, key=lambda r: r.stamp_s):
             # a points-only scan with no track has nothing to fuse and no track to miss; its
             # scan was 0.2 ms of empty arrays, for each report of a sensor that sends points
             if report.objects or len(self.life):
                 self._scan(report)
         self._keep(now - self.life["last_update"] <= self.config.delete_after_s)
-        return self.estimates(now)
 
     def estimates(self, now: float) -> list[TrackEstimate]:
         """Every track predicted to ``now``; the filters themselves are not moved.
