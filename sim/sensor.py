@@ -14,7 +14,7 @@ import asyncio
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import numpy.typing as npt
@@ -49,26 +49,33 @@ class Sensor:
         return np.asarray(np.abs(off) <= math.radians(self.spec.fov_deg) / 2)
 
     def _object(self, shape: Shape, t: float) -> DetectedObject:
+        """One detection of ``shape``: its centre (and a mover's velocity) with the noise. In
+        Python floats, the same numbers numpy's two-element arrays gave, drawn in the same
+        order: the arrays cost more than the arithmetic."""
         sigma = self.spec.noise_m
+        velocity = None
+        kind: Literal["box", "circle"]
         if isinstance(shape, Polygon):
-            lo, hi = shape.vertices.min(axis=0), shape.vertices.max(axis=0)
-            centre, size, kind = (lo + hi) / 2, hi - lo, "box"
-            velocity = None
+            (ln, le), (hn, he) = shape.bounds()
+            (north, east), size, kind = ((ln + hn) / 2, (le + he) / 2), (hn - ln, he - le), "box"
         else:
-            centre = np.array(shape.center_at(t))
+            north, east = shape.center_at(t)
             if isinstance(shape, Cylinder):
-                size, kind = np.array([2 * shape.radius] * 2), "circle"
+                size, kind = (2 * shape.radius, 2 * shape.radius), "circle"
             else:
-                size, kind = np.array(shape.size), "box"
-            moving = shape.velocity != (0.0, 0.0)
-            velocity = np.array(shape.velocity) + self.rng.normal(0, sigma, 2) if moving else None
-        measured = centre + self.rng.normal(0.0, sigma, 2)
+                size, kind = shape.size, "box"
+            if shape.velocity != (0.0, 0.0):
+                dn, de = self.rng.normal(0, sigma, 2).tolist()
+                velocity = (float(shape.velocity[0] + dn), float(shape.velocity[1] + de))
+        dn, de = self.rng.normal(0.0, sigma, 2).tolist()
         variance = max(sigma, 1e-3) ** 2
-        return DetectedObject(
-            position_m=(float(measured[0]), float(measured[1])),
+        # built from finite floats of the right shapes, so not validated here: the companion
+        # validates what arrives (validating each object here too was 1.4 % of lockstep)
+        return DetectedObject.model_construct(
+            position_m=(float(north + dn), float(east + de)),
             size_m=(float(size[0]), float(size[1])),
             shape=kind,
-            velocity_mps=None if velocity is None else (float(velocity[0]), float(velocity[1])),
+            velocity_mps=velocity,
             covariance_m2=((variance, 0.0), (0.0, variance)),
         )
 
