@@ -144,8 +144,8 @@ def ellipse(covariance: npt.NDArray[np.float64]) -> tuple[float, float, float]:
     return major, minor, math.pi / 2 - north_from_north
 
 
-def _track_entities(t: float, tracks: Sequence[TrackEstimate]) -> list[SceneEntity]:
-    """Each track's footprint, and the 2-sigma ellipse of its position (~86 %)."""
+def _track_entities(at: Timestamp, tracks: Sequence[TrackEstimate]) -> list[SceneEntity]:
+    """Each track's footprint, and the 2-sigma ellipse of its position (~86 %), stamped ``at``."""
     entities = []
     for k in tracks:
         n, e = k.position_m
@@ -161,7 +161,7 @@ def _track_entities(t: float, tracks: Sequence[TrackEstimate]) -> list[SceneEnti
         footprint = _disc(n, e, max(k.size_m), 1.0, TRACK if k.confirmed else TENTATIVE)
         entities.append(
             SceneEntity(
-                timestamp=stamp(t),
+                timestamp=at,
                 frame_id=FRAME,
                 id=f"track/{k.id}",
                 lifetime=LIFETIME,
@@ -186,14 +186,13 @@ def runs(cells: npt.NDArray[np.bool_]) -> list[tuple[int, int, int]]:
 
 
 def scene_update(scene: Scene, t: float) -> SceneUpdate:
-    """The scene's entities, stamped ``t`` (UNIX time)."""
-    entities = _track_entities(t, scene.tracks)
+    """The scene's entities, stamped ``t`` (UNIX time): one stamp shared by all of them."""
+    at = stamp(t)
+    entities = _track_entities(at, scene.tracks)
     if scene.position is not None:
         n, e, d = scene.position
         body = _disc(n, e, 2 * scene.radius_m, 0.3, VEHICLE, d, scene.yaw)
-        entities.append(
-            SceneEntity(timestamp=stamp(t), frame_id=FRAME, id="vehicle", cylinders=[body])
-        )
+        entities.append(SceneEntity(timestamp=at, frame_id=FRAME, id="vehicle", cylinders=[body]))
     marks = []
     if scene.goal is not None:
         marks.append(_disc(*scene.goal, 0.8, 0.1, GOAL))
@@ -214,7 +213,7 @@ def scene_update(scene: Scene, t: float) -> SceneUpdate:
             )
         )
     entities.append(
-        SceneEntity(timestamp=stamp(t), frame_id=FRAME, id="plan", cylinders=marks, lines=lines)
+        SceneEntity(timestamp=at, frame_id=FRAME, id="plan", cylinders=marks, lines=lines)
     )
     cubes = []
     if scene.window is not None:
@@ -230,7 +229,7 @@ def scene_update(scene: Scene, t: float) -> SceneUpdate:
                     color=VIRTUAL,
                 )
             )
-    entities.append(SceneEntity(timestamp=stamp(t), frame_id=FRAME, id="virtual", cubes=cubes))
+    entities.append(SceneEntity(timestamp=at, frame_id=FRAME, id="virtual", cubes=cubes))
     return SceneUpdate(entities=entities)
 
 
@@ -259,6 +258,7 @@ class SceneChannels:
     def show(self, scene: Scene) -> None:
         t = scene.t + self.offset_s
         at = int(t * 1e9)
+        when = stamp(t)  # one stamp for the tick's pose, setpoint and log
         w = scene.window
         if w is not None and t - self.last_grid >= self.grid_period_s / 2:
             self.last_grid = t  # the two grids take turns: never both in one tick
@@ -277,19 +277,17 @@ class SceneChannels:
         if scene.position is not None and self.pose.has_sinks():
             n, e, d = scene.position
             pose = Pose(position=enu(n, e, d), orientation=heading(scene.yaw))
-            self.pose.log(PoseInFrame(timestamp=stamp(t), frame_id=FRAME, pose=pose), log_time=at)
+            self.pose.log(PoseInFrame(timestamp=when, frame_id=FRAME, pose=pose), log_time=at)
         if scene.setpoint is not None and self.setpoint.has_sinks():
             s = scene.setpoint
             where = Pose(position=enu(*map(float, s.position)), orientation=heading(s.yaw))
-            self.setpoint.log(
-                PoseInFrame(timestamp=stamp(t), frame_id=FRAME, pose=where), log_time=at
-            )
+            self.setpoint.log(PoseInFrame(timestamp=when, frame_id=FRAME, pose=where), log_time=at)
         said = (scene.state, scene.reasons)
         if said != self.said:
             self.said = said
             text = f"{scene.state}: {', '.join(scene.reasons) or '-'}"
             self.log.log(
-                Log(timestamp=stamp(t), level=LogLevel.Info, message=text, name="companion"),
+                Log(timestamp=when, level=LogLevel.Info, message=text, name="companion"),
                 log_time=at,
             )
 
