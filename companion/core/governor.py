@@ -25,7 +25,7 @@ import numpy.typing as npt
 from pydantic import Field
 
 from companion.core.section import Section
-from companion.core.types import Geofence, Setpoint
+from companion.core.types import Geofence, Setpoint, all_finite
 
 Vector3 = npt.NDArray[np.float64]
 
@@ -69,8 +69,8 @@ def govern(
     (``dt``) ahead; the velocity changes from the last setpoint's by at most the acceleration
     limit over ``since_last_s`` (default ``dt``): a report's early tick comes sooner."""
     fallback_yaw = candidate.yaw if math.isfinite(candidate.yaw) else 0.0
-    if not candidate.finite() or not np.all(np.isfinite(position)):
-        safe_position = position if np.all(np.isfinite(position)) else np.zeros(3)
+    if not candidate.finite() or not all_finite(position):
+        safe_position = position if all_finite(position) else np.zeros(3)
         return Governed(Setpoint.brake(safe_position, fallback_yaw), ("non_finite",))
     reasons: list[str] = []
     target = candidate.position.copy()
@@ -91,8 +91,8 @@ def govern(
         velocity[2] = math.copysign(config.max_vertical_mps, velocity[2])
         reasons.append("speed_limit")
     change = velocity - previous_velocity
-    step = float(np.linalg.norm(change))
-    braking = not np.any(velocity)  # a stop is never rate-limited: stopping is always allowed
+    step = math.sqrt(float(change.dot(change)))  # np.linalg.norm's sum, without its dispatch
+    braking = not velocity.any()  # a stop is never rate-limited: stopping is always allowed
     interval = dt if since_last_s is None else since_last_s
     if step > config.max_accel_mps2 * interval and not braking:
         velocity = previous_velocity + change * (config.max_accel_mps2 * interval / step)

@@ -17,6 +17,12 @@ Vector3 = npt.NDArray[np.float64]
 FloatArray = npt.NDArray[np.float64]
 
 
+def all_finite(values: FloatArray) -> bool:
+    """Whether every value of a short array is finite: in Python floats, where numpy's
+    ``np.all(np.isfinite(...))`` costs 4 us of dispatch for three values (several a tick)."""
+    return all(map(math.isfinite, values.ravel().tolist()))
+
+
 @dataclass(frozen=True)
 class Setpoint:
     """Position + velocity feed-forward in local NED, yaw [rad]."""
@@ -30,11 +36,7 @@ class Setpoint:
         return cls(np.asarray(position, dtype=np.float64).copy(), np.zeros(3), yaw)
 
     def finite(self) -> bool:
-        return bool(
-            np.all(np.isfinite(self.position))
-            and np.all(np.isfinite(self.velocity))
-            and math.isfinite(self.yaw)
-        )
+        return all_finite(self.position) and all_finite(self.velocity) and math.isfinite(self.yaw)
 
 
 @dataclass(frozen=True)
@@ -78,7 +80,7 @@ class Telemetry:
     @functools.cached_property
     def has_position(self) -> bool:
         """Once per sample: a tick asks about ten times (5 % of a tick as a property)."""
-        return bool(np.all(np.isfinite(self.position)))
+        return all_finite(self.position)
 
     @property
     def state(self) -> VehicleState:
