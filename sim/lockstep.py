@@ -392,7 +392,7 @@ def _schedule_tick(
     clock.tick_nominal += period
     if periods > 1:
         clock.tick_nominal = now + periods * period
-    jitter = float(np.clip(rng.normal(0.0, timing.tick_jitter_s), -period / 2, period / 2))
+    jitter = min(max(float(rng.normal(0.0, timing.tick_jitter_s)), -period / 2), period / 2)
     clock.tick = max(
         clock.tick_nominal + jitter if timing.tick_jitter_s else clock.tick_nominal, now + 1e-6
     )
