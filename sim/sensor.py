@@ -69,9 +69,7 @@ class Sensor:
                 velocity = (float(shape.velocity[0] + dn), float(shape.velocity[1] + de))
         dn, de = self.rng.normal(0.0, sigma, 2).tolist()
         variance = max(sigma, 1e-3) ** 2
-        # built from finite floats of the right shapes, so not validated here: the companion
-        # validates what arrives (validating each object here too was 1.4 % of lockstep)
-        return DetectedObject.model_construct(
+        return DetectedObject(  # validated: 2.4 us, where model_construct takes 3.8 in Python
             position_m=(float(north + dn), float(east + de)),
             size_m=(float(size[0]), float(size[1])),
             shape=kind,
