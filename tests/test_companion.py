@@ -125,7 +125,7 @@ def test_a_body_frame_report_is_placed_where_the_vehicle_was_at_its_stamp() -> N
 def test_a_stamp_outside_the_pose_history_is_no_pose() -> None:
     history = PoseHistory()
     assert history.at(1.0) is None
-    history.add(Telemetry(**{**flying().__dict__, "stamp_s": 1.0}))
+    history.add(flying_at(1.0))
     history.add(Telemetry(**{**flying((1.0, 0.0, -5.0)).__dict__, "stamp_s": 2.0}))
     assert history.at(0.5) is None
     assert history.at(1.5) == pytest.approx((0.5, 0.0, 0.0))
