@@ -69,8 +69,9 @@ def govern(
     (``dt``) ahead; the velocity changes from the last setpoint's by at most the acceleration
     limit over ``since_last_s`` (default ``dt``): a report's early tick comes sooner."""
     fallback_yaw = candidate.yaw if math.isfinite(candidate.yaw) else 0.0
-    if not candidate.finite() or not all_finite(position):
-        safe_position = position if all_finite(position) else np.zeros(3)
+    position_finite = all_finite(position)
+    if not candidate.finite() or not position_finite:
+        safe_position = position if position_finite else np.zeros(3)
         return Governed(Setpoint.brake(safe_position, fallback_yaw), ("non_finite",))
     reasons: list[str] = []
     target = candidate.position.copy()
