@@ -64,6 +64,10 @@ FLIGHT_MODES = {
 HOLD_MODE = (4, 3)
 """PX4's main and sub mode for HOLD (AUTO_LOITER), as MAVSDK's ``hold()`` sets it."""
 OFFBOARD_MODE = (6, 0)
+JUDGED_STEPS = 50
+"""Physics steps judged at once: numpy's fixed cost spread over half a simulated second (at
+each tick's four or five steps it was 16-38 us a step, at 50 about 8-11; the truth so far lags
+the ticks by at most this, a progress line's nearest obstacle by 0.5 s)."""
 
 
 class _Discard:
@@ -193,7 +197,7 @@ class Flight:
         self.navigating_since = math.inf
         self.order = itertools.count()
         self.steps: list[tuple[float, VehicleState]] = []
-        """Physics steps whose truth is not logged yet (judged in batches, at each tick)."""
+        """Physics steps whose truth is not logged yet (judged ``JUDGED_STEPS`` at a time)."""
         self.finished = False
         """Reached its goal, or out of time (a fleet's vehicle then goes on holding there)."""
 
@@ -206,6 +210,8 @@ class Flight:
         self.stub.advance(t)
         if self.stub.armed:
             self.steps.append((t, self.stub.state))
+            if len(self.steps) >= JUDGED_STEPS:
+                self.judge()
 
     def judge(self) -> None:
         for record in truth_records(self.steps, self.world):
@@ -278,7 +284,6 @@ class Flight:
         arrived = _due(self.reports, now)
         neighbours = _due(self.fleet, now)
         telemetry = self.seen if self.timing.telemetry_period_s else self.link.telemetry(now)
-        self.judge()
         started = time.perf_counter()
         out = self.core.step(
             TickInputs(telemetry, arrived, results=self.results, fleet=neighbours), now
