@@ -22,7 +22,7 @@ from companion.core.governor import GovernorConfig
 from companion.core.navigator import NavigatorConfig
 from companion.core.pipeline import Pipeline, StalenessConfig
 from companion.core.rolling_grid import GridConfig
-from companion.core.types import Evidence, TrackEstimate, VehicleState
+from companion.core.types import Evidence, TrackEstimate, Tracks, VehicleState
 
 RATE_HZ = 20.0
 TICKS = 400
@@ -59,7 +59,7 @@ def run(seed: int) -> list[float]:
         GridConfig(), NavigatorConfig(), GovernorConfig(), StalenessConfig(), 0.4, 5.0, RATE_HZ
     )
     position = np.array([0.0, 0.0, -5.0])
-    tracks = tracks_around(rng, position, 0.0)
+    tracks = Tracks.of(tracks_around(rng, position, 0.0), 0.0)
     times = []
     walls = np.vstack(
         [  # two walls along the way, re-observed as a range sensor would

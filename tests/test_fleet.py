@@ -24,7 +24,7 @@ from companion.core.fleet import (
     state_key,
 )
 from companion.core.rolling_grid import GridConfig, RollingGrid
-from companion.core.types import Telemetry
+from companion.core.types import Telemetry, Tracks
 from sim import fleet, fleet_realtime
 from sim.fleet_scenarios import over_forest
 from sim.scenario import FLEETS, FleetScenario, ScenarioError, load, load_any
@@ -131,7 +131,7 @@ def painted(vehicle: str, now: float = 1.0) -> np.ndarray:
     assert heard.take(key_for(), message(), 1.0) is None
     grid = RollingGrid(GridConfig(size_m=20.0), 0.4)
     grid.recentre(0.0, 0.0)
-    return grid.occupancy(grid.footprints(heard.tracks(now, (0.0, 0.0), 30.0)), now)
+    return grid.occupancy(grid.footprints(Tracks.of(heard.tracks(now, (0.0, 0.0), 30.0), now)), now)
 
 
 def test_a_vehicle_gives_way_to_the_ids_before_it_and_stands_on_against_the_rest() -> None:

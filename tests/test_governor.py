@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from companion.core.governor import GovernorConfig, govern
 from companion.core.pipeline import free_distance_of
 from companion.core.rolling_grid import GridConfig, RollingGrid
-from companion.core.types import Evidence, Geofence, Setpoint, TrackEstimate
+from companion.core.types import Evidence, Geofence, Setpoint, TrackEstimate, Tracks
 from tests.test_rolling_grid import track
 
 pytestmark = pytest.mark.own_clock
@@ -79,10 +79,10 @@ def test_from_inside_two_merged_margins_a_step_towards_either_obstacle_is_refuse
     grid = RollingGrid(GridConfig(size_m=20.0), 0.4)
     grid.recentre(0.0, 0.0)
     tracks = [track(0.0, 0.8, size=0.4), track(0.0, -0.8, size=0.4)]
-    occupancy = grid.occupancy(grid.footprints(tracks), 0.0)
+    occupancy = grid.occupancy(grid.footprints(Tracks.of(tracks, 0.0)), 0.0)
     x, y = grid.to_cell(0.1, 0.1)
     assert occupancy[y, x], "inside both margins"
-    free = free_distance_of(grid, occupancy, 5.0, grid.footprints(tracks), 0.0)
+    free = free_distance_of(grid, occupancy, 5.0, grid.footprints(Tracks.of(tracks, 0.0)), 0.0)
     assert free(0.1, 0.1, 0.0, 1.0) == 0.0  # towards the eastern one
     assert free(0.1, 0.1, 0.0, -1.0) == 0.0  # towards the western one
     assert free(0.1, 0.1, 1.0, 0.0) > 0.0  # away from both
@@ -94,10 +94,10 @@ def test_from_inside_a_movers_swept_margin_a_step_towards_its_path_is_refused() 
     grid = RollingGrid(GridConfig(size_m=20.0, prediction_horizon_s=2.0), 0.4)
     grid.recentre(0.0, 0.0)
     mover = [track(0.0, 4.0, (0.0, -2.0), size=0.4)]  # westward, swept to east = 0
-    occupancy = grid.occupancy(grid.footprints(mover), 0.0)
+    occupancy = grid.occupancy(grid.footprints(Tracks.of(mover, 0.0)), 0.0)
     x, y = grid.to_cell(0.5, 0.1)
     assert occupancy[y, x], "inside the sweep's margin"
-    free = free_distance_of(grid, occupancy, 5.0, grid.footprints(mover), 0.0)
+    free = free_distance_of(grid, occupancy, 5.0, grid.footprints(Tracks.of(mover, 0.0)), 0.0)
     assert free(0.5, 0.1, -1.0, 0.0) == 0.0  # towards its path
     assert free(0.5, 0.1, 1.0, 0.0) > 0.0  # away from it
 
@@ -120,10 +120,10 @@ def test_from_inside_a_walls_margin_a_step_along_it_is_allowed_and_into_it_refus
         ("lidar",),
         0.0,
     )
-    occupancy = grid.occupancy(grid.footprints([wall]), 0.0)
+    occupancy = grid.occupancy(grid.footprints(Tracks.of([wall], 0.0)), 0.0)
     x, y = grid.to_cell(0.1, 0.1)
     assert occupancy[y, x], "inside the wall's margin"
-    free = free_distance_of(grid, occupancy, 5.0, grid.footprints([wall]), 0.0)
+    free = free_distance_of(grid, occupancy, 5.0, grid.footprints(Tracks.of([wall], 0.0)), 0.0)
     assert free(0.1, 0.1, 1.0, 0.0) > 0.0  # along it
     assert free(0.1, 0.1, 0.0, 1.0) == 0.0  # into it
     assert free(0.1, 0.1, 0.0, -1.0) > 0.0  # away from it
@@ -139,10 +139,10 @@ def test_inside_remembered_points_margin_a_step_along_them_is_allowed_and_into_t
     grid.recentre(0.0, 0.0)
     wall = tuple((n / 10, 0.6) for n in range(-80, 81))
     grid.remember_points([Evidence("lidar", 0.0, wall)])
-    occupancy = grid.occupancy(grid.footprints([]), 0.0)
+    occupancy = grid.occupancy(grid.footprints(Tracks.of([], 0.0)), 0.0)
     x, y = grid.to_cell(0.1, 0.2)
     assert occupancy[y, x], "inside the points' margin"
-    free = free_distance_of(grid, occupancy, 5.0, grid.footprints([]), 0.0)
+    free = free_distance_of(grid, occupancy, 5.0, grid.footprints(Tracks.of([], 0.0)), 0.0)
     assert free(0.1, 0.2, 1.0, 0.0) > 0.0  # along it
     assert free(0.1, 0.2, 0.0, 1.0) == 0.0  # into it
     assert free(0.1, 0.2, math.sqrt(0.5), math.sqrt(0.5)) == 0.0  # into it, on the diagonal
@@ -156,8 +156,8 @@ def test_inside_a_trees_margin_the_speed_stops_within_the_clearance_left() -> No
     grid = RollingGrid(GridConfig(size_m=20.0), 0.4)
     grid.recentre(0.0, 0.0)
     tree = [track(0.0, 0.9, size=0.4)]  # its edge at east 0.7: 0.2 m beyond the radius
-    occupancy = grid.occupancy(grid.footprints(tree), 0.0)
-    free = free_distance_of(grid, occupancy, 5.0, grid.footprints(tree), 0.0)
+    occupancy = grid.occupancy(grid.footprints(Tracks.of(tree, 0.0)), 0.0)
+    free = free_distance_of(grid, occupancy, 5.0, grid.footprints(Tracks.of(tree, 0.0)), 0.0)
     along = free(0.0, 0.1, 1.0, 0.0)
     assert 0.0 < along <= 0.6 - 0.4 + 1e-9
     governed = govern(
@@ -182,10 +182,10 @@ def test_inside_a_neighbours_margin_the_way_ahead_stops_before_a_trees_margin() 
     neighbour = track(0.0, -0.85, size=0.8)._replace(sweep_m=(0.0, 0.0))
     tree = track(1.4, 0.0, size=0.4)  # painted to 0.7 beyond its edge at 1.2: from 0.5 ahead
     tracks = [neighbour, tree]
-    occupancy = grid.occupancy(grid.footprints(tracks), 0.0)
+    occupancy = grid.occupancy(grid.footprints(Tracks.of(tracks, 0.0)), 0.0)
     x, y = grid.to_cell(0.0, 0.0)
     assert occupancy[y, x], "inside the neighbour's margin"
-    free = free_distance_of(grid, occupancy, 5.0, grid.footprints(tracks), 0.0)
+    free = free_distance_of(grid, occupancy, 5.0, grid.footprints(Tracks.of(tracks, 0.0)), 0.0)
     assert 0.0 < free(0.0, 0.0, 1.0, 0.0) < 0.5  # north: away from it, towards the tree
     assert free(0.0, 0.0, 0.0, -1.0) == 0.0  # towards the neighbour
 
@@ -232,5 +232,5 @@ def test_the_free_distance_ahead_is_the_first_occupied_sample_of_the_ray(
     hit[inside] = occupancy[cy[inside], cx[inside]]
     first = int(np.argmax(hit)) if hit.any() else len(distances)
     expected = float(distances[first - 1]) if first > 0 else 0.0
-    free = free_distance_of(grid, occupancy, reach, grid.footprints([]), 0.0)
+    free = free_distance_of(grid, occupancy, reach, grid.footprints(Tracks.of([], 0.0)), 0.0)
     assert free(north, east, dn, de) == expected

@@ -23,7 +23,7 @@ halves = st.builds(
 
 @given(st.lists(st.tuples(finite | halves, finite | halves, finite | halves), max_size=30))
 def test_millimetre_rows_round_every_value_as_python_does(rows: list[tuple[float, ...]]) -> None:
-    got = millimetre_rows(rows)
+    got = millimetre_rows(np.array(rows, dtype=np.float64).reshape(-1, 3))
     want = [tuple(round(v, 3) for v in row) for row in rows]
     assert got == want
     assert [tuple(math.copysign(1, v) for v in r) for r in got] == [
@@ -33,4 +33,4 @@ def test_millimetre_rows_round_every_value_as_python_does(rows: list[tuple[float
 
 def test_a_row_past_numpys_reach_is_rounded_by_python() -> None:
     rows = [(0.0625, 1.0, -2.5)] * 20 + [(2.0**60 + 2.0**8, math.inf, -math.inf)]
-    assert millimetre_rows(rows) == [tuple(round(v, 3) for v in row) for row in rows]
+    assert millimetre_rows(np.array(rows)) == [tuple(round(v, 3) for v in row) for row in rows]

@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 from scipy import ndimage
 
 from companion.core.rolling_grid import GridConfig, RollingGrid
-from companion.core.types import Evidence, Geofence, TrackEstimate
+from companion.core.types import Evidence, Geofence, TrackEstimate, Tracks
 
 pytestmark = pytest.mark.own_clock
 
@@ -63,17 +63,21 @@ def test_world_memory_survives_a_shift() -> None:
 def test_points_are_inflated_by_the_radius_and_margin_and_decay() -> None:
     g = grid_at(0.0, 0.0, point_decay_s=2.0)
     g.remember_points([Evidence("s", 10.0, ((0.25, 0.25),))])
-    occupied = g.occupancy(g.footprints([]), now=11.0)
+    occupied = g.occupancy(g.footprints(Tracks.of([], 0.0)), now=11.0)
     n, e = g.centres()
     reach = np.hypot(n[:, None] - 0.25, e[None, :] - 0.25)
     assert occupied[reach <= 0.5].all()  # the cell itself and its neighbours
     assert not occupied[reach > 0.4 + 0.3 + g.resolution].any()
-    assert not g.occupancy(g.footprints([]), now=12.5).any()  # forgotten after point_decay_s
+    assert not g.occupancy(
+        g.footprints(Tracks.of([], 0.0)), now=12.5
+    ).any()  # forgotten after point_decay_s
 
 
 def test_a_track_is_inflated_by_radius_margin_and_uncertainty() -> None:
     g = grid_at(0.0, 0.0)
-    occupied = g.occupancy(g.footprints([track(2.0, 0.0, size=1.0, sigma=0.25)]), 0.0)
+    occupied = g.occupancy(
+        g.footprints(Tracks.of([track(2.0, 0.0, size=1.0, sigma=0.25)], 0.0)), 0.0
+    )
     n, e = g.centres()
     reach = np.hypot(n[:, None] - 2.0, e[None, :] - 0.0)
     grow = 0.5 + 0.4 + 0.3 + 2 * 0.25
@@ -82,7 +86,9 @@ def test_a_track_is_inflated_by_radius_margin_and_uncertainty() -> None:
 
 def test_a_moving_track_is_painted_along_its_predicted_positions() -> None:
     g = grid_at(0.0, 0.0, prediction_horizon_s=1.0)
-    occupied = g.occupancy(g.footprints([track(-3.0, 0.0, v=(2.0, 0.0), size=0.2)]), 0.0)
+    occupied = g.occupancy(
+        g.footprints(Tracks.of([track(-3.0, 0.0, v=(2.0, 0.0), size=0.2)], 0.0)), 0.0
+    )
     x, y = g.to_cell(-1.0, 0.0)  # where it will be in 1 s
     assert occupied[y, x]
     x, y = g.to_cell(2.5, 0.0)
@@ -92,7 +98,7 @@ def test_a_moving_track_is_painted_along_its_predicted_positions() -> None:
 def test_the_geofence_blocks_what_lies_outside_it() -> None:
     g = RollingGrid(CONFIG, 0.4, Geofence(-100.0, 2.0, -100.0, 100.0))
     g.recentre(0.0, 0.0)
-    occupied = g.occupancy(g.footprints([]), 0.0)
+    occupied = g.occupancy(g.footprints(Tracks.of([], 0.0)), 0.0)
     n, _ = g.centres()
     assert occupied[n > 2.0 - 0.7].all()
     assert not occupied[n < 2.0 - 0.7 - g.resolution].any()
@@ -167,7 +173,7 @@ def test_tracks_painted_together_are_each_tracks_footprint_by_definition(
     expected = np.zeros((g.cells, g.cells), dtype=np.bool_)
     for t in tracks:
         expected |= _one_track_by_definition(g, t)
-    disagree = g.occupancy(g.footprints(tracks), 0.0) != expected
+    disagree = g.occupancy(g.footprints(Tracks.of(tracks, 0.0)), 0.0) != expected
     assert disagree.sum() <= len(tracks)  # a cell centre exactly on a boundary may round apart
 
 
@@ -184,5 +190,6 @@ def test_points_are_inflated_as_a_dilation_by_the_disc(
     yy, xx = np.mgrid[-r : r + 1, -r : r + 1]
     disc = xx**2 + yy**2 <= inflate**2
     np.testing.assert_array_equal(
-        g.occupancy(g.footprints([]), 0.0), ndimage.binary_dilation(fresh, structure=disc)
+        g.occupancy(g.footprints(Tracks.of([], 0.0)), 0.0),
+        ndimage.binary_dilation(fresh, structure=disc),
     )

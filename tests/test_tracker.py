@@ -8,6 +8,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from companion.core.tracker import Tracker, TrackerConfig
+from companion.core.types import TrackEstimate, Tracks
 from companion.core.wire import DetectedObject, ObstacleReport
 
 pytestmark = pytest.mark.own_clock
@@ -27,6 +28,57 @@ def confirmed_tracker(n: float = 0.0, e: float = 0.0) -> Tracker:
     for k in range(3):
         tracker.step([report(k, 0.1 * k, detection(n, e))], 0.1 * k)
     return tracker
+
+
+coordinate = st.floats(-50.0, 50.0)
+
+
+@given(
+    st.lists(
+        st.tuples(
+            coordinate, coordinate, st.booleans(), st.none() | st.tuples(coordinate, coordinate)
+        ),
+        max_size=6,
+    ),
+    st.integers(0, 6),
+)
+def test_a_table_of_tracks_gives_back_its_rows_and_joins_in_order(
+    rows: list[tuple[float, float, bool, tuple[float, float] | None]], cut: int
+) -> None:
+    estimates = [
+        TrackEstimate(
+            i,
+            (n, e),
+            (0.5, -0.5),
+            np.eye(4) * (i + 1),
+            (1.0, 2.0),
+            "circle" if round_ else "box",
+            round_,
+            2.0,
+            3,
+            ("s", f"n{i}"),
+            7.0,
+            sweep,
+        )
+        for i, (n, e, round_, sweep) in enumerate(rows)
+    ]
+    table = Tracks.of(estimates[:cut], 7.0).joined(Tracks.of(estimates[cut:], 7.0))
+    back = table.estimates()
+    assert len(table) == len(back) == len(estimates)
+    for got, want in zip(back, estimates, strict=True):
+        assert got._replace(covariance=None) == want._replace(covariance=None)
+        assert np.array_equal(got.covariance, want.covariance)
+
+
+def test_a_table_of_tracks_stays_as_it_was_while_the_tracker_goes_on() -> None:
+    tracker = Tracker()
+    tracker.step([report(0, 0.0, detection(1, 2))], 0.0)
+    before = tracker.predicted(0.0)
+    for k in range(1, 4):
+        tracker.step([report(k, 0.1 * k, detection(1.5, 2))], 0.1 * k)
+    assert tracker.estimates(0.3)[0].confirmed
+    (kept,) = before.estimates()
+    assert (kept.hits, kept.confirmed, kept.position_m) == (1, False, (1.0, 2.0))
 
 
 def test_three_hits_confirm_a_track() -> None:

@@ -35,7 +35,7 @@ from companion.core.record import TickRecord, millimetre_rows, millimetres, tick
 from companion.core.scene import Scene, Window
 from companion.core.tracker import Tracker
 from companion.core.tunables import tuned, values
-from companion.core.types import Setpoint, Telemetry, TrackEstimate, Vector3
+from companion.core.types import Setpoint, Telemetry, Tracks, Vector3
 from companion.core.wire import ObstacleReport
 from companion.errors import ConfigError
 
@@ -133,11 +133,10 @@ class Publication:
         return output_schema(self.topic)
 
 
-def tracks_message(now: float, tracks: Sequence[TrackEstimate]) -> dict[str, Any]:
+def tracks_message(now: float, tracks: Tracks) -> dict[str, Any]:
     """The fused tracks predicted to ``now``, with their position covariance (local NED)."""
-    rows = millimetre_rows(
-        [(*t.position_m, *t.velocity_mps, *t.covariance[:2, :2].flat) for t in tracks]
-    )
+    spread = tracks.covariance[:, :2, :2].reshape(-1, 4)
+    rows = millimetre_rows(np.column_stack((tracks.position, tracks.velocity, spread)))
     return {
         "schema": output_schema("tracks"),
         "stamp_s": round(now, 3),
@@ -153,7 +152,7 @@ def tracks_message(now: float, tracks: Sequence[TrackEstimate]) -> dict[str, Any
                 "confirmed": t.confirmed,
                 "sources": list(t.sources),
             }
-            for t, row in zip(tracks, rows, strict=True)
+            for t, row in zip(tracks.estimates(), rows, strict=True)
         ],
     }
 
@@ -254,7 +253,7 @@ class Companion:
         self.last_step = math.inf
         self.stalled_at = -math.inf
         """When the last gap between two steps longer than ``control.stall_s`` ended."""
-        self.tick_tracks: list[TrackEstimate] = []
+        self.tick_tracks = Tracks.of((), 0.0)
         """The tracks this tick's plan saw (for its record)."""
         self.scenes = False
         """Whether each tick's outputs carry its :class:`Scene` (a view or a log is open)."""
@@ -357,7 +356,7 @@ class Companion:
         grid = self.pipeline.grid
         cell = grid.to_cell(north, east)
         if grid.inside(cell):
-            occupied = grid.occupancy(grid.footprints(self.perception.tracker.estimates(now)), now)
+            occupied = grid.occupancy(grid.footprints(self.perception.tracker.predicted(now)), now)
             if occupied[cell[1], cell[0]]:
                 return f"goal {[north, east]} is inside an obstacle (with the vehicle's margin)"
         return None
@@ -470,10 +469,11 @@ class Companion:
         goal = self.goal if self.mission.mode == Mode.NAVIGATING else None
         if self.fleet is not None and self.fleet.holding:
             goal = None  # until a router is back: flying on among stale discs is the option
-        self.tick_tracks = self.perception.tracker.estimates(now)
+        self.tick_tracks = self.perception.tracker.predicted(now)
         if self.fleet is not None:
             reach = self.config.grid.size_m / math.sqrt(2)  # the window's corners
-            self.tick_tracks += self.fleet.tracks(now, _horizontal(self.telemetry), reach)
+            neighbours = self.fleet.tracks(now, _horizontal(self.telemetry), reach)
+            self.tick_tracks = self.tick_tracks.joined(Tracks.of(neighbours, now))
         result = self.pipeline.tick(
             self.telemetry.state,
             self.tick_tracks,
@@ -526,9 +526,9 @@ class Companion:
             window,
         )
 
-    def tracks(self, now: float, tick: Tick | None = None) -> list[TrackEstimate]:
+    def tracks(self, now: float, tick: Tick | None = None) -> Tracks:
         """The tracks predicted to ``now``: those this tick's plan saw, if it made one."""
-        return self.tick_tracks if tick is not None else self.perception.tracker.estimates(now)
+        return self.tick_tracks if tick is not None else self.perception.tracker.predicted(now)
 
     def status(self, now: float) -> dict[str, Any]:
         """The companion's state for a person or a ground station (JSON-ready)."""
@@ -619,7 +619,7 @@ class Companion:
         if self.record_epoch_s is None:
             return None
         tel = self.telemetry
-        tracks = self.tick_tracks if tick is not None else []
+        tracks = self.tick_tracks if tick is not None else Tracks.of((), now)
         return tick_record(
             now - self.record_epoch_s,
             self.mission.mode.value,

@@ -24,7 +24,7 @@ from companion.core.governor import FreeDistance, GovernorConfig, govern
 from companion.core.navigator import Decision, Navigator, NavigatorConfig
 from companion.core.rolling_grid import Footprints, GridConfig, RollingGrid
 from companion.core.section import Section
-from companion.core.types import Evidence, Geofence, Setpoint, TrackEstimate, VehicleState
+from companion.core.types import Evidence, Geofence, Setpoint, Tracks, VehicleState
 
 Vector3 = npt.NDArray[np.float64]
 
@@ -88,7 +88,7 @@ class Pipeline:
     def tick(
         self,
         state: VehicleState,
-        tracks: Sequence[TrackEstimate],
+        tracks: Tracks,
         evidence: Sequence[Evidence],
         goal: tuple[float, float] | None,
         data_age_s: float,

@@ -10,15 +10,16 @@ since the world's clock started. ``docs/flight-log.md`` is the contract; the fil
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable
 from typing import Annotated, Any, Literal
 
 import numpy as np
+import numpy.typing as npt
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter
 
 from companion.core.pipeline import Tick
 from companion.core.rolling_grid import RollingGrid
-from companion.core.types import Setpoint, TrackEstimate
+from companion.core.types import Setpoint, Tracks
 
 FORMAT: Literal["companion.flightlog/1"] = "companion.flightlog/1"
 Vector2 = tuple[float, float]
@@ -91,16 +92,13 @@ NUMPY_ROUNDING_FROM = 40
 """Values in a batch from which numpy's dozen calls cost less than ``round``'s 1 us each."""
 
 
-def millimetre_rows(rows: Sequence[Sequence[float]]) -> Any:
-    """Rows rounded to the millimetre, every value as :func:`millimetres` rounds it, and in
-    numpy for a large batch (a tick's tracks: fifty were 4 % of lockstep): ``rint(v * 1000) /
-    1000`` is the float nearest the decimal ``round(v, 3)`` makes, unless ``v * 1000`` lay
-    within its own rounding error of a half, where ``round`` decides."""
-    v = None
-    if rows and len(rows) * len(rows[0]) >= NUMPY_ROUNDING_FROM:
-        v = np.asarray(rows, dtype=np.float64)
-    if v is None or not np.abs(v).max() < 1e9:  # or not finite, or past rint's reach
-        return [tuple([round(float(x), 3) for x in row]) for row in rows]
+def millimetre_rows(v: npt.NDArray[np.float64]) -> Any:
+    """The rows of ``v`` rounded to the millimetre, every value as :func:`millimetres` rounds
+    it, and in numpy for a large batch (a tick's tracks: fifty were 4 % of lockstep): ``rint(v *
+    1000) / 1000`` is the float nearest the decimal ``round(v, 3)`` makes, unless ``v * 1000``
+    lay within its own rounding error of a half, where ``round`` decides."""
+    if v.size < NUMPY_ROUNDING_FROM or not np.abs(v).max() < 1e9:  # or not finite, or too big
+        return [tuple([round(x, 3) for x in row]) for row in v.tolist()]
     scaled = v * 1000.0
     rounded = np.rint(scaled)
     out: list[list[float]] = (rounded / 1000.0).tolist()
@@ -119,7 +117,7 @@ def tick_record(
     sent: Setpoint | None,
     tick: Tick | None,
     grid: RollingGrid,
-    tracks: Sequence[TrackEstimate],
+    tracks: Tracks,
     tick_ms: float,
 ) -> TickRecord:
     """The record of one control tick (positions to the millimetre). Built from the core's own
@@ -142,7 +140,9 @@ def tick_record(
         reasons=tick.reasons if tick is not None else (),
         virtual=tuple(millimetres(grid.to_world(c)) for c in decision.virtual) if decision else (),
         tracks=tuple(
-            millimetre_rows([(*k.position_m, max(k.size_m)) for k in tracks if k.confirmed])
+            millimetre_rows(
+                np.column_stack((tracks.position, tracks.size.max(axis=1)))[tracks.confirmed]
+            )
         ),
         tick_ms=round(tick_ms, 3),
         reached=bool(decision and decision.reached),

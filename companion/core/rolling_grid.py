@@ -17,7 +17,7 @@ route and the governor's braking never see them.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable
 from typing import Literal, NamedTuple
 
 import numpy as np
@@ -26,7 +26,7 @@ from pydantic import Field, model_validator
 
 from companion.core.compiled import compiled
 from companion.core.section import Section
-from companion.core.types import Evidence, Geofence, TrackEstimate
+from companion.core.types import Evidence, Geofence, Tracks
 
 Layer = Literal["tracks", "points", "geofence"]
 ALL_LAYERS: tuple[Layer, ...] = ("tracks", "points", "geofence")
@@ -224,37 +224,23 @@ class RollingGrid:
                 grid |= outside_n[:, None] | outside_e[None, :]
         return grid
 
-    def footprints(self, tracks: Sequence[TrackEstimate]) -> Footprints:
+    def footprints(self, tracks: Tracks) -> Footprints:
         """Each track's footprint, its sweep (a neighbour's own, its intent; else a mover's
         velocity over the prediction horizon; else none) and its growth: the radius, the
-        margin and ``k`` sigma (its position covariance's largest eigenvalue). One pass over
-        the tracks' fields: a numpy array per field cost more than the painting."""
-        count = len(tracks)
-        columns = np.fromiter(
-            (
-                x
-                for t in tracks
-                for x in (*t.position_m, *t.size_m, *t.velocity_mps, t.shape == "circle")
-            ),
-            dtype=np.float64,
-            count=7 * count,
-        ).reshape(count, 7)
-        cov = np.array([t.covariance for t in tracks], dtype=np.float64).reshape(count, 4, 4)
+        margin and ``k`` sigma (its position covariance's largest eigenvalue)."""
+        cov = tracks.covariance
         a, b, d = cov[:, 0, 0], cov[:, 0, 1], cov[:, 1, 1]
         sigma = np.sqrt(np.maximum((a + d) / 2 + np.hypot((a - d) / 2, b), 0.0))
         c = self.config
-        v = columns[:, 4:6]
+        v = tracks.velocity
         moving = np.hypot(v[:, 0], v[:, 1]) > 0.1
-        sweep = v * np.where(moving, c.prediction_horizon_s, 0.0)[:, None]
-        intent = np.array([t.sweep_m is not None for t in tracks], dtype=np.bool_)
-        for k in np.flatnonzero(intent).tolist():
-            sweep[k] = tracks[k].sweep_m
+        along = v * np.where(moving, c.prediction_horizon_s, 0.0)[:, None]
         return Footprints(
-            columns[:, 0:2],
-            columns[:, 2:4] / 2,
-            columns[:, 6] > 0,
-            sweep,
-            intent,
+            tracks.position,
+            tracks.size / 2,
+            tracks.circle,
+            np.where(tracks.intent[:, None], tracks.sweep, along),
+            tracks.intent,
             self.radius + c.safety_margin_m + c.uncertainty_sigmas * sigma,
         )
 

@@ -6,14 +6,13 @@ tick, so a scene stays true after the window rolls on.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
 
 from companion.core.planning import ScalarField
-from companion.core.types import Setpoint, TrackEstimate
+from companion.core.types import Setpoint, Tracks
 
 
 @dataclass(frozen=True)
@@ -49,7 +48,7 @@ class Scene:
     """The planned cells' centres, [north, east]."""
     carrot: tuple[float, float] | None
     """The point on the path the vehicle heads for."""
-    tracks: Sequence[TrackEstimate]
+    tracks: Tracks
     reasons: tuple[str, ...]
     window: Window | None
     """None when the companion is not planning (before take-off, holding)."""

@@ -35,7 +35,7 @@ from scipy.optimize import linear_sum_assignment
 
 from companion.core.filter_bank import H_POSITION, H_VELOCITY, POSITION, VELOCITY, FilterBank
 from companion.core.section import Section
-from companion.core.types import TrackEstimate
+from companion.core.types import TrackEstimate, Tracks
 from companion.core.wire import DetectedObject, ObstacleReport
 
 FloatArray = npt.NDArray[np.float64]
@@ -191,32 +191,31 @@ class Tracker:
                 self._scan(report)
         self._keep(now - self.life["last_update"] <= self.config.delete_after_s)
 
-    def estimates(self, now: float) -> list[TrackEstimate]:
-        """Every track predicted to ``now``; the filters themselves are not moved.
-
-        The bank's prediction, for every track at once (the planner asks for this every tick).
-        """
-        if not len(self.life):
-            return []
+    def predicted(self, now: float) -> Tracks:
+        """Every track predicted to ``now``, as the table the planner paints; the filters
+        themselves are not moved. The bank's prediction, for every track at once (the planner
+        asks for this every tick); the lives copied, for the tracker goes on changing its own."""
+        n, life = len(self.life), self.life
         x, p = self.bank.predicted(now)
-        life = self.life
-        return [
-            TrackEstimate(
-                i, (n, e), (vn, ve), cov, (s[0], s[1]), shape, ok, age, hits, sources, now
-            )
-            for i, (n, e, vn, ve), cov, s, shape, ok, age, hits, sources in zip(
-                life["id"].tolist(),
-                x.tolist(),
-                p,
-                life["size"].tolist(),
-                self.shapes,
-                life["confirmed"].tolist(),
-                (now - life["born"]).tolist(),
-                life["hits"].tolist(),
-                self.sources,
-                strict=True,
-            )
-        ]
+        return Tracks(
+            now,
+            life["id"].copy(),
+            x[:, :2],
+            x[:, 2:],
+            p,
+            life["size"].copy(),
+            np.array([s == "circle" for s in self.shapes], dtype=np.bool_).reshape(n),
+            life["confirmed"].copy(),
+            now - life["born"],
+            life["hits"].copy(),
+            tuple(self.sources),
+            np.zeros((n, 2)),
+            np.zeros(n, dtype=np.bool_),
+        )
+
+    def estimates(self, now: float) -> list[TrackEstimate]:
+        """:meth:`predicted`, a named tuple a track."""
+        return self.predicted(now).estimates()
 
     def drop_source(self, source: str) -> None:
         """Forget ``source``: tracks only it saw are deleted at once."""

@@ -7,8 +7,9 @@ from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass
-from typing import NamedTuple
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, fields, replace
+from typing import Any, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -119,9 +120,8 @@ class Evidence:
 
 
 class TrackEstimate(NamedTuple):
-    """A track predicted to a moment: what the planner paints. Immutable like the other values
-    here, a named tuple because the tracker makes a hundred every tick (a frozen dataclass
-    costs ten times as much to build)."""
+    """One track predicted to a moment: a row of :class:`Tracks`, for what reads one track at a
+    time (a view, a test, a neighbour's disc before it joins the table)."""
 
     id: int
     position_m: tuple[float, float]
@@ -138,3 +138,106 @@ class TrackEstimate(NamedTuple):
     sweep_m: tuple[float, float] | None = None
     """Painted along this displacement from its position (a neighbour's intent, or (0, 0): its
     disc alone); None: along its velocity to the prediction horizon, if it moves."""
+
+
+BoolArray = npt.NDArray[np.bool_]
+IntArray = npt.NDArray[np.int64]
+
+
+@dataclass(frozen=True)
+class Tracks:
+    """Tracks predicted to one moment as columns, row ``k`` for track ``k``: what the planner
+    paints, the record keeps and a view draws. The tracker's filters and lives are columns
+    already, so these are its arrays, not a named tuple a track taken apart again for every
+    use (building 26 and reading them back was 6 % of a lockstep forest flight)."""
+
+    stamp_s: float
+    id: IntArray
+    position: FloatArray
+    """(T, 2) north, east [m]"""
+    velocity: FloatArray
+    """(T, 2) [m/s]"""
+    covariance: FloatArray
+    """(T, 4, 4), state ``[n, e, vn, ve]``"""
+    size: FloatArray
+    """(T, 2) [m]"""
+    circle: BoolArray
+    """a ``circle`` footprint (of diameter its first size), else a ``box``"""
+    confirmed: BoolArray
+    age_s: FloatArray
+    hits: IntArray
+    sources: tuple[tuple[str, ...], ...]
+    sweep: FloatArray
+    """(T, 2): painted along this displacement where ``intent`` (a neighbour's, or (0, 0): its
+    disc alone); elsewhere along its velocity to the prediction horizon, if it moves"""
+    intent: BoolArray
+
+    def __len__(self) -> int:
+        return len(self.id)
+
+    @classmethod
+    def of(cls, estimates: Sequence[TrackEstimate], stamp_s: float) -> Tracks:
+        """The table of ``estimates``, predicted to ``stamp_s``."""
+        n = len(estimates)
+
+        def column(values: Iterable[object], dtype: type, *shape: int) -> npt.NDArray[Any]:
+            return np.array(list(values), dtype=dtype).reshape(n, *shape)
+
+        return cls(
+            stamp_s,
+            column((t.id for t in estimates), np.int64),
+            column((t.position_m for t in estimates), np.float64, 2),
+            column((t.velocity_mps for t in estimates), np.float64, 2),
+            column((t.covariance for t in estimates), np.float64, 4, 4),
+            column((t.size_m for t in estimates), np.float64, 2),
+            column((t.shape == "circle" for t in estimates), np.bool_),
+            column((t.confirmed for t in estimates), np.bool_),
+            column((t.age_s for t in estimates), np.float64),
+            column((t.hits for t in estimates), np.int64),
+            tuple(t.sources for t in estimates),
+            column((t.sweep_m or (0.0, 0.0) for t in estimates), np.float64, 2),
+            column((t.sweep_m is not None for t in estimates), np.bool_),
+        )
+
+    def estimates(self) -> list[TrackEstimate]:
+        """The rows, one named tuple each, in Python's numbers."""
+        return [
+            TrackEstimate(
+                i,
+                (n, e),
+                (vn, ve),
+                cov,
+                (a, b),
+                "circle" if c else "box",
+                ok,
+                age,
+                hits,
+                seen,
+                self.stamp_s,
+                sweep if intent else None,
+            )
+            for i, (n, e), (vn, ve), cov, (a, b), c, ok, age, hits, seen, sweep, intent in zip(
+                self.id.tolist(),
+                self.position.tolist(),
+                self.velocity.tolist(),
+                self.covariance,
+                self.size.tolist(),
+                self.circle.tolist(),
+                self.confirmed.tolist(),
+                self.age_s.tolist(),
+                self.hits.tolist(),
+                self.sources,
+                map(tuple, self.sweep.tolist()),
+                self.intent.tolist(),
+                strict=True,
+            )
+        ]
+
+    def joined(self, other: Tracks) -> Tracks:
+        """These rows, then ``other``'s (predicted to the same moment)."""
+
+        def both(name: str) -> Any:
+            mine, theirs = getattr(self, name), getattr(other, name)
+            return np.concatenate((mine, theirs)) if isinstance(mine, np.ndarray) else mine + theirs
+
+        return replace(self, **{f.name: both(f.name) for f in fields(self)[1:]})

@@ -20,7 +20,6 @@ Nothing is built for a channel no sink listens to, so a view nobody watches cost
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 
 import foxglove
 import numpy as np
@@ -51,7 +50,7 @@ from foxglove.messages import (
 )
 
 from companion.core.scene import Scene, Window
-from companion.core.types import TrackEstimate
+from companion.core.types import Tracks
 
 FRAME = "map"
 TOPICS = (
@@ -144,10 +143,10 @@ def ellipse(covariance: npt.NDArray[np.float64]) -> tuple[float, float, float]:
     return major, minor, math.pi / 2 - north_from_north
 
 
-def _track_entities(at: Timestamp, tracks: Sequence[TrackEstimate]) -> list[SceneEntity]:
+def _track_entities(at: Timestamp, tracks: Tracks) -> list[SceneEntity]:
     """Each track's footprint, and the 2-sigma ellipse of its position (~86 %), stamped ``at``."""
     entities = []
-    for k in tracks:
+    for k in tracks.estimates():
         n, e = k.position_m
         major, minor, angle = ellipse(k.covariance)
         spread = SpherePrimitive(
