@@ -5,7 +5,8 @@
    missed targets per scan, identity switches. Median over seeds.
 2. Crossing: two targets crossing at 1 m/s, 0.1 m noise: identity switches, with and without
    the velocity the sensor reports.
-3. Step time: 100 tracks and 100 detections per step, median and p99.
+3. Step time: 100 tracks and 100 detections per step, median and p99: a scan fused and every
+   track predicted to now, as the daemon's tick asks (``update``, then ``predicted``).
 4. Ingest: 10,000 objects per second (100 reports/s of 100 objects, then 1000 of 10) put by
    another process through a router on 127.0.0.1 into ingest and the tracker; put-to-tracker
    latency.
@@ -148,7 +149,8 @@ def step_times(seed: int) -> list[float]:
     times = []
     for k, report in enumerate(scans, start=5):
         began = time.perf_counter()
-        tracker.step([report], 0.1 * k)
+        tracker.update([report], 0.1 * k)
+        tracker.predicted(0.1 * k)
         times.append((time.perf_counter() - began) * 1e3)
     assert len(tracker.tracks) == 100
     return times
