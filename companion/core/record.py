@@ -17,6 +17,7 @@ import numpy as np
 import numpy.typing as npt
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter
 
+from companion.core.compiled import compiled
 from companion.core.pipeline import Tick
 from companion.core.rolling_grid import RollingGrid
 from companion.core.types import Setpoint, Tracks
@@ -84,28 +85,43 @@ BODY: TypeAdapter[TickRecord | TruthRecord] = TypeAdapter(
 def millimetres(values: Iterable[float]) -> Any:
     """Rounded to the millimetre; None unless every value is finite (telemetry not yet in).
     A few values each time, so plain floats: numpy's conversions would cost more than this."""
-    rounded = tuple(round(float(v), 3) for v in values)
+    floats = values.tolist() if isinstance(values, np.ndarray) else values
+    rounded = tuple([round(v, 3) for v in floats])
     return rounded if all(map(math.isfinite, rounded)) else None
-
-
-NUMPY_ROUNDING_FROM = 40
-"""Values in a batch from which numpy's dozen calls cost less than ``round``'s 1 us each."""
 
 
 def millimetre_rows(v: npt.NDArray[np.float64]) -> Any:
     """The rows of ``v`` rounded to the millimetre, every value as :func:`millimetres` rounds
-    it, and in numpy for a large batch (a tick's tracks: fifty were 4 % of lockstep): ``rint(v *
-    1000) / 1000`` is the float nearest the decimal ``round(v, 3)`` makes, unless ``v * 1000``
-    lay within its own rounding error of a half, where ``round`` decides."""
-    if v.size < NUMPY_ROUNDING_FROM or not np.abs(v).max() < 1e9:  # or not finite, or too big
-        return [tuple([round(x, 3) for x in row]) for row in v.tolist()]
-    scaled = v * 1000.0
-    rounded = np.rint(scaled)
-    out: list[list[float]] = (rounded / 1000.0).tolist()
-    doubtful = np.abs(scaled - rounded) > 0.5 - np.abs(scaled) * 2.0**-50  # 8 x the error
-    for i, j in zip(*np.nonzero(doubtful), strict=True):
-        out[i][j] = round(float(v[i, j]), 3)
-    return [tuple(row) for row in out]
+    it (a tick's tracks, fifty of them: 4 % of lockstep in Python, then a dozen numpy calls):
+    ``rint(v * 1000) / 1000`` is the float nearest the decimal ``round(v, 3)`` makes, unless
+    ``v * 1000`` lay within its own rounding error of a half, where ``round`` decides."""
+    rounded, doubtful = _rint_millimetres(np.ascontiguousarray(v, dtype=np.float64))
+    out: list[list[float]] = rounded.tolist()
+    columns = v.shape[1]
+    for k in doubtful.tolist():
+        out[k // columns][k % columns] = round(float(v.flat[k]), 3)
+    return list(map(tuple, out))
+
+
+@compiled("Tuple((float64[:, ::1], int64[::1]))(float64[:, ::1])")
+def _rint_millimetres(
+    v: npt.NDArray[np.float64],
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64]]:
+    """``rint(v * 1000) / 1000``, and the flat indices where that may not be ``round``'s:
+    within 8 x the product's rounding error of a half, past ``rint``'s reach (1e9), or not
+    finite."""
+    rounded = np.empty_like(v)
+    doubtful = np.empty(v.size, dtype=np.int64)
+    count = 0
+    for i in range(v.shape[0]):
+        for j in range(v.shape[1]):
+            scaled = v[i, j] * 1000.0
+            whole = np.rint(scaled)
+            rounded[i, j] = whole / 1000.0
+            if not (abs(v[i, j]) < 1e9) or abs(scaled - whole) > 0.5 - abs(scaled) * 2.0**-50:
+                doubtful[count] = i * v.shape[1] + j
+                count += 1
+    return rounded, doubtful[:count]
 
 
 def tick_record(
