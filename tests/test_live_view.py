@@ -78,7 +78,7 @@ def test_a_foxglove_client_sees_the_channels_and_decodes_a_grid_and_a_scene(
 def test_a_tracks_ellipse_has_the_covariances_2_sigma_axes(cov: list[list[float]]) -> None:
     matrix = np.array(cov)
     values, vectors = np.linalg.eigh(matrix)
-    major, minor, angle = ellipse(matrix)
+    major, minor, angle = ellipse(matrix[0, 0], matrix[0, 1], matrix[1, 1])
     assert (major, minor) == pytest.approx((4 * np.sqrt(values[1]), 4 * np.sqrt(values[0])))
     north, east = vectors[:, 1]  # the major axis, [n, e]
     assert abs(np.cos(angle) * east + np.sin(angle) * north) == pytest.approx(1.0)  # ENU x, y

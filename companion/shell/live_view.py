@@ -133,10 +133,9 @@ def _disc(
     )
 
 
-def ellipse(covariance: npt.NDArray[np.float64]) -> tuple[float, float, float]:
-    """Diameters (major, minor) of the 2-sigma ellipse of a 2 x 2 ``[n, e]`` covariance, and its
-    major axis as an ENU angle from east (closed form for a symmetric 2 x 2)."""
-    a, b, d = float(covariance[0, 0]), float(covariance[0, 1]), float(covariance[1, 1])
+def ellipse(a: float, b: float, d: float) -> tuple[float, float, float]:
+    """Diameters (major, minor) of the 2-sigma ellipse of the ``[n, e]`` covariance ``[[a, b],
+    [b, d]]``, and its major axis as an ENU angle from east (closed form for a symmetric 2 x 2)."""
     mean, spread = (a + d) / 2, math.hypot((a - d) / 2, b)
     major, minor = (4.0 * math.sqrt(max(v, 0.0)) for v in (mean + spread, mean - spread))
     north_from_north = 0.5 * math.atan2(2 * b, a - d)  # the major axis, from north towards east
@@ -144,11 +143,22 @@ def ellipse(covariance: npt.NDArray[np.float64]) -> tuple[float, float, float]:
 
 
 def _track_entities(at: Timestamp, tracks: Tracks) -> list[SceneEntity]:
-    """Each track's footprint, and the 2-sigma ellipse of its position (~86 %), stamped ``at``."""
+    """Each track's footprint, and the 2-sigma ellipse of its position (~86 %), stamped ``at``:
+    read from the table's columns, a list each (27 tracks' rows as named tuples and their
+    covariances' entries one at a time were a third of a scene)."""
+    cov = tracks.covariance
     entities = []
-    for k in tracks.estimates():
-        n, e = k.position_m
-        major, minor, angle = ellipse(k.covariance)
+    for i, (n, e), a, b, d, diameter, confirmed in zip(
+        tracks.id.tolist(),
+        tracks.position.tolist(),
+        cov[:, 0, 0].tolist(),
+        cov[:, 0, 1].tolist(),
+        cov[:, 1, 1].tolist(),
+        tracks.size.max(axis=1).tolist(),
+        tracks.confirmed.tolist(),
+        strict=True,
+    ):
+        major, minor, angle = ellipse(a, b, d)
         spread = SpherePrimitive(
             pose=Pose(
                 position=enu(n, e),
@@ -157,12 +167,12 @@ def _track_entities(at: Timestamp, tracks: Tracks) -> list[SceneEntity]:
             size=Vector3(x=major, y=minor, z=0.05),
             color=UNCERTAINTY,
         )
-        footprint = _disc(n, e, max(k.size_m), 1.0, TRACK if k.confirmed else TENTATIVE)
+        footprint = _disc(n, e, diameter, 1.0, TRACK if confirmed else TENTATIVE)
         entities.append(
             SceneEntity(
                 timestamp=at,
                 frame_id=FRAME,
-                id=f"track/{k.id}",
+                id=f"track/{i}",
                 lifetime=LIFETIME,
                 cylinders=[footprint],
                 spheres=[spread],
