@@ -65,6 +65,17 @@ def test_a_lockstep_flight_starts_on_the_ground_and_goes_through_the_mission() -
     assert log.ticks[-1].reached
 
 
+def test_the_truth_judged_in_batches_has_every_physics_step_while_armed_to_the_end() -> None:
+    path = SHIPPED / "paper-example.toml"
+    scenario, _ = load(path)
+    log = flight.fly(scenario, path.parent, "lockstep")
+    times = [r.t for r in log.truth]
+    assert len(times) > 3 * lockstep.JUDGED_STEPS
+    gaps = {round(b - a, 6) for a, b in itertools.pairwise(times)}
+    assert gaps == {lockstep.PHYSICS_DT_S}  # none skipped, none judged twice
+    assert times[-1] >= log.ticks[-1].t - lockstep.PHYSICS_DT_S  # the last batch too
+
+
 @pytest.mark.parametrize("early", [True, False])
 def test_a_report_between_ticks_brings_the_next_tick_forward_as_the_daemons_does(
     early: bool,
