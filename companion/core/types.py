@@ -200,7 +200,7 @@ class Tracks:
         )
 
     def estimates(self) -> list[TrackEstimate]:
-        """The rows, one named tuple each, in Python's numbers."""
+        """The rows, one named tuple each: Python's numbers, a 4 x 4 array's covariance."""
         return [
             TrackEstimate(
                 i,
