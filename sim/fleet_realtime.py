@@ -80,7 +80,7 @@ class Truth:
         with self.lock:
             self.positions[k] = (n, e)
             self.paths[k].append((record.t, n, e))
-            if record.clearance_m < self.separations.radii[k]:
+            if record.clearance_m is not None and record.clearance_m < self.separations.radii[k]:
                 self.collisions += 1
             if math.dist((n, e), self.goals[k]) < REACHED_M and record.speed_mps < REACHED_MPS:
                 self.arrived.add(k)

@@ -104,7 +104,8 @@ class FlightProgress:
             if where
             else "    - "
         )
-        nearest = f"{truth.clearance_m:5.1f} m" if truth else "    - "
+        clear = truth.clearance_m if truth else None
+        nearest = f"{clear:5.1f} m" if clear is not None else "    - "
         speed = f"{truth.speed_mps:3.1f}" if truth else " - "
         text = (
             f"{r.t:6.1f} s  {r.state:<16} goal {to_goal}  speed {speed} m/s  "

@@ -124,7 +124,7 @@ def plot_flight(log: FlightLog, summary: Summary, out: Path) -> None:
     top.set_ylabel("speed [m/s]")
     top.set_title("over time")
     bottom = fig.add_subplot(grid[1, 1], sharex=top)
-    clearance = np.array([r.clearance_m for r in truth])
+    clearance = np.array([r.clearance_m for r in truth], dtype=np.float64)  # none: NaN, a gap
     bottom.plot(t, np.minimum(clearance, 10.0), color="#008837", label="clearance (cut at 10 m)")
     bottom.axhline(scenario.vehicle.radius_m, color="#d62728", linestyle="--", label="contact")
     bottom.set_ylim(bottom=0.0)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import datetime
+import math
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Literal
@@ -55,7 +56,7 @@ def truth_records(steps: Sequence[tuple[float, State]], world: World) -> list[Tr
             t=round(t, 4),
             position=(round(n, 3), round(e, 3), round(d, 3)),
             speed_mps=round(speed, 3),
-            clearance_m=round(float(c), 3),
+            clearance_m=round(float(c), 3) if math.isfinite(c) else None,
         )
         for (t, _), (n, e, d), speed, c in zip(
             steps, positions.tolist(), speeds, clearances, strict=True

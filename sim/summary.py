@@ -97,7 +97,10 @@ def summarize(log: FlightLog, reference: Reference | None = None) -> Summary:
     end = done.t if done is not None else (log.ticks[-1].t if log.ticks else 0.0)
     flown = np.array([r.position[:2] for r in log.truth if start <= r.t <= end]).reshape(-1, 2)
     path = float(np.hypot(*np.diff(flown, axis=0).T).sum()) if len(flown) > 1 else 0.0
-    inside = np.array([r.clearance_m < v.radius_m for r in log.truth], dtype=bool)
+    clearances = [r.clearance_m for r in log.truth if r.clearance_m is not None]
+    inside = np.array(
+        [r.clearance_m is not None and r.clearance_m < v.radius_m for r in log.truth], dtype=bool
+    )
     collisions = int(np.count_nonzero(inside & ~np.concatenate(([False], inside[:-1]))))
     optimal = reference.length(v.start, scenario.goal.position)
     sent = [r for r in log.ticks if r.setpoint is not None and start <= r.t <= end]
@@ -113,7 +116,7 @@ def summarize(log: FlightLog, reference: Reference | None = None) -> Summary:
         radius_m=v.radius_m,
         reached=done is not None,
         collisions=collisions,
-        min_clearance_m=round(min(r.clearance_m for r in log.truth), 3) if log.truth else None,
+        min_clearance_m=round(min(clearances), 3) if clearances else None,
         time_s=round(duration, 2),
         path_length_m=round(path, 2),
         optimal_length_m=round(optimal, 2) if optimal is not None else None,

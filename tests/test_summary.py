@@ -10,6 +10,7 @@ import pytest
 
 from companion.core.record import TickRecord, TruthRecord
 from companion.shell.flight_log import FlightLog, FlightLogWriter, read
+from sim import flight
 from sim.optimal import Reference, optimal_length
 from sim.recording import header_for
 from sim.scenario import Scenario
@@ -115,3 +116,16 @@ def test_a_written_log_reads_back_equal(tmp_path: Path) -> None:
         w.tick(tick(0.05, reached=True))
     back = read(path)
     assert back == w.log
+
+
+def test_a_flight_with_no_obstacle_logs_no_clearance_and_reads_back(tmp_path: Path) -> None:
+    open_field = SCENARIO.model_copy(update={"name": "open-field", "obstacles": []})
+    path = tmp_path / "open-field.mcap"
+    flight.fly(open_field, Path("/"), "lockstep", path)
+    back = read(path)  # an infinite clearance was written as null, and refused here
+    assert back.truth
+    assert all(r.clearance_m is None for r in back.truth)
+    s = summarize(back)
+    assert s.reached
+    assert s.collisions == 0
+    assert s.min_clearance_m is None

@@ -74,7 +74,10 @@ class TruthRecord(Record):
     t: float
     position: Vector3
     speed_mps: float = Field(ge=0, description="horizontal")
-    clearance_m: float = Field(description="to the nearest true obstacle surface")
+    clearance_m: float | None = Field(
+        description="to the nearest true obstacle surface (negative inside); null in a world "
+        "with no obstacle"
+    )  # not infinity: JSON has none, and the log was written and could not be read back
 
 
 BODY: TypeAdapter[TickRecord | TruthRecord] = TypeAdapter(
