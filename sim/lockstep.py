@@ -114,13 +114,18 @@ class AutopilotLink:
     def stream(self, sp: Setpoint, now: float) -> None:
         self.stub.offboard_setpoint(VehicleSetpoint(sp.position, sp.velocity, sp.yaw), now)
 
-    def telemetry(self, now: float) -> Telemetry:
+    def telemetry(self, now: float, arrival: float | None = None) -> Telemetry:
         """What MAVSDK would say now: the position only while the estimate is valid (PX4 stops
-        LOCAL_POSITION_NED without one), the latest warning the autopilot sent."""
+        LOCAL_POSITION_NED without one), the latest warning the autopilot sent. A fresh
+        position is stamped ``arrival`` (default now), when it reaches the daemon, as the daemon
+        stamps it."""
         stub, s = self.stub, self.stub.state
         valid = stub.position_valid
         if valid:
             self.fix = (s.position.copy(), s.velocity.copy(), s.yaw, now)
+        stamp = self.fix[3]
+        if arrival is not None and stamp == now:
+            stamp = arrival
         warning = mavlink.MAV_SEVERITY_WARNING
         notice_stamp, notice = next(
             ((t, text) for t, level, text in reversed(stub.texts) if level <= warning),
@@ -133,7 +138,7 @@ class AutopilotLink:
             in_air=stub.landed_state != mavlink.MAV_LANDED_STATE_ON_GROUND,
             healthy=stub.prearm_ok and valid,
             connected=True,
-            stamp_s=self.fix[3],
+            stamp_s=stamp,
             battery=stub.battery,
             notice=notice,
             notice_stamp_s=notice_stamp,
@@ -262,9 +267,7 @@ class Flight:
             self.report(arrival)
         elif now == clock.sample:
             delay = timing.latency(rng, timing.telemetry_latency_s, timing.telemetry_jitter_s)
-            sample = link.telemetry(now)
-            if sample.stamp_s == now:  # a fresh position, stamped on arrival as the daemon does
-                sample = replace(sample, stamp_s=now + delay)
+            sample = link.telemetry(now, now + delay)
             heapq.heappush(self.samples, (now + delay, next(self.order), sample))
             clock.sample = now + timing.telemetry_period_s  # scheduled only with a stream
         elif now == clock.brake:  # the stall guard: a brake instead of the stale setpoint
