@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import asyncio
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -48,10 +48,11 @@ class Sensor:
         off = np.remainder(bearing - yaw + math.pi, math.tau) - math.pi
         return np.asarray(np.abs(off) <= math.radians(self.spec.fov_deg) / 2)
 
-    def _object(self, shape: Shape, t: float) -> DetectedObject:
-        """One detection of ``shape``: its centre (and a mover's velocity) with the noise. In
-        Python floats, the same numbers numpy's two-element arrays gave, drawn in the same
-        order: the arrays cost more than the arithmetic."""
+    def _object(self, shape: Shape, centre: Sequence[float]) -> DetectedObject:
+        """One detection of ``shape``, whose centre is now ``centre`` [north, east]: that centre
+        (a polygon's: its bounds') and a mover's velocity, with the noise. In Python floats, the
+        same numbers numpy's two-element arrays gave, drawn in the same order: the arrays cost
+        more than the arithmetic."""
         sigma = self.spec.noise_m
         velocity = None
         kind: Literal["box", "circle"]
@@ -59,7 +60,7 @@ class Sensor:
             (ln, le), (hn, he) = shape.bounds()
             (north, east), size, kind = ((ln + hn) / 2, (le + he) / 2), (hn - ln, he - le), "box"
         else:
-            north, east = shape.center_at(t)
+            north, east = centre
             if isinstance(shape, Cylinder):
                 size, kind = (2 * shape.radius, 2 * shape.radius), "circle"
             else:
@@ -86,10 +87,11 @@ class Sensor:
         distances = self.world.shape_distances(position, t) if self.world.shapes else ()
         near = [s for s, d in zip(self.world.shapes, distances, strict=True) if d <= spec.range_m]
         centres = np.array([s.center_at(t) for s in near], dtype=np.float64).reshape(-1, 2)
-        for shape, seen in zip(near, self._in_view(position, yaw, centres), strict=True):
-            if not seen or rng.random() < spec.dropout:
+        seen = self._in_view(position, yaw, centres)
+        for shape, centre, visible in zip(near, centres.tolist(), seen, strict=True):
+            if not visible or rng.random() < spec.dropout:
                 continue
-            objects.append(self._object(shape, t))
+            objects.append(self._object(shape, centre))
         for _ in range(rng.poisson(spec.false_alarm_rate)):
             r, bearing = (
                 spec.range_m * math.sqrt(rng.random()),
