@@ -53,6 +53,9 @@ PILOT_MODES = {"MANUAL", "ALTCTL", "POSCTL", "STABILIZED", "ACRO"}
 """Modes flown by the pilot's sticks: leaving OFFBOARD for one is the pilot's doing."""
 RETRY_S = {Action.ARM: 5.0, Action.START_OFFBOARD: 1.0}
 """After the autopilot refuses, ask again no sooner than this [s]."""
+NO_TRACKS = Tracks.of((), 0.0)
+"""What a tick that made no plan saw, made once (18 us a tick before take-off); its record
+reads no stamp."""
 
 
 @dataclass(frozen=True)
@@ -253,7 +256,7 @@ class Companion:
         self.last_step = math.inf
         self.stalled_at = -math.inf
         """When the last gap between two steps longer than ``control.stall_s`` ended."""
-        self.tick_tracks = Tracks.of((), 0.0)
+        self.tick_tracks = NO_TRACKS
         """The tracks this tick's plan saw (for its record)."""
         self.scenes = False
         """Whether each tick's outputs carry its :class:`Scene` (a view or a log is open)."""
@@ -619,7 +622,7 @@ class Companion:
         if self.record_epoch_s is None:
             return None
         tel = self.telemetry
-        tracks = self.tick_tracks if tick is not None else Tracks.of((), now)
+        tracks = self.tick_tracks if tick is not None else NO_TRACKS
         return tick_record(
             now - self.record_epoch_s,
             self.mission.mode.value,

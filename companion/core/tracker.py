@@ -204,7 +204,7 @@ class Tracker:
             x[:, 2:],
             p,
             life["size"].copy(),
-            np.array([s == "circle" for s in self.shapes], dtype=np.bool_).reshape(n),
+            np.array([s == "circle" for s in self.shapes], dtype=np.bool_),
             life["confirmed"].copy(),
             now - life["born"],
             life["hits"].copy(),
