@@ -77,14 +77,13 @@ class State:
 
 def step(state: State, setpoint: Setpoint, limits: Limits, dt: float) -> State:
     """Advance ``dt`` seconds following ``setpoint``."""
-    still = _STILL
     position, velocity, acceleration = _moved(
         state.position,
         state.velocity,
         setpoint.position is not None,
-        still if setpoint.position is None else setpoint.position,
+        _STILL if setpoint.position is None else setpoint.position,
         setpoint.velocity is not None,
-        still if setpoint.velocity is None else setpoint.velocity,
+        _STILL if setpoint.velocity is None else setpoint.velocity,
         limits.vector,
         dt,
     )
@@ -97,6 +96,7 @@ def step(state: State, setpoint: Setpoint, limits: Limits, dt: float) -> State:
 
 
 _STILL = np.zeros(3)
+"""What the compiled step is given for a setpoint's missing part (it reads none of it)."""
 
 
 @compiled(
