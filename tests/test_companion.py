@@ -41,9 +41,11 @@ def flying(position: tuple[float, float, float] = (0.0, 0.0, -5.0), yaw: float =
     )
 
 
-def flying_at(t: float) -> Telemetry:
+def flying_at(
+    t: float, position: tuple[float, float, float] = (0.0, 0.0, -5.0), yaw: float = 0.0
+) -> Telemetry:
     """:func:`flying`, its position fresh at ``t``."""
-    return Telemetry(**{**flying().__dict__, "stamp_s": t})
+    return Telemetry(**{**flying(position, yaw).__dict__, "stamp_s": t})
 
 
 def test_nothing_in_the_core_reads_a_clock() -> None:
@@ -111,8 +113,7 @@ def test_a_body_frame_report_is_placed_where_the_vehicle_was_at_its_stamp() -> N
     core = Companion(CoreConfig())
     for k in range(5):  # flying north at 1 m/s, facing east
         t = k * 0.1
-        tel = flying((t, 0.0, -5.0), yaw=math.pi / 2)
-        core.step(TickInputs(Telemetry(**{**tel.__dict__, "stamp_s": t})), t)
+        core.step(TickInputs(flying_at(t, (t, 0.0, -5.0), yaw=math.pi / 2)), t)
     ahead = DetectedObject(position_m=(3.0, 0.0), size_m=(1.0, 1.0))
     report = ObstacleReport(source="cam", seq=0, stamp_s=0.25, frame="body", objects=(ahead,))
     verdict = core.perception.take([("cam", report.to_json(), 0.4)], 0.4)
@@ -126,7 +127,7 @@ def test_a_stamp_outside_the_pose_history_is_no_pose() -> None:
     history = PoseHistory()
     assert history.at(1.0) is None
     history.add(flying_at(1.0))
-    history.add(Telemetry(**{**flying((1.0, 0.0, -5.0)).__dict__, "stamp_s": 2.0}))
+    history.add(flying_at(2.0, (1.0, 0.0, -5.0)))
     assert history.at(0.5) is None
     assert history.at(1.5) == pytest.approx((0.5, 0.0, 0.0))
     assert history.at(3.0) is None
