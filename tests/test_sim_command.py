@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import selectors
 import shutil
 import signal
@@ -110,13 +111,21 @@ def test_an_interrupted_flight_shuts_everything_down_and_reports(
     # As from a terminal: SIGINT at its default (a pytest-xdist worker ignores it, and an ignored
     # signal stays ignored across exec, so Python would install no KeyboardInterrupt for it).
     args = [sys.executable, "-c", AS_FROM_A_TERMINAL, *args]
+    # faulthandler on: if it hangs, SIGABRT makes it write every thread's stack (a CI run once
+    # printed its summary and then did not exit within 20 s; it did not happen again here)
+    env = {**os.environ, "PYTHONFAULTHANDLER": "1"}
     process = subprocess.Popen(
-        args, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+        args, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env
     )
     try:
         _wait_for_line(process, "navigating", 60)
         process.send_signal(stop)
-        out, err = process.communicate(timeout=20)
+        try:
+            out, err = process.communicate(timeout=20)
+        except subprocess.TimeoutExpired:
+            process.send_signal(signal.SIGABRT)
+            _, err = process.communicate(timeout=10)
+            raise AssertionError(f"running 20 s after {stop.name}; its threads:\n{err}") from None
     finally:
         process.kill()
     assert process.returncode == 130, err
