@@ -5,7 +5,8 @@ The flight is the stretch from the first ``navigating`` tick to the tick that re
 while airborne): a collision is an entry of the vehicle's disc into an obstacle, counted once
 until it leaves again. A stall is a stretch while navigating in which the vehicle moves slower
 than ``STALL_SPEED_MPS`` more than ``STALL_DISTANCE_M`` from the goal: hovering away from the
-goal is a failure like a collision.
+goal is a failure like a collision. Stalls are counted from the first tick the autopilot follows
+(OFFBOARD): before it, the companion streams the offboard warm-up to a vehicle holding still.
 """
 
 from __future__ import annotations
@@ -56,7 +57,8 @@ class Summary(BaseModel):
     tick_p99_ms: float | None
     setpoint_rate_hz: float
     longest_stall_s: float
-    """The longest stretch navigating, slower than 0.2 m/s, more than 1 m from the goal."""
+    """The longest stretch navigating, slower than 0.2 m/s, more than 1 m from the goal, once
+    the autopilot followed."""
 
     @property
     def reachable(self) -> bool:
@@ -108,7 +110,8 @@ def summarize(log: FlightLog, reference: Reference | None = None) -> Summary:
     codes |= {r.state for r in log.ticks} & FAILSAFE_STATES
     ticks = sorted(r.tick_ms for r in log.ticks if start <= r.t <= end)
     duration = end - start
-    stall = longest_stall(log, scenario.goal.position, start, end)
+    followed = next((r.t for r in log.ticks if r.t >= start and r.flight_mode == "OFFBOARD"), start)
+    stall = longest_stall(log, scenario.goal.position, followed, end)
     return Summary(
         scenario=scenario.name,
         mode=log.header.mode,

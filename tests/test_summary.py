@@ -72,6 +72,22 @@ def test_the_flight_runs_from_navigation_to_the_goal_and_counts_each_contact_onc
     assert s.length_ratio == pytest.approx(4.0 / s.optimal_length_m, abs=1e-3)  # type: ignore[operator]
 
 
+def test_stalls_count_from_the_autopilot_following_not_the_offboard_warm_up() -> None:
+    """The warm-up streams setpoints to a vehicle holding still: not a stall. Once it follows,
+    a hover counts, whatever the mode (here the autopilot drops out of OFFBOARD)."""
+    modes = ["POSCTL"] * 13 + ["OFFBOARD"] * 17 + ["HOLD"] * 11  # 0.1 s apart: 1.3 s warm-up
+    ticks = [tick(k / 10, flight_mode=m) for k, m in enumerate(modes)]
+    still = [truth(k / 100, 0.0, 3.0).model_copy(update={"speed_mps": 0.0}) for k in range(150)]
+    moving = [truth(1.5 + k / 100, (k + 1) / 100, 3.0) for k in range(150)]
+    hover = [
+        truth(3.0 + k / 100, 1.5, 3.0).model_copy(update={"speed_mps": 0.0}) for k in range(101)
+    ]
+    s = summarize(log_of(ticks, still + moving + hover))
+    assert s.longest_stall_s == pytest.approx(1.0)  # the hover after 3.0 s, not the 1.3 s before
+    without_modes = [r.model_copy(update={"flight_mode": None}) for r in ticks]  # an older log
+    assert summarize(log_of(without_modes, still + moving)).longest_stall_s == pytest.approx(1.49)
+
+
 def test_a_flight_that_never_reaches_has_no_length_ratio() -> None:
     s = summarize(log_of([tick(0.0), tick(9.0)], [truth(0.0, 0.0, 3.0), truth(9.0, 3.0, 3.0)]))
     assert not s.reached

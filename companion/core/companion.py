@@ -627,6 +627,7 @@ class Companion:
             now - self.record_epoch_s,
             self.mission.mode.value,
             self.mission.reason,
+            tel.flight_mode,
             tel.position,
             tel.velocity,
             sent,

@@ -56,6 +56,9 @@ class TickRecord(Record):
     t: float
     state: str = Field(description="the mission state (companion/mission.py Mode)")
     why: str = Field("", description="the reason for the last change of mission state")
+    flight_mode: str | None = Field(
+        None, description="the autopilot's flight mode as the companion last heard it"
+    )
     position: Vector3 | None = Field(description="the vehicle as the companion knew it, NED [m]")
     velocity: Vector3 | None = Field(description="null until the autopilot has said")
     setpoint: SetpointRecord | None = Field(description="what was sent; null when none was")
@@ -131,6 +134,7 @@ def tick_record(
     t: float,
     state: str,
     why: str,
+    flight_mode: str | None,
     position: Iterable[float],
     velocity: Iterable[float],
     sent: Setpoint | None,
@@ -146,6 +150,7 @@ def tick_record(
         t=round(t, 4),
         state=state,
         why=why,
+        flight_mode=flight_mode,
         position=millimetres(position),
         velocity=millimetres(velocity),
         setpoint=SetpointRecord.model_construct(
