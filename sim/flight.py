@@ -34,8 +34,10 @@ def fly(
     on_tick: Callable[[FlightLog, TickRecord], None] | None = None,
     timing: str = DEFAULT_TIMING,
     on_scene: Callable[[Scene], None] | None = None,
+    scenes: bool = True,
 ) -> FlightLog:
-    """Fly ``scenario`` (its map path relative to ``base``); the log also goes to ``log_path``.
+    """Fly ``scenario`` (its map path relative to ``base``); the log also goes to ``log_path``,
+    with the scene's channels unless ``scenes`` is False.
 
     ``speed`` paces a lockstep run at that multiple of real time, ``timing`` names its timing
     profile (``sim/timing.py``); ``instance`` picks the real-time simulator's MAVLink ports.
@@ -44,13 +46,13 @@ def fly(
     world = build_world(scenario, base)
     resolution = companion_config(scenario).grid.resolution_m  # what lockstep and realtime fly
     header = header_for(scenario, base, mode, resolution, timing if mode == "lockstep" else None)
-    with FlightLogWriter(header, log_path) as log:
+    with FlightLogWriter(header, log_path, scenes=scenes) as log:
         tick = (lambda r: on_tick(log.log, r)) if on_tick is not None else None
         if mode == "lockstep":
             profile = PROFILES[timing]
-            scenes = both(log.scene_sink(log.epoch_s), on_scene)
+            sink = both(log.scene_sink(log.epoch_s), on_scene)
             return lockstep.fly(
-                scenario, world, log, speed=speed, on_tick=tick, timing=profile, on_scene=scenes
+                scenario, world, log, speed=speed, on_tick=tick, timing=profile, on_scene=sink
             )
         return asyncio.run(realtime.fly(scenario, world, log, instance, tick, on_scene))
 

@@ -3,6 +3,11 @@
 Targets: every reachable goal reached, no collision, no stall longer than ``TARGET_STALL_S``,
 mean path length within ``TARGET_RATIO`` of optimal. Lockstep flights run in ``jobs`` processes;
 real-time flights one after another (their timing is the point).
+
+A lockstep flight's log holds its records but not the scene's channels (drawing the scene was
+a tenth of a forest flight's time), unless asked for; a flight that misses a target is flown
+again with them, for a person to open in Foxglove: lockstep repeats a flight exactly, so it is
+the same flight. A real-time flight cannot be repeated, so its log always has them.
 """
 
 from __future__ import annotations
@@ -11,9 +16,10 @@ import csv
 import math
 import multiprocessing
 import statistics
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
 
 import matplotlib
@@ -69,10 +75,33 @@ def _fly(
     instance: int,
     timing: str,
     on_tick: Callable[[FlightLog, TickRecord], None] | None = None,
+    scenes: bool = True,
 ) -> Summary:
     path = logs / f"{entry.scenario.name}.mcap"
-    flown = fly(entry.scenario, entry.base, mode, path, instance, on_tick=on_tick, timing=timing)
+    flown = fly(
+        entry.scenario,
+        entry.base,
+        mode,
+        path,
+        instance,
+        on_tick=on_tick,
+        timing=timing,
+        scenes=scenes,
+    )
     return summarize(flown)
+
+
+def misses(s: Summary) -> list[str]:
+    """The targets one flight missed (the mean length is the suite's, not a flight's)."""
+    return [
+        what
+        for what, missed in (
+            ("goal", s.reachable and not s.reached),
+            ("collision", s.collisions > 0),
+            ("stall", s.longest_stall_s > TARGET_STALL_S),
+        )
+        if missed
+    ]
 
 
 def _live(
@@ -97,35 +126,44 @@ def run(
     jobs: int = 2,
     progress: Callable[[int, int, str], None] | None = None,
     timing: str = DEFAULT_TIMING,
+    scenes: bool = False,
 ) -> list[Summary]:
-    """Fly every entry; each flight's log goes to ``logs/<name>.mcap``."""
+    """Fly every entry; each flight's log goes to ``logs/<name>.mcap``, in lockstep with the
+    scene's channels if ``scenes`` or if the flight missed a target (flown again)."""
     results: list[Summary] = []
 
-    def report(flown: Iterator[Summary]) -> list[Summary]:
+    def report(flown: Iterable[Summary]) -> None:
         for summary in flown:
             results.append(summary)
             if progress is not None:
                 progress(len(results), len(suite), summary.scenario)
-        return results
 
+    lean = mode == "lockstep" and not scenes
     if mode == "realtime" or jobs <= 1:
 
         def live(i: int, e: Entry) -> Callable[[FlightLog, TickRecord], None] | None:
             return _live(e, i, len(suite), progress) if progress and mode == "realtime" else None
 
-        return report(_fly(e, mode, logs, i, timing, live(i, e)) for i, e in enumerate(suite))
-    # spawn: a fresh interpreter per worker, nothing inherited from this one's threads
-    with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
-        n = len(suite)
-        return report(pool.map(_fly, suite, [mode] * n, [logs] * n, [0] * n, [timing] * n))
+        report(_fly(e, mode, logs, i, timing, live(i, e), not lean) for i, e in enumerate(suite))
+    else:
+        # spawn: a fresh interpreter per worker, nothing inherited from this one's threads
+        with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
+            flown = partial(_fly, mode=mode, logs=logs, instance=0, timing=timing, scenes=not lean)
+            report(pool.map(flown, suite))
+    if lean:
+        for i, entry in enumerate(suite):
+            if misses(results[i]):  # the same flight again, its log with the scene
+                results[i] = _fly(entry, mode, logs, 0, timing)
+    return results
 
 
 def verdict(results: list[Summary]) -> tuple[bool, str]:
     """Whether the targets are met, and a line that says so."""
     reachable = [s for s in results if s.reachable]
-    missed = [s.scenario for s in reachable if not s.reached]
-    collided = [s.scenario for s in results if s.collisions]
-    stalled = [s.scenario for s in results if s.longest_stall_s > TARGET_STALL_S]
+    missed, collided, stalled = (
+        [s.scenario for s in results if what in misses(s)]
+        for what in ("goal", "collision", "stall")
+    )
     ratios = [s.length_ratio for s in results if s.length_ratio is not None]
     mean = statistics.fmean(ratios) if ratios else float("nan")
     ok = not missed and not collided and not stalled and mean <= TARGET_RATIO

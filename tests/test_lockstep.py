@@ -7,6 +7,7 @@ import itertools
 from pathlib import Path
 
 import pytest
+from mcap.reader import make_reader
 
 from companion.core.companion import Arrival
 from companion.core.record import TickRecord
@@ -45,6 +46,28 @@ def test_seeded_random_scenarios_are_flown_safely_and_near_optimally(tmp_path: P
         assert_flown_well(summary)
     met, line = suite.verdict(results)
     assert met, line
+
+
+def _topics(log: Path) -> set[str]:
+    with log.open("rb") as f:
+        return {c.topic for c in make_reader(f).get_summary().channels.values()}  # type: ignore[union-attr]
+
+
+def test_the_suite_logs_the_scene_only_for_a_flight_that_missed_and_flies_it_the_same(
+    tmp_path: Path,
+) -> None:
+    path = SHIPPED / "paper-example.toml"
+    scenario, _ = load(path)
+    cut_short = scenario.model_copy(update={"name": "cut-short", "time_limit_s": 2.0})
+    cases = [suite.Entry(scenario, path.parent), suite.Entry(cut_short, path.parent)]
+    passed, missed = suite.run(cases, "lockstep", tmp_path, jobs=1)
+    assert suite.misses(passed) == [] and suite.misses(missed) == ["goal"]
+    assert "/companion/scene" not in _topics(tmp_path / "paper-example.mcap")
+    assert "/sim/truth" in _topics(tmp_path / "paper-example.mcap")
+    assert "/companion/scene" in _topics(tmp_path / "cut-short.mcap")
+    lean = summarize(flight.fly(cut_short, path.parent, "lockstep"))  # no log: no scene
+    timing = {"tick_p99_ms"}  # the one figure that is the machine's, not the flight's
+    assert missed.model_dump(exclude=timing) == lean.model_dump(exclude=timing)
 
 
 def test_the_same_seed_generates_the_same_scenario() -> None:

@@ -100,6 +100,11 @@ def add_parsers(commands: Any) -> None:
     suite.add_argument("--seeds", type=int, default=0, metavar="N", help="random scenarios 0..N-1")
     suite.add_argument("--out", type=Path, default=Path("suite-out"), metavar="DIR")
     suite.add_argument("--jobs", type=int, default=2, metavar="J", help="lockstep processes")
+    suite.add_argument(
+        "--scenes",
+        action="store_true",
+        help="every lockstep log with the scene for Foxglove (default: only a failed flight's)",
+    )
     _timing_option(suite)
     suite.set_defaults(run=run_suite)
 
@@ -306,7 +311,8 @@ def run_suite(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     timing = f" ({args.timing} timing)" if args.lockstep else ""
     print(f"{len(cases)} scenarios, {mode}{timing}; logs in {out / 'logs'}", file=sys.stderr)
-    results = suite.run(cases, mode, out / "logs", args.jobs, ProgressBar(), args.timing)
+    progress = ProgressBar()
+    results = suite.run(cases, mode, out / "logs", args.jobs, progress, args.timing, args.scenes)
     ok, line = suite.verdict(results)
     suite.write_csv(results, out / "suite.csv")
     suite.plot_suite(results, out / "suite.png", f"suite ({mode}): {line}")

@@ -63,7 +63,9 @@ class FlightLogWriter:
 
     ``epoch_s``: the UNIX time of the records' ``t = 0`` (default: now; a real-time flight sets
     it when its clock starts, before the first record). ``keep``: also keep the records in
-    ``log`` (a service that flies for days keeps them on disk only)."""
+    ``log`` (a service that flies for days keeps them on disk only). ``scenes``: also write the
+    scene's channels (``live_view.SceneChannels``), for Foxglove; without them the core makes
+    no scene, and the log holds the records alone."""
 
     def __init__(
         self,
@@ -71,6 +73,7 @@ class FlightLogWriter:
         path: Path | None = None,
         epoch_s: float | None = None,
         keep: bool = True,
+        scenes: bool = True,
     ) -> None:
         self.log = FlightLog(header)
         self.keep = keep
@@ -89,7 +92,7 @@ class FlightLogWriter:
             except RuntimeError as exc:  # foxglove's FoxgloveError
                 raise FlightLogError(f"{path}: cannot write the flight log: {exc}") from None
             self._channels = {t: _json_channel(context, t, m) for t, m in RECORDS.items()}
-            self._scenes = SceneChannels(context, LOG_GRID_PERIOD_S)
+            self._scenes = SceneChannels(context, LOG_GRID_PERIOD_S) if scenes else None
             self._write(HEADER_TOPIC, header, 0.0)
 
     def _write(self, topic: str, record: BaseModel, t: float) -> None:
