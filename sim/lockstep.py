@@ -14,6 +14,7 @@ while armed go to the flight log.
 
 from __future__ import annotations
 
+import gc
 import heapq
 import itertools
 import math
@@ -332,6 +333,8 @@ def run(
     every flight is finished (a one-vehicle flight: until it is) or the clock runs out.
     ``on_step`` sees each physics step's time after every flight has moved; ``on_outputs``
     each tick's outputs (a fleet's bus carries them to the neighbours)."""
+    if not gc.get_freeze_count():  # once a process, as the daemon does after start-up: a
+        gc.freeze()  # full collection looked at start-up's 150 000 objects, 50-90 ms a flight
     began = time.monotonic()
     due = [(f.next_event, i) for i, f in enumerate(flights)]  # a heap: the next of each flight
     heapq.heapify(due)
