@@ -61,7 +61,8 @@ def test_the_suite_logs_the_scene_only_for_a_flight_that_missed_and_flies_it_the
     cut_short = scenario.model_copy(update={"name": "cut-short", "time_limit_s": 2.0})
     cases = [suite.Entry(scenario, path.parent), suite.Entry(cut_short, path.parent)]
     passed, missed = suite.run(cases, "lockstep", tmp_path, jobs=1)
-    assert suite.misses(passed) == [] and suite.misses(missed) == ["goal"]
+    assert suite.misses(passed) == []
+    assert suite.misses(missed) == ["goal"]
     assert "/companion/scene" not in _topics(tmp_path / "paper-example.mcap")
     assert "/sim/truth" in _topics(tmp_path / "paper-example.mcap")
     assert "/companion/scene" in _topics(tmp_path / "cut-short.mcap")
