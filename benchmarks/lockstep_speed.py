@@ -1,7 +1,8 @@
 """How many times faster than real time lockstep flies the shipped scenarios.
 
 Each scenario flown in lockstep with the suite's default timing (``realistic``) and its flight log
-written as ``companion sim --lockstep`` writes it (MCAP, scenes included), ``--runs`` times; prints
+written as ``companion sim --lockstep`` writes it (MCAP, scenes included; ``--no-scenes``: as
+``companion suite --lockstep`` does, the records alone), ``--runs`` times; prints
 the median wall time and the simulated time it covered (take-off included) for each, and their
 ratio: the speed-up over real time; the core's tick (its step and the setpoint's hand-over,
 the flight log's ``tick_ms``) at the median and the 99th percentile over every run's ticks; and
@@ -26,13 +27,13 @@ from sim.scenario import SHIPPED, load, resolve
 SCENARIOS = ("u-trap", "forest", "movingai-room")
 
 
-def fly_once(name: str, folder: Path) -> tuple[float, float, list[float]]:
+def fly_once(name: str, folder: Path, scenes: bool) -> tuple[float, float, list[float]]:
     """Wall seconds, simulated seconds and the tick times [ms] of one lockstep flight of
     ``name``."""
     path = resolve(name)
     scenario, _ = load(path)
     began = time.perf_counter()
-    log = flight.fly(scenario, path.parent, "lockstep", folder / f"{name}.mcap")
+    log = flight.fly(scenario, path.parent, "lockstep", folder / f"{name}.mcap", scenes=scenes)
     wall = time.perf_counter() - began
     return wall, log.ticks[-1].t, [r.tick_ms for r in log.ticks]
 
@@ -40,13 +41,15 @@ def fly_once(name: str, folder: Path) -> tuple[float, float, list[float]]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=3)
+    parser.add_argument("--no-scenes", action="store_true", help="the log as the suite writes it")
     parser.add_argument(
         "--scenario", action="append", choices=sorted(p.stem for p in SHIPPED.glob("*.toml"))
     )
     options = parser.parse_args()
     with tempfile.TemporaryDirectory() as scratch:
         for name in options.scenario or SCENARIOS:
-            flights = [fly_once(name, Path(scratch)) for _ in range(options.runs)]
+            scenes = not options.no_scenes
+            flights = [fly_once(name, Path(scratch), scenes) for _ in range(options.runs)]
             wall = statistics.median(w for w, _, _ in flights)
             simulated = statistics.median(s for _, s, _ in flights)
             ticks = np.concatenate([t for _, _, t in flights])
