@@ -52,7 +52,11 @@ class ControlSection(Section):
     status_period_s: float = Field(1.0, gt=0, description="status published every [s]")
     state_period_s: float = Field(0.1, gt=0, description="state and tracks published every [s]")
     offboard_warmup_s: float = Field(
-        1.2, ge=0, le=10, description="setpoints stream this long before OFFBOARD is asked [s]"
+        1.2,
+        ge=0,
+        le=10,
+        description="setpoints stream this long before OFFBOARD is asked (PX4's guide: more "
+        "than a second, though its offboardCheck.cpp needs only a fresh one) [s]",
     )
     stop_timeout_s: float = Field(
         3.0, gt=0, le=60, description="on stop, wait this long for HOLD to be confirmed [s]"
