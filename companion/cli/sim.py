@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import signal
 import sys
 from pathlib import Path
@@ -99,7 +100,13 @@ def add_parsers(commands: Any) -> None:
     suite.add_argument("--scenarios", type=Path, metavar="DIR", help="a folder of .toml files")
     suite.add_argument("--seeds", type=int, default=0, metavar="N", help="random scenarios 0..N-1")
     suite.add_argument("--out", type=Path, default=Path("suite-out"), metavar="DIR")
-    suite.add_argument("--jobs", type=int, default=2, metavar="J", help="lockstep processes")
+    suite.add_argument(
+        "--jobs",
+        type=int,
+        default=len(os.sched_getaffinity(0)),
+        metavar="J",
+        help="lockstep processes (default: one per CPU this process may run on)",
+    )
     suite.add_argument(
         "--scenes",
         action="store_true",
