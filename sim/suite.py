@@ -153,6 +153,8 @@ def run(
     if lean:
         for i, entry in enumerate(suite):
             if misses(results[i]):  # the same flight again, its log with the scene
+                if progress is not None:
+                    progress(len(suite), len(suite), f"{entry.scenario.name}: again, its scene")
                 results[i] = _fly(entry, mode, logs, 0, timing)
     return results
 
