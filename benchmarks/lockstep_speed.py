@@ -46,9 +46,9 @@ def main() -> None:
         "--scenario", action="append", choices=sorted(p.stem for p in SHIPPED.glob("*.toml"))
     )
     options = parser.parse_args()
+    scenes = not options.no_scenes
     with tempfile.TemporaryDirectory() as scratch:
         for name in options.scenario or SCENARIOS:
-            scenes = not options.no_scenes
             flights = [fly_once(name, Path(scratch), scenes) for _ in range(options.runs)]
             wall = statistics.median(w for w, _, _ in flights)
             simulated = statistics.median(s for _, s, _ in flights)
