@@ -308,7 +308,7 @@ def run_suite(args: argparse.Namespace) -> int:
     if args.scenarios is not None and not args.scenarios.is_dir():
         raise InputError(f"--scenarios {args.scenarios}: not a folder of .toml scenario files")
     from companion.cli.progress import ProgressBar
-    from sim import suite
+    from sim import suite, suite_plot
 
     cases = suite.entries(args.scenarios, args.seeds)
     if not cases:
@@ -322,7 +322,7 @@ def run_suite(args: argparse.Namespace) -> int:
     results = suite.run(cases, mode, out / "logs", args.jobs, progress, args.timing, args.scenes)
     ok, line = suite.verdict(results)
     suite.write_csv(results, out / "suite.csv")
-    suite.plot_suite(results, out / "suite.png", f"suite ({mode}): {line}")
+    suite_plot.plot_suite(results, out / "suite.png", f"suite ({mode}): {line}")
     print(suite.table(results))
     print(line)
     print(f"table: {(out / 'suite.csv').resolve()}\npicture: {(out / 'suite.png').resolve()}")
