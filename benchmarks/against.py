@@ -5,7 +5,9 @@ both trees (each first on ``PYTHONPATH``), ``--runs`` times each, taking turns s
 machine's noise falls on both, with the same Python. Every figure the script prints (a label
 followed by a number and a unit: ``p99 3.14 ms``) is collected; the table gives the median of
 each before and after, and their ratio. Run:
-``python benchmarks/against.py HEAD~1 benchmarks/tick.py``.
+``python benchmarks/against.py HEAD~1 benchmarks/tick.py``. ``--before-python`` runs the before
+side on another interpreter: ``--before-python OTHER/bin/python HEAD SCRIPT`` compares the two
+interpreters on this tree's code (a venv for it: ``make setup PYTHON=... VENV=OTHER``).
 """
 
 from __future__ import annotations
@@ -33,10 +35,10 @@ def figures(output: str) -> dict[str, float]:
     return found
 
 
-def run(tree: Path, script: str, args: list[str]) -> dict[str, float]:
+def run(tree: Path, script: str, args: list[str], python: str) -> dict[str, float]:
     env = {**os.environ, "PYTHONPATH": str(tree)}
     done = subprocess.run(
-        [sys.executable, str(ROOT / script), *args],
+        [python, str(ROOT / script), *args],
         cwd=tree,
         env=env,
         capture_output=True,
@@ -54,6 +56,9 @@ def main() -> None:
     parser.add_argument("script", help="the benchmark, relative to the repository")
     parser.add_argument("args", nargs=argparse.REMAINDER, help="passed to the benchmark")
     parser.add_argument("--runs", type=int, default=3)
+    parser.add_argument(
+        "--before-python", default=sys.executable, metavar="PATH", help="the before side's Python"
+    )
     options = parser.parse_args()
     with tempfile.TemporaryDirectory(prefix="against-") as scratch:
         before_tree = Path(scratch) / "before"
@@ -67,8 +72,8 @@ def main() -> None:
             after: list[dict[str, float]] = []
             for k in range(options.runs):
                 print(f"run {k + 1} of {options.runs}", file=sys.stderr, flush=True)
-                before.append(run(before_tree, options.script, options.args))
-                after.append(run(ROOT, options.script, options.args))
+                before.append(run(before_tree, options.script, options.args, options.before_python))
+                after.append(run(ROOT, options.script, options.args, sys.executable))
         finally:
             subprocess.run(
                 ["git", "-C", str(ROOT), "worktree", "remove", "--force", str(before_tree)],
@@ -76,8 +81,8 @@ def main() -> None:
                 capture_output=True,
             )
     print(
-        f"{options.script} {' '.join(options.args)}: {options.rev} against this tree, "
-        f"median of {options.runs} runs each, taking turns"
+        f"{options.script} {' '.join(options.args)}: {options.rev} on {options.before_python} "
+        f"against this tree on {sys.executable}, median of {options.runs} runs each, taking turns"
     )
     print(f"{'figure':<40} {'before':>10} {'after':>10} {'after/before':>13}")
     for key in after[0]:
