@@ -13,10 +13,14 @@ BIN     = $(VENV)/bin
 
 setup: $(VENV)/.installed
 
+# An editable install leaves our own modules uncompiled (pip compiles a wheel's); where
+# PYTHONDONTWRITEBYTECODE is set (as on these machines) every process then compiled them again,
+# 0.25 s of each start (a suite's workers, a test's daemon and simulator): compileall does once.
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.[dev,clients,reference]'
+	$(BIN)/python -m compileall -q companion sim
 	touch $@
 
 sim: setup
