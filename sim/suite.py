@@ -1,4 +1,5 @@
-"""The scenario suite: every scenario flown and judged, as a table, a CSV and a picture.
+"""The scenario suite: every scenario flown and judged, as a table, a CSV and a picture (its own
+module, ``sim/suite_plot.py``).
 
 Targets: every reachable goal reached, no collision, no stall longer than ``TARGET_STALL_S``,
 mean path length within ``TARGET_RATIO`` of optimal. Lockstep flights run in ``jobs`` processes;
