@@ -6,20 +6,35 @@ its status first says ``navigating`` (past start-up and take-off: a fixed wait o
 start-up's imports on a busy machine); refuses to give a figure unless the daemon was still
 navigating at the end (it once measured an idle daemon waiting for the wrong system id). Run:
 ``python benchmarks/daemon_cpu.py``.
+
+``--share F`` (repeatable, needs root and a cgroup CPU controller) flies the daemon held to F of
+one core, its whole process in a cgroup whose quota is F x 10 ms in every 10 ms: a smaller
+computer's core, or this one shared with a camera pipeline (the issue's Raspberry Pi or Jetson
+is several times slower a core). The simulator is the autopilot, another computer: never held.
+Each flight goes on to its goal and prints, from the daemon's own flight log, whether it got
+there and when, the tick's compute time at p50 and p99, the ticks a second while navigating
+(20 and the early ones) and the longest gap between two of them (the stall guard brakes at
+``control.stall_s``), each with its ratio to the first share's, flown in the same run.
 """
 
 from __future__ import annotations
 
+import argparse
+import contextlib
 import json
 import os
 import subprocess
 import sys
 import tempfile
 import time
+from collections.abc import Callable, Iterator
 from pathlib import Path
+from typing import Any
 
+import numpy as np
 import zenoh
 
+from companion.shell.flight_log import FlightLog, read
 from companion.shell.zenoh_session import ZenohConfig, loopback, open_session
 from sim import companion_process
 from sim.companion_config import companion_config
@@ -28,6 +43,9 @@ from sim.scenario import load, resolve
 REPO = Path(__file__).resolve().parents[1]
 INSTANCE = 33
 WINDOW_S = 15.0
+PERIOD_US = 10_000
+"""The quota's period: short, so a share slows every tick evenly rather than stopping one of
+them for most of 100 ms (the kernel's default)."""
 
 
 def cpu_seconds(pid: int) -> float:
@@ -45,26 +63,39 @@ def daemon_state() -> str | None:
     return None
 
 
-def main() -> None:
-    scenario, _ = load(resolve("u-trap"))
-    config = companion_config(scenario, INSTANCE, loopback(7447 + INSTANCE))
-    sim = subprocess.Popen(
-        [sys.executable, "-m", "sim", "u-trap", "--instance", str(INSTANCE)],
-        cwd=REPO,
-        stdout=subprocess.DEVNULL,
-    )
+@contextlib.contextmanager
+def cpu_group(share: float) -> Iterator[Path]:
+    """A cgroup held to ``share`` of one core (cgroup v2's ``cpu.max``, else v1's CFS quota);
+    yields the file a process's pid is written to, to join it."""
+    quota = round(share * PERIOD_US)  # the kernel takes 1 ms at the least: share >= 0.1
+    name = f"companion-bench-{os.getpid()}"
+    unified = Path("/sys/fs/cgroup")
+    controllers = unified / "cgroup.subtree_control"
+    if controllers.exists() and "cpu" in controllers.read_text().split():
+        group = unified / name
+        limits = {"cpu.max": f"{quota} {PERIOD_US}"}
+    else:
+        group = unified / "cpu" / name
+        limits = {"cpu.cfs_period_us": str(PERIOD_US), "cpu.cfs_quota_us": str(quota)}
     try:
-        with (
-            tempfile.TemporaryDirectory() as scratch,
-            companion_process.running(config, Path(scratch), "--log-level", "WARNING") as daemon,
-        ):
-            share = flown_share(daemon)
-        print(
-            f"daemon process CPU over {WINDOW_S:.0f} s of flight at 20 Hz: {share:.1f} % of one "
-            "core (target 10 %)"
-        )
-    finally:  # after the daemon, which brakes and holds the vehicle on its way out
-        companion_process.stop(sim)
+        group.mkdir()
+        for file, value in limits.items():
+            (group / file).write_text(value)
+    except OSError as exc:
+        raise SystemExit(f"--share needs root and a cgroup CPU controller: {exc}") from None
+    try:
+        yield group / "cgroup.procs"
+    finally:
+        group.rmdir()  # empty again: the daemon has exited
+
+
+def joining(procs: Path) -> Callable[[], None]:
+    """The daemon's first act, before it runs anything: join the group."""
+
+    def join() -> None:
+        procs.write_text(str(os.getpid()))
+
+    return join
 
 
 def flown_share(daemon: subprocess.Popen[bytes]) -> float:
@@ -82,6 +113,90 @@ def flown_share(daemon: subprocess.Popen[bytes]) -> float:
     if state != "navigating":  # an idle daemon's CPU is not the figure
         raise SystemExit(f"the daemon was not flying at the end but {state!r}: no figure")
     return share
+
+
+def fly(share: float | None, limit_s: float) -> dict[str, float]:
+    """One flight of the U-trap; with ``share``, the daemon held to it and flown to the goal."""
+    scenario, _ = load(resolve("u-trap"))
+    sim = subprocess.Popen(
+        [sys.executable, "-m", "sim", "u-trap", "--instance", str(INSTANCE)],
+        cwd=REPO,
+        stdout=subprocess.DEVNULL,
+    )
+    try:
+        with tempfile.TemporaryDirectory() as scratch, contextlib.ExitStack() as stack:
+            flights = Path(scratch) / "flights"
+            config = companion_config(
+                scenario,
+                INSTANCE,
+                loopback(7447 + INSTANCE),
+                log={"enabled": True, "folder": str(flights)},
+            )
+            popen: dict[str, Any] = {}
+            if share is not None:
+                popen["preexec_fn"] = joining(stack.enter_context(cpu_group(share)))
+            with companion_process.running(
+                config, Path(scratch), "--log-level", "WARNING", **popen
+            ) as daemon:
+                figures = {"cpu": flown_share(daemon)}
+                deadline = time.monotonic() + limit_s
+                while share is not None and daemon_state() == "navigating":
+                    if time.monotonic() > deadline:
+                        break
+                    time.sleep(0.2)
+            if share is not None:
+                figures |= flight_figures(read(next(flights.glob("*.mcap"))))
+        return figures
+    finally:  # after the daemon, which brakes and holds the vehicle on its way out
+        companion_process.stop(sim)
+
+
+def flight_figures(log: FlightLog) -> dict[str, float]:
+    """From the daemon's flight log: reached (1 or 0) and when, the navigating ticks' compute
+    time [ms] at p50 and p99, their rate [Hz] and the longest gap between two [ms]."""
+    ticks = [r for r in log.ticks if r.state == "navigating"]
+    t = np.array([r.t for r in ticks])
+    ms = np.array([r.tick_ms for r in ticks])
+    reached = [r.t for r in log.ticks if r.reached]
+    p50, p99 = np.percentile(ms, [50, 99])
+    return {
+        "reached": float(bool(reached)),
+        "time": (reached[0] if reached else t[-1]) - t[0],
+        "p50": float(p50),
+        "p99": float(p99),
+        "rate": (len(t) - 1) / (t[-1] - t[0]),
+        "gap": float(np.diff(t).max() * 1e3),
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument(
+        "--share", type=float, action="append", metavar="F", help="of one core, 0.1-1"
+    )
+    options = parser.parse_args()
+    if not options.share:
+        share = fly(None, 0.0)["cpu"]
+        print(
+            f"daemon process CPU over {WINDOW_S:.0f} s of flight at 20 Hz: {share:.1f} % of one "
+            "core (target 10 %)"
+        )
+        return
+    if not all(0.1 <= s <= 1.0 for s in options.share):
+        raise SystemExit("--share F: a fraction of one core, 0.1 to 1")
+    limit_s = load(resolve("u-trap"))[0].time_limit_s
+    first: dict[str, float] = {}
+    for share in options.share:
+        f = fly(share, limit_s)
+        first = first or f
+        ratio = {k: f[k] / first[k] if first[k] else float("nan") for k in f}
+        print(
+            f"share {100 * share:.0f} %: reached {'yes' if f['reached'] else 'NO'} in "
+            f"time {f['time']:.1f} s; tick p50 {f['p50']:.2f} ms ({ratio['p50']:.2f}), "
+            f"p99 {f['p99']:.2f} ms ({ratio['p99']:.2f}); rate {f['rate']:.1f} Hz, "
+            f"gap {f['gap']:.0f} ms ({ratio['gap']:.2f}); cpu {f['cpu']:.1f} % of one core",
+            flush=True,
+        )
 
 
 if __name__ == "__main__":
