@@ -125,13 +125,9 @@ def fly(share: float | None, limit_s: float) -> dict[str, float]:
     )
     try:
         with tempfile.TemporaryDirectory() as scratch, contextlib.ExitStack() as stack:
-            flights = Path(scratch) / "flights"
-            config = companion_config(
-                scenario,
-                INSTANCE,
-                loopback(7447 + INSTANCE),
-                log={"enabled": True, "folder": str(flights)},
-            )
+            flights = Path(scratch) / "flights"  # its log, for a held daemon's figures
+            log = {"enabled": share is not None, "folder": str(flights)}
+            config = companion_config(scenario, INSTANCE, loopback(7447 + INSTANCE), log=log)
             popen: dict[str, Any] = {}
             if share is not None:
                 popen["preexec_fn"] = joining(stack.enter_context(cpu_group(share)))
