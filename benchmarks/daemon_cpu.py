@@ -115,8 +115,9 @@ def flown_share(daemon: subprocess.Popen[bytes]) -> float:
     return share
 
 
-def fly(share: float | None, limit_s: float) -> dict[str, float]:
-    """One flight of the U-trap; with ``share``, the daemon held to it and flown to the goal."""
+def fly(share: float | None) -> dict[str, float]:
+    """One flight of the U-trap, the daemon's CPU over the window; with ``share``, the daemon
+    held to it, flown on to the goal (or the scenario's time limit) and judged by its log."""
     scenario, _ = load(resolve("u-trap"))
     sim = subprocess.Popen(
         [sys.executable, "-m", "sim", "u-trap", "--instance", str(INSTANCE)],
@@ -135,9 +136,9 @@ def fly(share: float | None, limit_s: float) -> dict[str, float]:
                 config, Path(scratch), "--log-level", "WARNING", **popen
             ) as daemon:
                 figures = {"cpu": flown_share(daemon)}
-                deadline = time.monotonic() + limit_s
-                while share is not None and daemon_state() == "navigating":
-                    if time.monotonic() > deadline:
+                deadline = time.monotonic() + scenario.time_limit_s
+                while share is not None and time.monotonic() < deadline:
+                    if daemon_state() != "navigating":  # holding at the goal, or worse
                         break
                     time.sleep(0.2)
             if share is not None:
@@ -172,7 +173,7 @@ def main() -> None:
     )
     options = parser.parse_args()
     if not options.share:
-        share = fly(None, 0.0)["cpu"]
+        share = fly(None)["cpu"]
         print(
             f"daemon process CPU over {WINDOW_S:.0f} s of flight at 20 Hz: {share:.1f} % of one "
             "core (target 10 %)"
@@ -180,10 +181,9 @@ def main() -> None:
         return
     if not all(0.1 <= s <= 1.0 for s in options.share):
         raise SystemExit("--share F: a fraction of one core, 0.1 to 1")
-    limit_s = load(resolve("u-trap"))[0].time_limit_s
     first: dict[str, float] = {}
     for share in options.share:
-        f = fly(share, limit_s)
+        f = fly(share)
         first = first or f
         ratio = {k: f[k] / first[k] if first[k] else float("nan") for k in f}
         print(
