@@ -1,7 +1,7 @@
 # One-command set-up: `make setup` builds .venv from nothing; every other target depends on it.
 # The venv's Python: the system's, which the service runs on (README, "Running it as a service"),
 # when it is 3.11 or newer and can make a venv; else the python3 on PATH. A distribution builds its
-# Python with PGO and LTO: lockstep flies 10-13 % faster on it than on a plain source build
+# Python with PGO and LTO: lockstep flies 9-16 % faster on it than on a plain source build
 # (docs/speed.md, the fourteenth round), so the suite's figures are the service's.
 SYSTEM_PYTHON = /usr/bin/python3
 PYTHON ?= $(shell $(SYSTEM_PYTHON) -c 'import sys, ensurepip; sys.exit(sys.version_info < (3, 11))' \
