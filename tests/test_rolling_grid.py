@@ -104,6 +104,55 @@ def test_the_geofence_blocks_what_lies_outside_it() -> None:
     assert not occupied[n < 2.0 - 0.7 - g.resolution].any()
 
 
+edges = st.one_of(st.floats(-60.0, 60.0), st.integers(-240, 240).map(lambda k: k / 4))
+"""Any edge, and edges that put a centre exactly on the fence less the margin (0.5 m here)."""
+
+
+@given(
+    st.floats(-50.0, 50.0),
+    st.floats(-50.0, 50.0),
+    st.lists(edges, min_size=4, max_size=4),
+    st.sampled_from([0.1, 0.25, 0.3, 0.5, 1.0 / 3.0]),
+)
+def test_the_geofence_layer_is_the_centres_outside_the_fence_less_the_margin(
+    north: float, east: float, fence: list[float], resolution: float
+) -> None:
+    (n0, n1), (e0, e1) = sorted(fence[:2]), sorted(fence[2:])
+    g = RollingGrid(
+        GridConfig(
+            size_m=10.0, resolution_m=resolution, safety_margin_m=0.1, layers=["geofence"]
+        ),
+        0.4,
+        Geofence(n0, n1 + 0.25, e0, e1 + 0.25),
+    )
+    g.recentre(north, east)
+    n, e = g.centres()
+    margin = 0.4 + 0.1
+    fence_ = g.geofence
+    assert fence_ is not None
+    outside_n = (n < fence_.north_min + margin) | (n > fence_.north_max - margin)
+    outside_e = (e < fence_.east_min + margin) | (e > fence_.east_max - margin)
+    np.testing.assert_array_equal(
+        g.occupancy(g.footprints(Tracks.of([], 0.0)), 0.0),
+        outside_n[:, None] | outside_e[None, :],
+    )
+
+
+def test_no_virtual_obstacle_in_force_leaves_the_occupancy_as_it_is() -> None:
+    g = grid_at(0.0, 0.0, virtual_decay_s=2.0)
+    occupancy = np.zeros((g.cells, g.cells), dtype=np.bool_)
+    occupancy[3, 4] = True
+    g.remember_virtual([(1, 2)], now=10.0)
+    assert g.any_virtual(12.0)
+    assert g.with_virtual(occupancy, 12.0)[2, 1]
+    assert not g.any_virtual(12.5)
+    np.testing.assert_array_equal(g.with_virtual(occupancy, 12.5), occupancy)
+    assert g.with_virtual(occupancy, 12.5) is not occupancy  # the descent writes into it
+    g.remember_virtual([(1, 2)], now=20.0)
+    g.forget_virtual()
+    assert not g.any_virtual(20.0)
+
+
 @pytest.mark.parametrize(("north", "east"), [(0.1, 0.1), (-7.3, 12.9), (100.0, -50.2)])
 def test_cells_and_world_points_agree(north: float, east: float) -> None:
     g = grid_at(north, east)

@@ -31,6 +31,8 @@ from __future__ import annotations
 import itertools
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
+from typing import NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -42,7 +44,7 @@ from companion.core.compiled import compiled
 from companion.core.descent import PlannerConfig
 from companion.core.grid import Cell, Grid, cells_of, connected, open_travel, region, travel
 from companion.core.planning import PlanResult, ScalarField
-from companion.core.rolling_grid import BoolGrid, RollingGrid
+from companion.core.rolling_grid import BoolGrid, RollingGrid, centre
 from companion.core.search import astar, search_kernel
 from companion.core.section import Section
 from companion.core.types import Setpoint
@@ -65,6 +67,18 @@ ROUTE_TARGET_SLACK_CELLS = 8
 """A route is reused while its target cell is within this many cells of the new one."""
 ROUTE_SWITCH_GAIN = 0.8
 """A refreshed route replaces a still valid one only if it is this much shorter or less."""
+NO_ROUTE = np.empty((0, 2), dtype=np.int64)
+
+
+class Planned(NamedTuple):
+    """The planned window cells, with the window's origin and resolution they are in."""
+
+    cells: tuple[Cell, ...] = ()
+    origin: tuple[int, int] = (0, 0)
+    resolution: float = 1.0
+
+
+NOT_PLANNED = Planned()
 
 
 @dataclass(frozen=True)
@@ -73,9 +87,8 @@ class Decision:
 
     setpoint: Setpoint
     local_goal: tuple[float, float] | None
-    path: tuple[tuple[float, float], ...]
-    """The planned cells' centres, [north, east]."""
     reasons: tuple[str, ...]
+    planned: Planned = NOT_PLANNED
     virtual: tuple[Cell, ...] = ()
     reached: bool = False
     potential: ScalarField | None = None
@@ -83,14 +96,21 @@ class Decision:
     carrot: tuple[float, float] | None = None
     """The point on the path the vehicle heads for, [north, east]."""
 
+    @cached_property
+    def path(self) -> tuple[tuple[float, float], ...]:
+        """The planned cells' centres, [north, east]: worked out when asked (a scene, a
+        neighbour), as :meth:`RollingGrid.to_world` does; 46 us a tick when made every tick."""
+        cells, origin, resolution = self.planned
+        return tuple(centre(cell, origin, resolution) for cell in cells)
+
 
 @dataclass
 class Navigator:
     config: NavigatorConfig
     planner: PlannerConfig = field(default_factory=PlannerConfig)
     """The field and the descent's budgets (``[planner.field]``, ``[planner.descent]``)."""
-    route: list[tuple[int, int]] = field(default_factory=list)
-    """World cells of the A* route, when one is in use."""
+    route: npt.NDArray[np.int64] = field(default_factory=lambda: NO_ROUTE)
+    """World cells ``(i, j)`` of the A* route, a row each, when one is in use."""
     route_time: float = -math.inf
     route_target: tuple[int, int] | None = None
     exit: tuple[int, int] | None = None
@@ -116,26 +136,26 @@ class Navigator:
         to_goal = math.hypot(goal[0] - north, goal[1] - east)
         if to_goal <= c.goal_tolerance_m:
             hold = Setpoint(np.array([goal[0], goal[1], down]), np.zeros(3), yaw)
-            return Decision(hold, goal, (), ("goal_reached",), reached=True)
+            return Decision(hold, goal, ("goal_reached",), reached=True)
         reasons: list[str] = []
         start = grid.to_cell(north, east)
         if not grid.inside(start):
-            return Decision(Setpoint.brake(position, yaw), None, (), ("outside_window",))
+            return Decision(Setpoint.brake(position, yaw), None, ("outside_window",))
         if occupancy[start[1], start[0]]:
             start = nearest_free(occupancy, start)
             reasons.append("inside_inflation")
         target = self._target(grid, occupancy, start, goal, now)
         if target is None:
-            return Decision(Setpoint.brake(position, yaw), None, (), ("no_free_cell",))
+            return Decision(Setpoint.brake(position, yaw), None, ("no_free_cell",))
         if line_free(occupancy, start, target):
             local = toward(start, target, c.lookahead_m / grid.resolution)
             route_cells = [start, local]
             reasons.append("direct")
-            self.route = []
+            self.route = NO_ROUTE
         else:
             route_cells = self._route(grid, occupancy, start, target, now)
             if not route_cells:
-                return Decision(Setpoint.brake(position, yaw), None, (), ("no_path",))
+                return Decision(Setpoint.brake(position, yaw), None, ("no_path",))
             local = along(route_cells, c.lookahead_m / grid.resolution)
             reasons.append("route")
         result = self._descend(grid, occupancy, start, local, now, reasons)
@@ -165,8 +185,8 @@ class Navigator:
         return Decision(
             Setpoint(target_position, velocity, travel_yaw),
             grid.to_world(local),
-            tuple(grid.to_world(cell) for cell in path),
             tuple(reasons),
+            Planned(tuple(path), grid.origin, grid.resolution),
             tuple(result.virtual_obstacles),
             potential=result.field,
             carrot=carrot,
@@ -185,11 +205,10 @@ class Navigator:
         ones, unless those cut the vehicle off from it (the descent checks that before it
         starts); then they are forgotten (``virtual_forgotten``) and it descends again: a memory
         that traps the vehicle is worse than none."""
-        remembered = grid.virtual(now)
-        blocked = occupancy | remembered
+        blocked = grid.with_virtual(occupancy, now)
         blocked[start[1], start[0]] = blocked[local[1], local[0]] = False
         result = descent.plan(Grid(blocked), start, local, self.planner)
-        if result.reason != "unreachable" or not remembered.any():
+        if result.reason != "unreachable" or not grid.any_virtual(now):
             return result
         grid.forget_virtual()
         reasons.append("virtual_forgotten")
@@ -289,7 +308,6 @@ class Navigator:
         """The A* route to ``target`` (window cells), reused while valid and fresh."""
         ox, oy = grid.origin
         world_target = (target[0] + ox, target[1] + oy)
-        cells = [(i - ox, j - oy) for i, j in self.route]
         near = (
             self.route_target is not None
             and max(
@@ -299,21 +317,16 @@ class Navigator:
             <= ROUTE_TARGET_SLACK_CELLS
         )  # a far goal's target cell slides with the window
         fresh = now - self.route_time < self.config.replan_s
-        valid = bool(cells) and near
-        valid = valid and all(grid.inside(c) and not occupancy[c[1], c[0]] for c in cells)
         kept: list[Cell] = []
-        if valid:
-            nearest = min(
-                range(len(cells)),
-                key=lambda k: (cells[k][0] - start[0]) ** 2 + (cells[k][1] - start[1]) ** 2,
-            )
-            kept = [start, *cells[nearest + 1 :]]
+        nearest = _nearest_if_free(self.route, ox, oy, occupancy, *start) if near else -1
+        if nearest >= 0:  # still valid: from the vehicle on along it
+            kept = [start, *map(tuple, (self.route[nearest + 1 :] - (ox, oy)).tolist())]
             if fresh:
                 return kept
         path = coarse_route(occupancy, start, target) or fine_route(occupancy, start, target)
         if kept and path_length_cells(path) > ROUTE_SWITCH_GAIN * path_length_cells(kept):
             path = kept  # not enough shorter to turn for: a flickering gap must not flip it
-        self.route = [(x + ox, y + oy) for x, y in path]
+        self.route = np.array(path, dtype=np.int64).reshape(-1, 2) + np.array([ox, oy])
         self.route_time, self.route_target = now, world_target
         return path
 
@@ -425,6 +438,25 @@ def _sampled_free(
         if not (0 <= cx < width and 0 <= cy < height) or occupancy[cy, cx]:
             return False
     return True
+
+
+@compiled("int64(int64[:, ::1], int64, int64, boolean[:, ::1], int64, int64)")
+def _nearest_if_free(
+    route: npt.NDArray[np.int64], ox: int, oy: int, occupancy: BoolGrid, x: int, y: int
+) -> int:
+    """The index of the first of the ``route``'s cells (world cells, the window's origin at
+    ``(ox, oy)``) nearest window cell ``(x, y)``; -1 if it has none, or one outside the window
+    or on an obstacle (a Python loop over its cells was 55 us on a tick that kept it)."""
+    height, width = occupancy.shape
+    nearest, least = -1, 0
+    for k in range(route.shape[0]):
+        cx, cy = route[k, 0] - ox, route[k, 1] - oy
+        if not (0 <= cx < width and 0 <= cy < height) or occupancy[cy, cx]:
+            return -1
+        d = (cx - x) ** 2 + (cy - y) ** 2
+        if nearest < 0 or d < least:
+            nearest, least = k, d
+    return nearest
 
 
 @compiled("boolean(boolean[:, ::1], int64, int64, int64, int64)")

@@ -17,7 +17,7 @@ route and the governor's braking never see them.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from typing import Literal, NamedTuple
 
 import numpy as np
@@ -99,6 +99,13 @@ class GridConfig(Section):
         return self
 
 
+def centre(cell: tuple[int, int], origin: tuple[int, int], r: float) -> tuple[float, float]:
+    """``(north, east)`` of the centre of window cell ``(x, y)``, the window's world cell
+    ``origin`` at ``[0, 0]``."""
+    x, y = cell
+    return ((origin[1] + y + 0.5) * r, (origin[0] + x + 0.5) * r)
+
+
 class RollingGrid:
     """The window's origin and remembered layers; ``occupancy`` paints a fresh picture."""
 
@@ -114,6 +121,8 @@ class RollingGrid:
         shape = (self.cells, self.cells)
         self.point_stamps: StampGrid = np.full(shape, -math.inf)
         self.virtual_stamps: StampGrid = np.full(shape, -math.inf)
+        self.newest_virtual = -math.inf
+        """No stamp in ``virtual_stamps`` is newer (one shifted out may have been this)."""
         inflate = (vehicle_radius_m + config.safety_margin_m) / config.resolution_m
         r = math.ceil(inflate)
         self._disc_rows = np.array(
@@ -151,11 +160,7 @@ class RollingGrid:
 
     def to_world(self, cell: tuple[int, int]) -> tuple[float, float]:
         """``(north, east)`` of a window cell's centre."""
-        x, y = cell
-        return (
-            (self.origin[1] + y + 0.5) * self.resolution,
-            (self.origin[0] + x + 0.5) * self.resolution,
-        )
+        return centre(cell, self.origin, self.resolution)
 
     def centres(self) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
         """North of each row and east of each column of cell centres."""
@@ -192,10 +197,24 @@ class RollingGrid:
         for x, y in cells:
             if 0 <= x < self.cells and 0 <= y < self.cells:
                 self.virtual_stamps[y, x] = now
+                self.newest_virtual = max(self.newest_virtual, now)
 
     def virtual(self, now: float) -> BoolGrid:
         """The remembered virtual obstacles still in force."""
         return np.asarray(now - self.virtual_stamps <= self.config.virtual_decay_s)
+
+    def any_virtual(self, now: float) -> bool:
+        """Whether a virtual obstacle is still in force: none when the newest is older than
+        the decay (each older one is then too), so most ticks need no look at the window."""
+        return now - self.newest_virtual <= self.config.virtual_decay_s and bool(
+            self.virtual(now).any()
+        )
+
+    def with_virtual(self, occupancy: BoolGrid, now: float) -> BoolGrid:
+        """``occupancy | virtual(now)``, a copy of ``occupancy`` when none is in force."""
+        if now - self.newest_virtual > self.config.virtual_decay_s:
+            return occupancy.copy()
+        return occupancy | self.virtual(now)
 
     def points(self, now: float) -> BoolGrid:
         """The cells of point evidence still in force (younger than its decay time)."""
@@ -203,6 +222,7 @@ class RollingGrid:
 
     def forget_virtual(self) -> None:
         self.virtual_stamps[:] = -math.inf
+        self.newest_virtual = -math.inf
 
     # -- painting -------------------------------------------------------------------------------
 
@@ -214,15 +234,27 @@ class RollingGrid:
             if layer == "tracks":
                 self._paint_tracks(grid, tracks)
             elif layer == "points":
-                grid |= self._inflated(self.points(now))
+                stamps = np.ascontiguousarray(self.point_stamps)
+                _stamp_discs(grid, stamps, now, c.point_decay_s, self._disc_rows)
             elif layer == "geofence" and self.geofence is not None:
-                n, e = self.centres()
-                fence = self.geofence
-                margin = self.radius + c.safety_margin_m
-                outside_n = (n < fence.north_min + margin) | (n > fence.north_max - margin)
-                outside_e = (e < fence.east_min + margin) | (e > fence.east_max - margin)
-                grid |= outside_n[:, None] | outside_e[None, :]
+                self._paint_fence(grid, self.geofence)
         return grid
+
+    def _paint_fence(self, grid: BoolGrid, fence: Geofence) -> None:
+        """The rows whose centres lie beyond the fence's north edges less the radius and
+        margin, and the columns beyond its east edges: a run at each end (centres grow along
+        each axis), found by bisection on the very sums :meth:`centres` makes, set by slices
+        (the centres, their comparisons and an outer or were 25 us a tick)."""
+        margin = self.radius + self.config.safety_margin_m
+        ox, oy = self.origin
+        below, above = _beyond(
+            oy, self.cells, self.resolution, fence.north_min + margin, fence.north_max - margin
+        )
+        grid[:below] = grid[above:] = True
+        below, above = _beyond(
+            ox, self.cells, self.resolution, fence.east_min + margin, fence.east_max - margin
+        )
+        grid[:, :below] = grid[:, above:] = True
 
     def footprints(self, tracks: Tracks) -> Footprints:
         """Each track's footprint, its sweep (a neighbour's own, its intent; else a mover's
@@ -257,27 +289,44 @@ class RollingGrid:
         origin = np.array(self.origin, dtype=np.int64)
         _paint(grid, shapes, origin, self.resolution)
 
-    def _inflated(self, cells: BoolGrid) -> BoolGrid:
-        """``cells`` dilated by the disc of radius + margin."""
-        return _dilated(np.ascontiguousarray(cells), self._disc_rows)
+
+def _beyond(first: int, cells: int, r: float, low: float, high: float) -> tuple[int, int]:
+    """Of the ``cells`` centres ``(first + k + 0.5) r`` (:meth:`RollingGrid.centres`), how many
+    lie below ``low``, and the first that lies above ``high``."""
+    below = _first_not(lambda k: (first + k + 0.5) * r < low, low / r - 0.5 - first, cells)
+    above = _first_not(lambda k: (first + k + 0.5) * r <= high, high / r - 0.5 - first, cells)
+    return below, above
 
 
-@compiled("boolean[:, ::1](boolean[:, ::1], int64[:, ::1])")
-def _dilated(cells: BoolGrid, rows: npt.NDArray[np.int64]) -> BoolGrid:
-    """Every set cell stamps the disc, given as ``rows`` of offset and half-width: the work is
-    the set cells' discs, not the window (point evidence covers a few hundred cells of 25 600)."""
-    height, width = cells.shape
-    out = np.zeros((height, width), dtype=np.bool_)
+def _first_not(holds: Callable[[int], bool], guess: float, cells: int) -> int:
+    """The first ``k`` of ``0..cells`` where ``holds(k)`` does not (it holds up to some ``k``,
+    then never again), stepped to from ``guess``, which rounding leaves a step or so away."""
+    k = 0 if not guess > 0 else cells if guess > cells else math.ceil(guess)
+    while k > 0 and not holds(k - 1):
+        k -= 1
+    while k < cells and holds(k):
+        k += 1
+    return k
+
+
+@compiled("void(boolean[:, ::1], float64[:, ::1], float64, float64, int64[:, ::1])")
+def _stamp_discs(
+    grid: BoolGrid, stamps: StampGrid, now: float, decay_s: float, rows: npt.NDArray[np.int64]
+) -> None:
+    """Every cell of point evidence still in force (``now - stamp <= decay_s``, as
+    :meth:`RollingGrid.points`) stamps the disc on ``grid``, given as ``rows`` of offset and
+    half-width: the work is the set cells' discs, not the window (point evidence covers a few
+    hundred cells of 25 600), and no picture of the points is made on the way."""
+    height, width = stamps.shape
     for y in range(height):
         for x in range(width):
-            if not cells[y, x]:
+            if not now - stamps[y, x] <= decay_s:
                 continue
             for k in range(rows.shape[0]):
                 row, half = y + rows[k, 0], rows[k, 1]
                 if 0 <= row < height:
                     for column in range(max(x - half, 0), min(x + half + 1, width)):
-                        out[row, column] = True
-    return out
+                        grid[row, column] = True
 
 
 @compiled("void(boolean[:, ::1], float64[:, ::1], int64[::1], float64)")
