@@ -119,9 +119,7 @@ def test_the_geofence_layer_is_the_centres_outside_the_fence_less_the_margin(
 ) -> None:
     (n0, n1), (e0, e1) = sorted(fence[:2]), sorted(fence[2:])
     g = RollingGrid(
-        GridConfig(
-            size_m=10.0, resolution_m=resolution, safety_margin_m=0.1, layers=["geofence"]
-        ),
+        GridConfig(size_m=10.0, resolution_m=resolution, safety_margin_m=0.1, layers=["geofence"]),
         0.4,
         Geofence(n0, n1 + 0.25, e0, e1 + 0.25),
     )
@@ -138,7 +136,17 @@ def test_the_geofence_layer_is_the_centres_outside_the_fence_less_the_margin(
     )
 
 
-def test_no_virtual_obstacle_in_force_leaves_the_occupancy_as_it_is() -> None:
+def test_a_virtual_obstacle_stays_on_its_world_cell_and_is_gone_once_it_left_the_window() -> None:
+    g = grid_at(0.0, 0.0)
+    g.remember_virtual([g.to_cell(1.2, 2.3), g.to_cell(-4.9, 0.0)], now=5.0)
+    g.recentre(1.0, 0.0)  # the second one's row leaves the window
+    x, y = g.to_cell(1.2, 2.3)
+    assert np.argwhere(g.virtual(6.0)).tolist() == [[y, x]]
+    g.recentre(0.0, 0.0)
+    assert np.argwhere(g.virtual(6.0)).tolist() == [list(g.to_cell(1.2, 2.3))[::-1]]
+
+
+def test_virtual_obstacles_are_set_on_a_copy_and_forgotten_after_their_decay() -> None:
     g = grid_at(0.0, 0.0, virtual_decay_s=2.0)
     occupancy = np.zeros((g.cells, g.cells), dtype=np.bool_)
     occupancy[3, 4] = True

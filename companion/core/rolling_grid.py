@@ -1,17 +1,17 @@
 """The rolling local grid: a vehicle-centred window anchored to world cells.
 
-World cell ``(i, j)`` covers east ``[i, i+1) r`` and north ``[j, j+1) r`` (``r`` the resolution);
-in the window, array index ``[y, x]`` is world cell ``(origin_x + x, origin_y + y)``, so the
-planner's ``x`` is east and ``y`` is north. When the vehicle crosses a cell the origin snaps by
-whole cells and the remembered layers (point evidence, virtual obstacles, both stamped) are
-shifted with numpy slices, keeping the overlap and clearing what entered (Nav2's
-``Costmap2D::updateOrigin``). The occupancy is the real obstacles' layers, painted in a
-configured order and combined by max: tracked objects inflated by the vehicle radius, a safety
-margin and ``k`` sigma of their position uncertainty (moving ones over their whole sweep to the
-predicted position, a neighbour's intent along its own sweep), point evidence younger than its
-decay time inflated the same way, and the geofence. Virtual obstacles are the planner's own
-memory, not obstacles: they are kept apart (:meth:`RollingGrid.virtual`), so the target, the
-route and the governor's braking never see them.
+World cell ``(i, j)`` covers east ``[i, i+1) r`` and north ``[j, j+1) r`` (``r`` the resolution); in
+the window, array index ``[y, x]`` is world cell ``(origin_x + x, origin_y + y)``, so the planner's
+``x`` is east and ``y`` is north. When the vehicle crosses a cell the origin snaps by whole cells
+and the remembered point evidence, stamped, is shifted with numpy slices, keeping the overlap and
+clearing what entered (Nav2's ``Costmap2D::updateOrigin``); of the virtual obstacles, a handful of
+stamped world cells, those still inside are kept. The occupancy is the real obstacles' layers,
+painted in a configured order and combined by max: tracked objects inflated by the vehicle radius, a
+safety margin and ``k`` sigma of their position uncertainty (moving ones over their whole sweep to
+the predicted position, a neighbour's intent along its own sweep), point evidence younger than its
+decay time inflated the same way, and the geofence. Virtual obstacles are the planner's own memory,
+not obstacles: they are kept apart (:meth:`RollingGrid.virtual`), so the target, the route and the
+governor's braking never see them.
 """
 
 from __future__ import annotations
@@ -120,9 +120,9 @@ class RollingGrid:
         """World cell ``(i, j)`` of window cell ``[0, 0]``."""
         shape = (self.cells, self.cells)
         self.point_stamps: StampGrid = np.full(shape, -math.inf)
-        self.virtual_stamps: StampGrid = np.full(shape, -math.inf)
-        self.newest_virtual = -math.inf
-        """No stamp in ``virtual_stamps`` is newer (one shifted out may have been this)."""
+        self.virtual_cells: dict[tuple[int, int], float] = {}
+        """World cells ``(i, j)`` of the virtual obstacles in force, each with when it was
+        placed: a handful of cells, so a picture of the window's was 20 us a tick for them."""
         inflate = (vehicle_radius_m + config.safety_margin_m) / config.resolution_m
         r = math.ceil(inflate)
         self._disc_rows = np.array(
@@ -180,8 +180,10 @@ class RollingGrid:
         shift = (new[0] - self.origin[0], new[1] - self.origin[1])
         if shift != (0, 0):
             self.point_stamps = _shifted(self.point_stamps, shift)
-            self.virtual_stamps = _shifted(self.virtual_stamps, shift)
             self.origin = new
+            self.virtual_cells = {
+                c: t for c, t in self.virtual_cells.items() if self.inside(self._window_cell(c))
+            }
         return shift
 
     # -- memory ---------------------------------------------------------------------------------
@@ -194,35 +196,43 @@ class RollingGrid:
             np.maximum.at(self.point_stamps, (y[keep], x[keep]), e.stamp_s)
 
     def remember_virtual(self, cells: Iterable[tuple[int, int]], now: float) -> None:
+        ox, oy = self.origin
         for x, y in cells:
             if 0 <= x < self.cells and 0 <= y < self.cells:
-                self.virtual_stamps[y, x] = now
-                self.newest_virtual = max(self.newest_virtual, now)
+                self.virtual_cells[(x + ox, y + oy)] = now
+
+    def _window_cell(self, world: tuple[int, int]) -> tuple[int, int]:
+        return (world[0] - self.origin[0], world[1] - self.origin[1])
+
+    def _virtual_in_force(self, now: float) -> list[tuple[int, int]]:
+        """The window cells of the virtual obstacles younger than their decay; the older are
+        forgotten for good (the clock only goes on)."""
+        decay = self.config.virtual_decay_s
+        if any(now - t > decay for t in self.virtual_cells.values()):
+            self.virtual_cells = {c: t for c, t in self.virtual_cells.items() if now - t <= decay}
+        return [self._window_cell(c) for c in self.virtual_cells]
 
     def virtual(self, now: float) -> BoolGrid:
         """The remembered virtual obstacles still in force."""
-        return np.asarray(now - self.virtual_stamps <= self.config.virtual_decay_s)
+        return self.with_virtual(np.zeros((self.cells, self.cells), dtype=np.bool_), now)
 
     def any_virtual(self, now: float) -> bool:
-        """Whether a virtual obstacle is still in force: none when the newest is older than
-        the decay (each older one is then too), so most ticks need no look at the window."""
-        return now - self.newest_virtual <= self.config.virtual_decay_s and bool(
-            self.virtual(now).any()
-        )
+        """Whether a virtual obstacle is still in force."""
+        return bool(self._virtual_in_force(now))
 
     def with_virtual(self, occupancy: BoolGrid, now: float) -> BoolGrid:
-        """``occupancy | virtual(now)``, a copy of ``occupancy`` when none is in force."""
-        if now - self.newest_virtual > self.config.virtual_decay_s:
-            return occupancy.copy()
-        return occupancy | self.virtual(now)
+        """A copy of ``occupancy`` with the virtual obstacles in force set too."""
+        blocked = occupancy.copy()
+        for x, y in self._virtual_in_force(now):
+            blocked[y, x] = True
+        return blocked
 
     def points(self, now: float) -> BoolGrid:
         """The cells of point evidence still in force (younger than its decay time)."""
         return np.asarray(now - self.point_stamps <= self.config.point_decay_s)
 
     def forget_virtual(self) -> None:
-        self.virtual_stamps[:] = -math.inf
-        self.newest_virtual = -math.inf
+        self.virtual_cells = {}
 
     # -- painting -------------------------------------------------------------------------------
 
@@ -260,20 +270,21 @@ class RollingGrid:
         """Each track's footprint, its sweep (a neighbour's own, its intent; else a mover's
         velocity over the prediction horizon; else none) and its growth: the radius, the
         margin and ``k`` sigma (its position covariance's largest eigenvalue)."""
-        cov = tracks.covariance
-        a, b, d = cov[:, 0, 0], cov[:, 0, 1], cov[:, 1, 1]
-        sigma = np.sqrt(np.maximum((a + d) / 2 + np.hypot((a - d) / 2, b), 0.0))
         c = self.config
-        v = tracks.velocity
-        moving = np.hypot(v[:, 0], v[:, 1]) > 0.1
-        along = v * np.where(moving, c.prediction_horizon_s, 0.0)[:, None]
+        sweep, growth = np.empty((len(tracks), 2)), np.empty(len(tracks))
+        _sweeps_and_growth(
+            np.ascontiguousarray(tracks.covariance),
+            np.ascontiguousarray(tracks.velocity),
+            np.ascontiguousarray(tracks.intent),
+            np.ascontiguousarray(tracks.sweep),
+            c.prediction_horizon_s,
+            self.radius + c.safety_margin_m,
+            c.uncertainty_sigmas,
+            sweep,
+            growth,
+        )
         return Footprints(
-            tracks.position,
-            tracks.size / 2,
-            tracks.circle,
-            np.where(tracks.intent[:, None], tracks.sweep, along),
-            tracks.intent,
-            self.radius + c.safety_margin_m + c.uncertainty_sigmas * sigma,
+            tracks.position, tracks.size / 2, tracks.circle, sweep, tracks.intent, growth
         )
 
     def _paint_tracks(self, grid: BoolGrid, tracks: Footprints) -> None:
@@ -327,6 +338,35 @@ def _stamp_discs(
                 if 0 <= row < height:
                     for column in range(max(x - half, 0), min(x + half + 1, width)):
                         grid[row, column] = True
+
+
+@compiled(
+    "void(float64[:, :, ::1], float64[:, ::1], boolean[::1], float64[:, ::1], float64, float64,"
+    " float64, float64[:, ::1], float64[::1])"
+)
+def _sweeps_and_growth(
+    covariance: FloatArray,
+    velocity: FloatArray,
+    intent: npt.NDArray[np.bool_],
+    intent_sweep: FloatArray,
+    horizon_s: float,
+    grown_m: float,
+    sigmas: float,
+    sweep: FloatArray,
+    growth: FloatArray,
+) -> None:
+    """:meth:`RollingGrid.footprints`' sweep and growth of each track, into ``sweep`` and
+    ``growth``: sigma the root of the position covariance's largest eigenvalue, the growth
+    ``grown_m + sigmas * sigma`` (a dozen numpy calls on a few rows were 25 us a tick)."""
+    for k in range(covariance.shape[0]):
+        a, b, d = covariance[k, 0, 0], covariance[k, 0, 1], covariance[k, 1, 1]
+        sigma = np.sqrt(max((a + d) / 2 + np.hypot((a - d) / 2, b), 0.0))
+        growth[k] = grown_m + sigmas * sigma
+        if intent[k]:
+            sweep[k, 0], sweep[k, 1] = intent_sweep[k, 0], intent_sweep[k, 1]
+        else:
+            ahead = horizon_s if np.hypot(velocity[k, 0], velocity[k, 1]) > 0.1 else 0.0
+            sweep[k, 0], sweep[k, 1] = velocity[k, 0] * ahead, velocity[k, 1] * ahead
 
 
 @compiled("void(boolean[:, ::1], float64[:, ::1], int64[::1], float64)")
