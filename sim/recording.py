@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Literal
 
 import numpy as np
+from pydantic import TypeAdapter
 
 from companion.core.record import Header, TruthRecord
 from sim.scenario import Scenario, with_absolute_map
@@ -34,6 +35,11 @@ def header_for(
     )
 
 
+TRUTHS = TypeAdapter(list[TruthRecord])
+"""Truth records made by the batch and validated in pydantic's core: 1.5 us a record, where
+``model_construct``, unvalidated but in Python, took 4.5 (a record per physics step)."""
+
+
 def truth_record(t: float, state: State, world: World) -> TruthRecord:
     return truth_records([(t, state)], world)[0]
 
@@ -51,14 +57,16 @@ def truth_records(steps: Sequence[tuple[float, State]], world: World) -> list[Tr
         ]
     else:
         clearances = world.clearances(positions[:, :2], 0.0).tolist()
-    return [
-        TruthRecord.model_construct(
-            t=round(t, 4),
-            position=(round(n, 3), round(e, 3), round(d, 3)),
-            speed_mps=round(speed, 3),
-            clearance_m=round(float(c), 3) if math.isfinite(c) else None,
-        )
-        for (t, _), (n, e, d), speed, c in zip(
-            steps, positions.tolist(), speeds, clearances, strict=True
-        )
-    ]
+    return TRUTHS.validate_python(
+        [
+            {
+                "t": round(t, 4),
+                "position": (round(n, 3), round(e, 3), round(d, 3)),
+                "speed_mps": round(speed, 3),
+                "clearance_m": round(float(c), 3) if math.isfinite(c) else None,
+            }
+            for (t, _), (n, e, d), speed, c in zip(
+                steps, positions.tolist(), speeds, clearances, strict=True
+            )
+        ]
+    )

@@ -284,43 +284,45 @@ class World:
         cylinders and the boxes each in one numpy pass (a fleet's forest has hundreds)."""
         p = np.asarray(at, dtype=np.float64)[..., None, :]
         out = np.empty((*p.shape[:-2], len(self.shapes)))
-        k, centre, radius = self._cylinders
+        k, centre, velocity, radius = self._cylinders
         if len(k):
-            d = p - (centre + self._velocities[k] * t)
+            d = p - (centre + velocity * t)
             out[..., k] = np.hypot(d[..., 0], d[..., 1]) - radius
-        k, centre, half = self._boxes
+        k, centre, velocity, half = self._boxes
         if len(k):
-            q = np.abs(p - (centre + self._velocities[k] * t)) - half
+            q = np.abs(p - (centre + velocity * t)) - half
             outside = np.hypot(np.maximum(q[..., 0], 0.0), np.maximum(q[..., 1], 0.0))
             out[..., k] = outside + np.minimum(q.max(axis=-1), 0.0)
-        for i, shape in enumerate(self.shapes):
-            if isinstance(shape, Polygon):
-                out[..., i] = shape.distance(p[..., 0, :], t)
+        for i, polygon in self._polygons:
+            out[..., i] = polygon.distance(p[..., 0, :], t)
         return out
 
     @cached_property
-    def _velocities(self) -> FloatArray:
-        return np.array(
-            [(0.0, 0.0) if isinstance(s, Polygon) else s.velocity for s in self.shapes]
-        ).reshape(-1, 2)
-
-    @cached_property
-    def _cylinders(self) -> tuple[npt.NDArray[np.intp], FloatArray, FloatArray]:
-        k = [i for i, s in enumerate(self.shapes) if isinstance(s, Cylinder)]
-        kept = [s for s in self.shapes if isinstance(s, Cylinder)]
-        centre = np.array([s.center for s in kept]).reshape(-1, 2)
-        return np.array(k, dtype=np.intp), centre, np.array([s.radius for s in kept])
-
-    @cached_property
-    def _boxes(self) -> tuple[npt.NDArray[np.intp], FloatArray, FloatArray]:
-        k = [i for i, s in enumerate(self.shapes) if isinstance(s, Box)]
-        kept = [s for s in self.shapes if isinstance(s, Box)]
-        centre = np.array([s.center for s in kept]).reshape(-1, 2)
+    def _cylinders(self) -> tuple[npt.NDArray[np.intp], FloatArray, FloatArray, FloatArray]:
+        """Their indices among the shapes, centres, velocities and radii."""
+        kept = [(i, s) for i, s in enumerate(self.shapes) if isinstance(s, Cylinder)]
         return (
-            np.array(k, dtype=np.intp),
-            centre,
-            np.array([s.size for s in kept]).reshape(-1, 2) / 2,
+            np.array([i for i, _ in kept], dtype=np.intp),
+            np.array([s.center for _, s in kept]).reshape(-1, 2),
+            np.array([s.velocity for _, s in kept]).reshape(-1, 2),
+            np.array([s.radius for _, s in kept]),
         )
+
+    @cached_property
+    def _boxes(self) -> tuple[npt.NDArray[np.intp], FloatArray, FloatArray, FloatArray]:
+        """Their indices among the shapes, centres, velocities and half sizes."""
+        kept = [(i, s) for i, s in enumerate(self.shapes) if isinstance(s, Box)]
+        return (
+            np.array([i for i, _ in kept], dtype=np.intp),
+            np.array([s.center for _, s in kept]).reshape(-1, 2),
+            np.array([s.velocity for _, s in kept]).reshape(-1, 2),
+            np.array([s.size for _, s in kept]).reshape(-1, 2) / 2,
+        )
+
+    @cached_property
+    def _polygons(self) -> list[tuple[int, Polygon]]:
+        """Their indices among the shapes, and the polygons (each measured on its own)."""
+        return [(i, s) for i, s in enumerate(self.shapes) if isinstance(s, Polygon)]
 
     @cached_property
     def moving(self) -> bool:
