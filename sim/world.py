@@ -13,6 +13,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import TypeVar
 
 import numpy as np
 import numpy.typing as npt
@@ -222,6 +223,20 @@ CHUNK_DISTANCES = 4_000_000
 """Point-to-cell distances worked out at once."""
 
 
+Kind = TypeVar("Kind", Box, Cylinder)
+
+
+def _columns(
+    shapes: Sequence[Shape], kind: type[Kind]
+) -> tuple[npt.NDArray[np.intp], FloatArray, FloatArray, list[Kind]]:
+    """The shapes of ``kind``: their indices among ``shapes``, their centres and velocities (a
+    row each), and the shapes."""
+    kept = [(i, s) for i, s in enumerate(shapes) if isinstance(s, kind)]
+    centre = np.array([s.center for _, s in kept]).reshape(-1, 2)
+    velocity = np.array([s.velocity for _, s in kept]).reshape(-1, 2)
+    return np.array([i for i, _ in kept], dtype=np.intp), centre, velocity, [s for _, s in kept]
+
+
 def _spans(
     values: FloatArray, low: FloatArray, high: FloatArray
 ) -> tuple[npt.NDArray[np.intp], npt.NDArray[np.intp]]:
@@ -300,24 +315,14 @@ class World:
     @cached_property
     def _cylinders(self) -> tuple[npt.NDArray[np.intp], FloatArray, FloatArray, FloatArray]:
         """Their indices among the shapes, centres, velocities and radii."""
-        kept = [(i, s) for i, s in enumerate(self.shapes) if isinstance(s, Cylinder)]
-        return (
-            np.array([i for i, _ in kept], dtype=np.intp),
-            np.array([s.center for _, s in kept]).reshape(-1, 2),
-            np.array([s.velocity for _, s in kept]).reshape(-1, 2),
-            np.array([s.radius for _, s in kept]),
-        )
+        k, centre, velocity, kept = _columns(self.shapes, Cylinder)
+        return k, centre, velocity, np.array([s.radius for s in kept])
 
     @cached_property
     def _boxes(self) -> tuple[npt.NDArray[np.intp], FloatArray, FloatArray, FloatArray]:
         """Their indices among the shapes, centres, velocities and half sizes."""
-        kept = [(i, s) for i, s in enumerate(self.shapes) if isinstance(s, Box)]
-        return (
-            np.array([i for i, _ in kept], dtype=np.intp),
-            np.array([s.center for _, s in kept]).reshape(-1, 2),
-            np.array([s.velocity for _, s in kept]).reshape(-1, 2),
-            np.array([s.size for _, s in kept]).reshape(-1, 2) / 2,
-        )
+        k, centre, velocity, kept = _columns(self.shapes, Box)
+        return k, centre, velocity, np.array([s.size for s in kept]).reshape(-1, 2) / 2
 
     @cached_property
     def _polygons(self) -> list[tuple[int, Polygon]]:
