@@ -125,11 +125,11 @@ def test_the_geofence_layer_is_the_centres_outside_the_fence_less_the_margin(
     )
     g.recentre(north, east)
     n, e = g.centres()
-    margin = 0.4 + 0.1
-    fence_ = g.geofence
-    assert fence_ is not None
-    outside_n = (n < fence_.north_min + margin) | (n > fence_.north_max - margin)
-    outside_e = (e < fence_.east_min + margin) | (e > fence_.east_max - margin)
+    margin = 0.4 + 0.1  # the radius and the safety margin
+    bounds = g.geofence
+    assert bounds is not None
+    outside_n = (n < bounds.north_min + margin) | (n > bounds.north_max - margin)
+    outside_e = (e < bounds.east_min + margin) | (e > bounds.east_max - margin)
     np.testing.assert_array_equal(
         g.occupancy(g.footprints(Tracks.of([], 0.0)), 0.0),
         outside_n[:, None] | outside_e[None, :],
@@ -142,8 +142,9 @@ def test_a_virtual_obstacle_stays_on_its_world_cell_and_is_gone_once_it_left_the
     g.recentre(1.0, 0.0)  # the second one's row leaves the window
     x, y = g.to_cell(1.2, 2.3)
     assert np.argwhere(g.virtual(6.0)).tolist() == [[y, x]]
-    g.recentre(0.0, 0.0)
-    assert np.argwhere(g.virtual(6.0)).tolist() == [list(g.to_cell(1.2, 2.3))[::-1]]
+    g.recentre(0.0, 0.0)  # back: the one that left does not come back with the window
+    x, y = g.to_cell(1.2, 2.3)
+    assert np.argwhere(g.virtual(6.0)).tolist() == [[y, x]]
 
 
 def test_virtual_obstacles_are_set_on_a_copy_and_forgotten_after_their_decay() -> None:
