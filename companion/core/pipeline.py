@@ -204,9 +204,7 @@ def free_distance_of(
         if grid.inside((x, y)) and occupancy[y, x]:
             if "points" not in lazy:  # only here, and once per tick
                 lazy["points"] = np.asarray(np.nonzero(grid.points(now)))
-                lazy["painted"] = np.append(
-                    tracks.growth, grid.radius + grid.config.safety_margin_m
-                )
+                lazy["painted"] = np.append(tracks.growth, grid.inflation_m)
                 lazy["still"] = np.zeros_like(tracks.sweep)
                 lazy["real"] = np.append(~tracks.intent, True)
             at = np.array([(north, east), *((north + dn * d, east + de * d) for d in within)])

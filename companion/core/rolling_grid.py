@@ -124,7 +124,7 @@ class RollingGrid:
         """World cells ``(i, j)`` of the remembered virtual obstacles, each with when it was
         placed: a handful of cells (37 on average in movingai-room), where a stamped picture of
         the window, shifted and compared whole, was 20 us a tick."""
-        inflate = (vehicle_radius_m + config.safety_margin_m) / config.resolution_m
+        inflate = self.inflation_m / config.resolution_m
         r = math.ceil(inflate)
         self._disc_rows = np.array(
             [
@@ -141,6 +141,11 @@ class RollingGrid:
     @property
     def resolution(self) -> float:
         return self.config.resolution_m
+
+    @property
+    def inflation_m(self) -> float:
+        """How far every obstacle is kept off: the vehicle's radius and the safety margin."""
+        return self.radius + self.config.safety_margin_m
 
     def world_cell(self, north: float, east: float) -> tuple[int, int]:
         return (math.floor(east / self.resolution), math.floor(north / self.resolution))
@@ -256,7 +261,7 @@ class RollingGrid:
         margin, and the columns beyond its east edges: a run at each end (centres grow along
         each axis), found with the very sums :meth:`centres` makes and set by slices (the
         centres, their comparisons and an outer or were 18 us; this is 10-11)."""
-        margin = self.radius + self.config.safety_margin_m
+        margin = self.inflation_m
         ox, oy = self.origin
         below, above = _beyond(
             oy, self.cells, self.resolution, fence.north_min + margin, fence.north_max - margin
@@ -279,7 +284,7 @@ class RollingGrid:
             np.ascontiguousarray(tracks.intent),
             np.ascontiguousarray(tracks.sweep),
             c.prediction_horizon_s,
-            self.radius + c.safety_margin_m,
+            self.inflation_m,
             c.uncertainty_sigmas,
             sweep,
             growth,
