@@ -100,7 +100,8 @@ class Polygon:
         (ln, le), (hn, he) = self.vertices.min(axis=0), self.vertices.max(axis=0)
         return (float(ln), float(le)), (float(hn), float(he))
 
-    def distance(self, at: npt.ArrayLike, t: float) -> FloatArray:
+    def distance(self, at: npt.ArrayLike, t: float | FloatArray) -> FloatArray:
+        """``t`` does not matter: a polygon does not move."""
         p = np.asarray(at, dtype=np.float64)
         inside = self.shape.face_functions(p[..., 0], p[..., 1]).max(axis=0)
         a = self.shape.vertices
@@ -163,12 +164,13 @@ class CellMap:
         out[inside] = self.blocked[y[inside], x[inside]]
         return out
 
-    def distance(self, at: npt.ArrayLike, t: float = 0.0) -> FloatArray:
+    def distance(self, at: npt.ArrayLike, t: float | FloatArray = 0.0) -> FloatArray:
         """Exact distance to the nearest blocked cell's edge (negative inside one).
 
         The edges of the nearest few surface cells first; a cell whose centre is farther than
         the best edge found plus half a diagonal cannot hold a nearer edge, so only where the
-        last of those few is not that far are all the cells within that reach measured.
+        last of those few is not that far are all the cells within that reach measured. ``t``
+        does not matter: the map does not move.
         """
         p = np.asarray(at, dtype=np.float64)
         flat = p.reshape(-1, 2)
@@ -267,8 +269,9 @@ class World:
     shapes: Sequence[Shape] = ()
     cells: CellMap | None = None
 
-    def clearances(self, at: npt.ArrayLike, t: float) -> FloatArray:
-        """Signed distance from each of ``p`` to the nearest obstacle surface at ``t``."""
+    def clearances(self, at: npt.ArrayLike, t: float | FloatArray) -> FloatArray:
+        """Signed distance from each of ``p`` to the nearest obstacle surface at ``t`` (one
+        time, or each point's own)."""
         p = np.asarray(at, dtype=np.float64)
         nearest = np.full(p.shape[:-1], math.inf)
         if self.shapes:
@@ -294,11 +297,13 @@ class World:
             out |= self.cells.nearer_than(north, east, radius)
         return out
 
-    def shape_distances(self, at: npt.ArrayLike, t: float) -> FloatArray:
-        """Signed distance from each of ``p`` to each shape at ``t``: ``(..., shapes)``; the
-        cylinders and the boxes each in one numpy pass (a fleet's forest has hundreds)."""
+    def shape_distances(self, at: npt.ArrayLike, t: float | FloatArray) -> FloatArray:
+        """Signed distance from each of ``p`` to each shape at ``t`` (one time, or each point's
+        own: a flight's truth, 50 steps at once): ``(..., shapes)``; the cylinders and the boxes
+        each in one numpy pass (a fleet's forest has hundreds)."""
         p = np.asarray(at, dtype=np.float64)[..., None, :]
         out = np.empty((*p.shape[:-2], len(self.shapes)))
+        t = np.asarray(t, dtype=np.float64)[..., None, None]  # against each shape's centre
         k, centre, velocity, radius = self._cylinders
         if len(k):
             d = p - (centre + velocity * t)
