@@ -216,3 +216,17 @@ def test_square_polygon_rasterises_like_a_painted_square() -> None:
     painted = np.zeros((6, 7), dtype=np.bool_)
     add_square(painted, (3.5, 2.5), 3.0)
     np.testing.assert_array_equal(square.cells((6, 7)), painted)
+
+
+@given(st.integers(1, 12), st.integers(1, 12), st.data())
+def test_distance_is_the_nearest_occupied_cell_by_brute_force(
+    height: int, width: int, data: st.DataObject
+) -> None:
+    cells = data.draw(st.lists(st.booleans(), min_size=height * width, max_size=height * width))
+    occupied = np.array(cells, dtype=np.bool_).reshape(height, width)
+    ys, xs = np.nonzero(occupied)
+    rows, columns = np.indices((height, width))
+    expected = np.full((height, width), np.inf)
+    for y, x in zip(ys, xs, strict=True):
+        expected = np.minimum(expected, np.abs(rows - y) + np.abs(columns - x))
+    np.testing.assert_array_equal(obstacle_distance(occupied), expected)

@@ -125,34 +125,34 @@ def obstacle_distance(occupied: BoolGrid) -> npt.NDArray[np.float32]:
 def _taxicab(occupied: BoolGrid) -> npt.NDArray[np.float32]:
     """The taxicab distance transform as two 1-D ones (the L1 metric separates): the distance
     along each column (a pass down and one up, row by row so a pass runs over whole rows at
-    once), then ``min over x' of column distance + |x - x'|`` along each row, the same two
-    passes on the transpose."""
+    once, in int32), then ``min over x' of column distance + |x - x'|`` along each row (a pass
+    right and one left, column by column, in float32: exact for these whole numbers, and
+    infinity needs no sentinel). 160^2: 50-63 -> 33-35 us against transposing for the row
+    passes; the obstacle test as a product vectorises where a branch did not."""
     height, width = occupied.shape
+    blocked = occupied.view(np.uint8)
     far = np.int32(height + width)  # beyond any distance on the grid: no obstacle
     column = np.empty((height, width), dtype=np.int32)
     for x in range(width):
-        column[0, x] = 0 if occupied[0, x] else far
+        column[0, x] = far * np.int32(1 - blocked[0, x])
     for y in range(1, height):
         for x in range(width):
-            column[y, x] = 0 if occupied[y, x] else min(column[y - 1, x] + 1, far)
+            column[y, x] = min(column[y - 1, x] + 1, far) * np.int32(1 - blocked[y, x])
     for y in range(height - 2, -1, -1):
         for x in range(width):
             column[y, x] = min(column[y, x], column[y + 1, x] + 1)
-    d = np.empty((width, height), dtype=np.int32)  # the transpose, so a pass runs over rows
+    d = np.empty((height, width), dtype=np.float32)
     for y in range(height):
         for x in range(width):
-            d[x, y] = column[y, x]
+            d[y, x] = np.inf if column[y, x] >= far else column[y, x]
+    one = np.float32(1.0)
     for x in range(1, width):
         for y in range(height):
-            d[x, y] = min(d[x, y], d[x - 1, y] + 1)
+            d[y, x] = min(d[y, x], d[y, x - 1] + one)
     for x in range(width - 2, -1, -1):
         for y in range(height):
-            d[x, y] = min(d[x, y], d[x + 1, y] + 1)
-    out = np.empty((height, width), dtype=np.float32)
-    for y in range(height):
-        for x in range(width):
-            out[y, x] = np.inf if d[x, y] >= far else d[x, y]
-    return out
+            d[y, x] = min(d[y, x], d[y, x + 1] + one)
+    return d
 
 
 @inlined
