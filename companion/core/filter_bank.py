@@ -190,5 +190,9 @@ class FilterBank:
 
 
 def _c(a: FloatArray) -> FloatArray:
-    """``a`` as the kernels take it: C-ordered, writable float64 (a broadcast is copied)."""
-    return np.require(a, np.float64, ["C", "W"])
+    """``a`` as the kernels take it: C-ordered, writable float64 (a broadcast is copied); as it
+    is when it is that already (``np.require`` took 1.6 us to say so, five times a scan)."""
+    flags = a.flags
+    if a.dtype == np.float64 and flags.c_contiguous and flags.writeable:
+        return a
+    return np.array(a, dtype=np.float64, order="C")

@@ -234,22 +234,22 @@ class Tracker:
     # -- one scan ----------------------------------------------------------------------------
 
     def _measurements(self, objects: Sequence[DetectedObject]) -> Measurements:
-        """Positions (and velocities, when reported) with their noise."""
+        """Positions (and velocities, when reported) with their noise; each column from a list
+        in one call (filled a row at a time, the noise alone was 40 % of the scan's start)."""
         count = len(objects)
-        noise = np.broadcast_to(self._position_noise, (count, 2, 2)).copy()
-        velocity = np.zeros((count, 2))
-        has_velocity = np.zeros(count, dtype=np.bool_)
-        for j, o in enumerate(objects):
-            if o.covariance_m2 is not None:
-                noise[j] = o.covariance_m2
-            if o.velocity_mps is not None:
-                velocity[j] = o.velocity_mps
-                has_velocity[j] = True
+        default = self._position_noise.tolist()
+        still = (0.0, 0.0)
         return Measurements(
             np.array([o.position_m for o in objects], dtype=np.float64).reshape(count, 2),
-            noise,
-            has_velocity,
-            velocity,
+            np.array(
+                [default if o.covariance_m2 is None else o.covariance_m2 for o in objects],
+                dtype=np.float64,
+            ).reshape(count, 2, 2),
+            np.array([o.velocity_mps is not None for o in objects], dtype=np.bool_),
+            np.array(
+                [still if o.velocity_mps is None else o.velocity_mps for o in objects],
+                dtype=np.float64,
+            ).reshape(count, 2),
             np.array([o.size_m for o in objects], dtype=np.float64).reshape(count, 2),
             [o.shape for o in objects],
         )
@@ -305,7 +305,9 @@ class Tracker:
                 self.sources[i] = tuple(sorted((*self.sources[i], source)))
         hit = np.zeros(len(life), dtype=np.bool_)
         hit[rows] = True
-        seen = np.array([source in s for s in self.sources], dtype=np.bool_).reshape(-1)
+        seeing = np.array([source in s for s in self.sources], dtype=np.bool_).reshape(-1)
+        # one sensor's tracks: whole columns, not copies of them
+        seen = slice(None) if seeing.all() else seeing
         n = self.config.confirm_window
         window = life["window"][seen]
         life["window"][seen] = ((window << 1) | hit[seen]) & ((1 << n) - 1)
