@@ -19,7 +19,7 @@ from typing import Any, Literal
 import numpy as np
 import numpy.typing as npt
 
-from companion.core.wire import DetectedObject, ObstacleReport
+from companion.core.wire import ObstacleReport
 from sim.scenario import SensorSpec
 from sim.world import Cylinder, Polygon, Shape, World
 
@@ -48,11 +48,12 @@ class Sensor:
         off = np.remainder(bearing - yaw + math.pi, math.tau) - math.pi
         return np.asarray(np.abs(off) <= math.radians(self.spec.fov_deg) / 2)
 
-    def _object(self, shape: Shape, centre: Sequence[float]) -> DetectedObject:
+    def _object(self, shape: Shape, centre: Sequence[float]) -> dict[str, Any]:
         """One detection of ``shape``, whose centre is now ``centre`` [north, east]: that centre
-        (a polygon's: its bounds') and a mover's velocity, with the noise. In Python floats, the
-        same numbers numpy's two-element arrays gave, drawn in the same order: the arrays cost
-        more than the arithmetic."""
+        (a polygon's: its bounds') and a mover's velocity, with the noise; the fields of a
+        :class:`DetectedObject`, which the report validates with the others. In Python floats,
+        the same numbers numpy's two-element arrays gave, drawn in the same order: the arrays
+        cost more than the arithmetic."""
         sigma = self.spec.noise_m
         velocity = None
         kind: Literal["box", "circle"]
@@ -70,20 +71,20 @@ class Sensor:
                 velocity = (float(shape.velocity[0] + dn), float(shape.velocity[1] + de))
         dn, de = self.rng.normal(0.0, sigma, 2).tolist()
         variance = max(sigma, 1e-3) ** 2
-        return DetectedObject(  # validated: 2.4 us, where model_construct takes 3.8 in Python
-            position_m=(float(north + dn), float(east + de)),
-            size_m=(float(size[0]), float(size[1])),
-            shape=kind,
-            velocity_mps=velocity,
-            covariance_m2=((variance, 0.0), (0.0, variance)),
-        )
+        return {
+            "position_m": (float(north + dn), float(east + de)),
+            "size_m": (float(size[0]), float(size[1])),
+            "shape": kind,
+            "velocity_mps": velocity,
+            "covariance_m2": ((variance, 0.0), (0.0, variance)),
+        }
 
     def scan(
         self, position: tuple[float, float], yaw: float, t: float, stamp: float
     ) -> ObstacleReport:
         """What the sensor reports from ``position`` at world time ``t``, stamped ``stamp``."""
         spec, rng = self.spec, self.rng
-        objects = []
+        objects: list[dict[str, Any]] = []
         distances = self.world.shape_distances(position, t) if self.world.shapes else ()
         near = [s for s, d in zip(self.world.shapes, distances, strict=True) if d <= spec.range_m]
         centres = np.array([s.center_at(t) for s in near], dtype=np.float64).reshape(-1, 2)
@@ -98,31 +99,32 @@ class Sensor:
                 yaw + rng.uniform(-math.pi, math.pi),
             )
             objects.append(
-                DetectedObject(
-                    position_m=(
+                {
+                    "position_m": (
                         position[0] + r * math.cos(bearing),
                         position[1] + r * math.sin(bearing),
                     ),
-                    size_m=(FALSE_ALARM_SIZE_M, FALSE_ALARM_SIZE_M),
-                    shape="circle",
-                )
+                    "size_m": (FALSE_ALARM_SIZE_M, FALSE_ALARM_SIZE_M),
+                    "shape": "circle",
+                }
             )
         points: list[tuple[float, float]] = []
         if self.world.cells is not None and spec.max_points > 0:
-            surface = self.world.cells.surface_points
-            near = surface[np.hypot(*(surface - np.asarray(position)).T) <= spec.range_m]
-            kept = near[self._in_view(position, yaw, near)]
+            surface = self.world.cells.surface_points_within(position, spec.range_m)
+            kept = surface[self._in_view(position, yaw, surface)]
             kept = kept[rng.random(len(kept)) >= spec.dropout]
             if len(kept) > spec.max_points:
                 kept = kept[np.sort(rng.choice(len(kept), spec.max_points, replace=False))]
             noisy = kept + rng.normal(0.0, spec.noise_m, kept.shape)
             points = list(map(tuple, noisy.tolist()))
-        report = ObstacleReport(
-            source=self.source,
-            seq=self.seq,
-            stamp_s=stamp,
-            objects=tuple(objects),
-            points_m=tuple(points),
+        report = ObstacleReport.model_validate(  # in pydantic's core, objects and all at once
+            {
+                "source": self.source,
+                "seq": self.seq,
+                "stamp_s": stamp,
+                "objects": objects,
+                "points_m": points,
+            }
         )
         self.seq += 1
         return report

@@ -28,6 +28,9 @@ NEAREST_CELLS = 16
 """Surface cells whose edges are measured first: the nearest edge is almost always theirs."""
 SURFACE_SPACING_M = 0.25
 """Spacing of the simulated surface returns along a wall [m]."""
+RANGE_SLACK_M = 1e-6
+"""How much farther squared distances look than a range: they and ``hypot`` may differ in the
+last bits, and ``hypot`` decides."""
 SURFACE_M = 0.02
 """A traced ray whose tip is this near a surface has hit it."""
 TRACE_STEPS = 64
@@ -122,6 +125,7 @@ class CellMap:
     _tree: cKDTree = field(init=False, repr=False)
     _centres: npt.NDArray[np.float64] = field(init=False, repr=False)
     _faces: npt.NDArray[np.float64] = field(init=False, repr=False)
+    _face_columns: npt.NDArray[np.float64] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         padded = np.pad(self.blocked, 1, constant_values=False)
@@ -148,12 +152,27 @@ class CellMap:
                 east = fx + 0.5 + 0.5 * dx + (along - 0.5) * (dy != 0)
                 faces.append(np.column_stack((north, east)) * self.resolution)
         object.__setattr__(self, "_faces", np.vstack(faces) if faces else np.zeros((0, 2)))
+        object.__setattr__(self, "_face_columns", np.ascontiguousarray(self._faces.T))
 
     @property
     def surface_points(self) -> npt.NDArray[np.float64]:
         """Points ``[north, east]`` on the faces of blocked cells that face free space: where a
         range sensor's returns lie."""
         return self._faces
+
+    def surface_points_within(self, at: tuple[float, float], range_m: float) -> FloatArray:
+        """The :attr:`surface_points` no farther than ``range_m`` from ``at`` (by ``hypot``), in
+        their order: squared distances over contiguous columns, within a hair more, find them,
+        and ``hypot`` decides among those (``hypot`` over every point of the map was 146 us a
+        scan in movingai-room, where this is 54)."""
+        north, east = self._face_columns
+        dn, de = north - at[0], east - at[1]
+        dn *= dn
+        de *= de
+        dn += de
+        candidates = self._faces[np.flatnonzero(dn <= (range_m + RANGE_SLACK_M) ** 2)]
+        within = np.hypot(*(candidates - np.asarray(at)).T) <= range_m
+        return np.asarray(candidates[within], dtype=np.float64)
 
     def occupied(self, at: npt.ArrayLike) -> npt.NDArray[np.bool_]:
         cells = np.floor(np.asarray(at, dtype=np.float64) / self.resolution).astype(np.int64)

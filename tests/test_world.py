@@ -112,3 +112,20 @@ def test_map_cells_measured_a_few_at_a_time_block_the_same_points(
     whole = world.nearer_than(north, east, 0.4)
     monkeypatch.setattr(sim.world, "CHUNK_DISTANCES", 1)  # one cell at a time
     assert np.array_equal(world.nearer_than(north, east, 0.4), whole)
+
+
+@given(st.floats(-3, 12), st.floats(-3, 12), st.floats(0, 8))
+def test_surface_points_within_a_range_are_those_hypot_puts_there_in_order(
+    n: float, e: float, range_m: float
+) -> None:
+    cells = CellMap(np.random.default_rng(2).random((10, 10)) < 0.3, 1.0)
+    everywhere = cells.surface_points
+    expected = everywhere[np.hypot(everywhere[:, 0] - n, everywhere[:, 1] - e) <= range_m]
+    assert np.array_equal(cells.surface_points_within((n, e), range_m), expected)
+
+
+def test_a_surface_point_exactly_at_the_range_is_within_it() -> None:
+    cells = CellMap(np.array([[True]]), 1.0)
+    point = cells.surface_points[0]
+    at = (float(point[0]) + 3.0, float(point[1]) + 4.0)
+    assert point.tolist() in cells.surface_points_within(at, 5.0).tolist()
