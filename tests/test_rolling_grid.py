@@ -73,6 +73,33 @@ def test_points_are_inflated_by_the_radius_and_margin_and_decay() -> None:
     ).any()  # forgotten after point_decay_s
 
 
+def test_points_in_force_are_painted_after_a_newer_one_left_the_window() -> None:
+    g = grid_at(0.0, 0.0, point_decay_s=2.0)
+    half = g.cells // 2 * g.resolution
+    g.remember_points([Evidence("s", 10.0, ((1.0, 1.0),))])
+    g.remember_points([Evidence("s", 11.0, ((half - 0.5, 0.0),))])  # near the north edge
+    g.recentre(-3.0, 0.0)  # the newer point leaves the window, the older stays
+    assert not g.inside(g.to_cell(half - 0.5, 0.0))
+    occupied = g.occupancy(g.footprints(Tracks.of([], 0.0)), now=11.5)
+    x, y = g.to_cell(1.0, 1.0)
+    assert occupied[y, x]
+
+
+def test_points_after_a_quiet_spell_are_painted_where_they_lie() -> None:
+    g = grid_at(0.0, 0.0, point_decay_s=2.0)
+    none = g.footprints(Tracks.of([], 0.0))
+    assert not g.occupancy(none, now=0.0).any()  # never any points
+    g.recentre(2.0, -1.0)
+    g.remember_points([Evidence("s", 10.0, ((3.0, 0.0),))])
+    assert g.occupancy(none, now=10.5)[g.to_cell(3.0, 0.0)[::-1]]
+    assert not g.occupancy(none, now=12.5).any()  # forgotten
+    g.recentre(4.0, 1.0)
+    g.remember_points([Evidence("s", 20.0, ((5.0, 2.0),))])
+    occupied = g.occupancy(none, now=20.5)
+    assert occupied[g.to_cell(5.0, 2.0)[::-1]]
+    assert not occupied[g.to_cell(3.0, 0.0)[::-1]]
+
+
 def test_a_track_is_inflated_by_radius_margin_and_uncertainty() -> None:
     g = grid_at(0.0, 0.0)
     occupied = g.occupancy(

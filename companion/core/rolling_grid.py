@@ -119,7 +119,12 @@ class RollingGrid:
         self.origin = (0, 0)
         """World cell ``(i, j)`` of window cell ``[0, 0]``."""
         shape = (self.cells, self.cells)
-        self.point_stamps: StampGrid = np.full(shape, -math.inf)
+        self.newest_point_s = -math.inf
+        """The newest stamp of point evidence (an upper bound once it has left the window):
+        none is in force once it is older than the decay, and none was ever remembered while
+        it is -inf (most worlds have no walls, and the stamps were shifted and scanned whole
+        every tick for nothing)."""
+        self.point_stamps = np.full(shape, -math.inf)
         self.virtual_cells: dict[tuple[int, int], float] = {}
         """World cells ``(i, j)`` of the remembered virtual obstacles, each with when it was
         placed: a handful of cells (37 on average in movingai-room), where a stamped picture of
@@ -174,6 +179,16 @@ class RollingGrid:
         e = (self.origin[0] + np.arange(self.cells, dtype=np.float64) + 0.5) * self.resolution
         return np.asarray(n, dtype=np.float64), np.asarray(e, dtype=np.float64)
 
+    @property
+    def point_stamps(self) -> StampGrid:
+        """When each cell last held point evidence (-inf: never)."""
+        return self._point_stamps
+
+    @point_stamps.setter
+    def point_stamps(self, stamps: StampGrid) -> None:
+        self._point_stamps = stamps
+        self.newest_point_s = float(stamps.max(initial=-math.inf))
+
     def inside(self, cell: tuple[int, int]) -> bool:
         return 0 <= cell[0] < self.cells and 0 <= cell[1] < self.cells
 
@@ -185,7 +200,8 @@ class RollingGrid:
         new = (i - self.cells // 2, j - self.cells // 2)
         shift = (new[0] - self.origin[0], new[1] - self.origin[1])
         if shift != (0, 0):
-            self.point_stamps = _shifted(self.point_stamps, shift)
+            if self.newest_point_s > -math.inf:
+                self._point_stamps = _shifted(self._point_stamps, shift)
             self.origin = new
             self.virtual_cells = {
                 c: t for c, t in self.virtual_cells.items() if self.inside(self._window_cell(c))
@@ -199,7 +215,9 @@ class RollingGrid:
             if not e.points_m:
                 continue
             x, y, keep = self.to_cells(np.asarray(e.points_m, dtype=np.float64))
-            np.maximum.at(self.point_stamps, (y[keep], x[keep]), e.stamp_s)
+            if keep.any():
+                np.maximum.at(self._point_stamps, (y[keep], x[keep]), e.stamp_s)
+                self.newest_point_s = max(self.newest_point_s, e.stamp_s)
 
     def remember_virtual(self, cells: Iterable[tuple[int, int]], now: float) -> None:
         ox, oy = self.origin
@@ -249,7 +267,7 @@ class RollingGrid:
         for layer in c.layers:
             if layer == "tracks":
                 self._paint_tracks(grid, tracks)
-            elif layer == "points":
+            elif layer == "points" and now - self.newest_point_s <= c.point_decay_s:
                 stamps = np.ascontiguousarray(self.point_stamps)
                 _stamp_discs(grid, stamps, now, c.point_decay_s, self._disc_rows)
             elif layer == "geofence" and self.geofence is not None:
