@@ -121,14 +121,22 @@ def obstacle_distance(occupied: BoolGrid) -> npt.NDArray[np.float32]:
     return _taxicab(np.ascontiguousarray(occupied))
 
 
+ROW_PADDING = 16
+"""Spare float32s at the end of each row of the transform's work array (a cache line): with
+rows of a power of two bytes, a column's cells all fall in the same few cache sets, and the
+passes down the columns missed the cache at every row (512^2: 2.1 -> 0.54 ms, 256^2: 350 ->
+104 us)."""
+
+
 @compiled("float32[:, ::1](boolean[:, ::1])")
 def _taxicab(occupied: BoolGrid) -> npt.NDArray[np.float32]:
     """The taxicab distance transform as two 1-D ones (the L1 metric separates): the distance
     along each column (a pass down and one up, row by row so a pass runs over whole rows at
     once, in int32), then ``min over x' of column distance + |x - x'|`` along each row (a pass
     right and one left, column by column, in float32: exact for these whole numbers, and
-    infinity needs no sentinel). 160^2: 50-63 -> 33-35 us against transposing for the row
-    passes; the obstacle test as a product vectorises where a branch did not."""
+    infinity needs no sentinel), on rows padded by :data:`ROW_PADDING`. 160^2: 47-54 -> 33-35
+    us against transposing for the row passes; the obstacle test as a product vectorises where
+    a branch did not."""
     height, width = occupied.shape
     blocked = occupied.view(np.uint8)
     far = np.int32(height + width)  # beyond any distance on the grid: no obstacle
@@ -141,7 +149,7 @@ def _taxicab(occupied: BoolGrid) -> npt.NDArray[np.float32]:
     for y in range(height - 2, -1, -1):
         for x in range(width):
             column[y, x] = min(column[y, x], column[y + 1, x] + 1)
-    d = np.empty((height, width), dtype=np.float32)
+    d = np.empty((height, width + ROW_PADDING), dtype=np.float32)
     for y in range(height):
         for x in range(width):
             d[y, x] = np.inf if column[y, x] >= far else column[y, x]
@@ -152,7 +160,11 @@ def _taxicab(occupied: BoolGrid) -> npt.NDArray[np.float32]:
     for x in range(width - 2, -1, -1):
         for y in range(height):
             d[y, x] = min(d[y, x], d[y, x + 1] + one)
-    return d
+    out = np.empty((height, width), dtype=np.float32)
+    for y in range(height):
+        for x in range(width):
+            out[y, x] = d[y, x]
+    return out
 
 
 @inlined
