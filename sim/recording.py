@@ -45,14 +45,14 @@ def truth_record(t: float, state: State, world: World) -> TruthRecord:
 
 
 def truth_records(steps: Sequence[tuple[float, State]], world: World) -> list[TruthRecord]:
-    """The truth at each ``(t, state)``, the clearances in one vectorised call (each step's
-    own time where obstacles move: a call a step was a fifth of a crossing's flight). Each
+    """The truth at each ``(t, state)``, the clearances in one vectorised call, each step at
+    its own time (a call a step was a fifth of a crossing's flight). Each
     field comes out of numpy once, as Python floats, and is rounded there: a truth record per
     physics step (100 a second)."""
     positions = np.array([s.position for _, s in steps], dtype=np.float64).reshape(-1, 3)
     velocities = np.array([s.velocity for _, s in steps], dtype=np.float64).reshape(-1, 3)
     speeds = np.hypot(velocities[:, 0], velocities[:, 1]).tolist()
-    times = np.array([t for t, _ in steps], dtype=np.float64) if world.moving else 0.0
+    times = np.array([t for t, _ in steps], dtype=np.float64)
     clearances = world.clearances(positions[:, :2], times).tolist()
     return TRUTHS.validate_python(
         [

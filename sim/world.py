@@ -353,11 +353,6 @@ class World:
         """Their indices among the shapes, and the polygons (each measured on its own)."""
         return [(i, s) for i, s in enumerate(self.shapes) if isinstance(s, Polygon)]
 
-    @cached_property
-    def moving(self) -> bool:
-        """Whether any obstacle moves (else a clearance does not depend on time)."""
-        return any(s.velocity != (0.0, 0.0) for s in self.shapes if not isinstance(s, Polygon))
-
     def ranges(self, origin: Vector2, headings: FloatArray, range_m: float, t: float) -> FloatArray:
         """How far each ray from ``origin`` along ``headings`` (NED angles) travels before it
         touches a surface (inf: nothing within ``range_m``), by sphere tracing: each ray
