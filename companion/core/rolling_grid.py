@@ -222,7 +222,7 @@ class RollingGrid:
     def remember_virtual(self, cells: Iterable[tuple[int, int]], now: float) -> None:
         ox, oy = self.origin
         for x, y in cells:
-            if 0 <= x < self.cells and 0 <= y < self.cells:
+            if self.inside((x, y)):
                 self.virtual_cells[(x + ox, y + oy)] = now
 
     def _window_cell(self, world: tuple[int, int]) -> tuple[int, int]:
