@@ -11,7 +11,7 @@ from typing import Literal
 import numpy as np
 from pydantic import TypeAdapter
 
-from companion.core.record import Header, TruthRecord
+from companion.core.record import Header, TruthRecord, millimetre_rows
 from sim.scenario import Scenario, with_absolute_map
 from sim.vehicle import State
 from sim.world import World
@@ -46,24 +46,24 @@ def truth_record(t: float, state: State, world: World) -> TruthRecord:
 
 def truth_records(steps: Sequence[tuple[float, State]], world: World) -> list[TruthRecord]:
     """The truth at each ``(t, state)``, the clearances in one vectorised call, each step at
-    its own time (a call a step was a fifth of a crossing's flight). Each
-    field comes out of numpy once, as Python floats, and is rounded there: a truth record per
+    its own time (a call a step was a fifth of a crossing's flight), and the positions, speeds
+    and clearances rounded to the millimetre in one kernel call (``millimetre_rows``: the
+    numbers ``round`` gives, at a third of its time over 250 calls): a truth record per
     physics step (100 a second)."""
     positions = np.array([s.position for _, s in steps], dtype=np.float64).reshape(-1, 3)
     velocities = np.array([s.velocity for _, s in steps], dtype=np.float64).reshape(-1, 3)
-    speeds = np.hypot(velocities[:, 0], velocities[:, 1]).tolist()
+    speeds = np.hypot(velocities[:, 0], velocities[:, 1])
     times = np.array([t for t, _ in steps], dtype=np.float64)
-    clearances = world.clearances(positions[:, :2], times).tolist()
+    clearances = world.clearances(positions[:, :2], times)
+    rows = millimetre_rows(np.column_stack((positions, speeds, clearances)))
     return TRUTHS.validate_python(
         [
             {
                 "t": round(t, 4),
-                "position": (round(n, 3), round(e, 3), round(d, 3)),
-                "speed_mps": round(speed, 3),
-                "clearance_m": round(float(c), 3) if math.isfinite(c) else None,
+                "position": (n, e, d),
+                "speed_mps": speed,
+                "clearance_m": c if math.isfinite(c) else None,
             }
-            for (t, _), (n, e, d), speed, c in zip(
-                steps, positions.tolist(), speeds, clearances, strict=True
-            )
+            for (t, _), (n, e, d, speed, c) in zip(steps, rows, strict=True)
         ]
     )

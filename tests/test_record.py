@@ -1,14 +1,19 @@
-"""The flight log's rounding: numpy's, checked against Python's round value for value."""
+"""The flight log's rounding: numpy's, checked against Python's round value for value (the
+core's tick records and the simulator's truth)."""
 
 from __future__ import annotations
 
 import math
 
 import numpy as np
+import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
 from companion.core.record import millimetre_rows
+from sim.recording import truth_records
+from sim.vehicle import State
+from sim.world import Cylinder, World
 
 finite = st.floats(allow_nan=False, allow_infinity=False, min_value=-1e7, max_value=1e7)
 # a millimetre's half and the floats either side of it: where rint(v * 1000) can go wrong
@@ -34,3 +39,20 @@ def test_millimetre_rows_round_every_value_as_python_does(rows: list[tuple[float
 def test_a_row_past_numpys_reach_is_rounded_by_python() -> None:
     rows = [(0.0625, 1.0, -2.5)] * 20 + [(2.0**60 + 2.0**8, math.inf, -math.inf)]
     assert millimetre_rows(np.array(rows)) == [tuple(round(v, 3) for v in row) for row in rows]
+
+
+@pytest.mark.parametrize("shapes", [(), (Cylinder((3.0, -2.0), 1.5, (0.5, 0.0)),)])
+def test_truth_records_round_every_field_as_python_does(shapes: tuple[Cylinder, ...]) -> None:
+    """The truth's positions, speeds and clearances, rounded in one kernel call, are the
+    numbers ``round`` gives each of them; a world with no obstacle has no clearance."""
+    world, rng = World(shapes), np.random.default_rng(7)
+    steps = [(0.01 * k, State(rng.normal(0, 20, 3), rng.normal(0, 3, 3), 0.5)) for k in range(60)]
+    records = truth_records(steps, world)
+    clearances = world.clearances(
+        np.array([s.position[:2] for _, s in steps]), 0.01 * np.arange(60)
+    )
+    for record, (t, state), clearance in zip(records, steps, clearances.tolist(), strict=True):
+        assert record.t == round(t, 4)
+        assert record.position == tuple(round(v, 3) for v in state.position.tolist())
+        assert record.speed_mps == round(float(np.hypot(*state.velocity[:2])), 3)
+        assert record.clearance_m == (round(clearance, 3) if shapes else None)
