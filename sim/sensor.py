@@ -14,7 +14,7 @@ import asyncio
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any, Literal
+from typing import Any, Literal, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
@@ -28,6 +28,29 @@ SOURCE = "sim-sensor"
 """The JSON sensor's source name (its key's last part)."""
 
 
+class Detection(NamedTuple):
+    """What a shape's detection takes from the shape alone, worked out once for every scan."""
+
+    kind: Literal["box", "circle"]
+    size: tuple[float, float]
+    centre: tuple[float, float] | None
+    """A polygon's reported centre (its bounds'); None: where the shape is at the scan."""
+    velocity: tuple[float, float] | None
+    """A mover's true velocity (reported with noise); None: a still shape."""
+
+
+def detection(shape: Shape) -> Detection:
+    if isinstance(shape, Polygon):
+        (ln, le), (hn, he) = shape.bounds()
+        return Detection("box", (hn - ln, he - le), ((ln + hn) / 2, (le + he) / 2), None)
+    moving = shape.velocity != (0.0, 0.0)
+    velocity = (float(shape.velocity[0]), float(shape.velocity[1])) if moving else None
+    if isinstance(shape, Cylinder):
+        diameter = float(2 * shape.radius)
+        return Detection("circle", (diameter, diameter), None, velocity)
+    return Detection("box", (float(shape.size[0]), float(shape.size[1])), None, velocity)
+
+
 class Sensor:
     """One sensor's seeded state: ``scan`` is pure but for the generator and the counter."""
 
@@ -37,6 +60,15 @@ class Sensor:
         self.source = source
         self.rng = np.random.default_rng(spec.seed)
         self.seq = 0
+        self.detections = [detection(s) for s in world.shapes]
+        self.motions = [
+            (*s.center_at(0.0), 0.0, 0.0) if isinstance(s, Polygon) else (*s.center, *s.velocity)
+            for s in world.shapes
+        ]
+        """Each shape's centre and velocity, ``(n, e, vn, ve)``: at ``t`` it is at ``(n + vn t,
+        e + ve t)``, as :meth:`Shape.center_at` puts it (a polygon does not move)."""
+        variance = max(spec.noise_m, 1e-3) ** 2
+        self.covariance = ((variance, 0.0), (0.0, variance))
 
     def _in_view(
         self, position: tuple[float, float], yaw: float, targets: npt.NDArray[np.float64]
@@ -48,35 +80,24 @@ class Sensor:
         off = np.remainder(bearing - yaw + math.pi, math.tau) - math.pi
         return np.asarray(np.abs(off) <= math.radians(self.spec.fov_deg) / 2)
 
-    def _object(self, shape: Shape, centre: Sequence[float]) -> dict[str, Any]:
-        """One detection of ``shape``, whose centre is now ``centre`` [north, east]: that centre
+    def _object(self, seen: Detection, centre: Sequence[float]) -> dict[str, Any]:
+        """One detection of a shape whose centre is now ``centre`` [north, east]: that centre
         (a polygon's: its bounds') and a mover's velocity, with the noise; the fields of a
         :class:`DetectedObject`, which the report validates with the others. In Python floats,
         the same numbers numpy's two-element arrays gave, drawn in the same order: the arrays
         cost more than the arithmetic."""
-        sigma = self.spec.noise_m
-        velocity = None
-        kind: Literal["box", "circle"]
-        if isinstance(shape, Polygon):
-            (ln, le), (hn, he) = shape.bounds()
-            (north, east), size, kind = ((ln + hn) / 2, (le + he) / 2), (hn - ln, he - le), "box"
-        else:
-            north, east = centre
-            if isinstance(shape, Cylinder):
-                size, kind = (2 * shape.radius, 2 * shape.radius), "circle"
-            else:
-                size, kind = shape.size, "box"
-            if shape.velocity != (0.0, 0.0):
-                dn, de = self.rng.normal(0, sigma, 2).tolist()
-                velocity = (float(shape.velocity[0] + dn), float(shape.velocity[1] + de))
+        sigma, velocity = self.spec.noise_m, seen.velocity
+        if velocity is not None:
+            dn, de = self.rng.normal(0, sigma, 2).tolist()
+            velocity = (velocity[0] + dn, velocity[1] + de)
+        north, east = seen.centre or centre
         dn, de = self.rng.normal(0.0, sigma, 2).tolist()
-        variance = max(sigma, 1e-3) ** 2
         return {
-            "position_m": (float(north + dn), float(east + de)),
-            "size_m": (float(size[0]), float(size[1])),
-            "shape": kind,
+            "position_m": (north + dn, east + de),
+            "size_m": seen.size,
+            "shape": seen.kind,
             "velocity_mps": velocity,
-            "covariance_m2": ((variance, 0.0), (0.0, variance)),
+            "covariance_m2": self.covariance,
         }
 
     def scan(
@@ -85,14 +106,14 @@ class Sensor:
         """What the sensor reports from ``position`` at world time ``t``, stamped ``stamp``."""
         spec, rng = self.spec, self.rng
         objects: list[dict[str, Any]] = []
-        distances = self.world.shape_distances(position, t) if self.world.shapes else ()
-        near = [s for s, d in zip(self.world.shapes, distances, strict=True) if d <= spec.range_m]
-        centres = np.array([s.center_at(t) for s in near], dtype=np.float64).reshape(-1, 2)
-        seen = self._in_view(position, yaw, centres)
-        for shape, centre, visible in zip(near, centres.tolist(), seen, strict=True):
+        distances = self.world.shape_distances(position, t).tolist() if self.world.shapes else []
+        near = [i for i, d in enumerate(distances) if d <= spec.range_m]
+        centres = [(n + vn * t, e + ve * t) for n, e, vn, ve in map(self.motions.__getitem__, near)]
+        seen = self._in_view(position, yaw, np.array(centres, dtype=np.float64).reshape(-1, 2))
+        for i, centre, visible in zip(near, centres, seen, strict=True):
             if not visible or rng.random() < spec.dropout:
                 continue
-            objects.append(self._object(shape, centre))
+            objects.append(self._object(self.detections[i], centre))
         for _ in range(rng.poisson(spec.false_alarm_rate)):
             r, bearing = (
                 spec.range_m * math.sqrt(rng.random()),
