@@ -160,6 +160,38 @@ def tracks_message(now: float, tracks: Tracks) -> dict[str, Any]:
     }
 
 
+def state_message(
+    now: float,
+    vehicle: str,
+    mission: Mission,
+    tel: Telemetry,
+    setpoint: Setpoint | None,
+    goal: tuple[float, float] | None,
+    local_goal: tuple[float, float] | None,
+) -> dict[str, Any]:
+    """Where the vehicle is and what the companion does with it, stamped (local NED)."""
+    return {
+        "schema": output_schema("state"),
+        "stamp_s": round(now, 3),
+        "frame": "local_ned",
+        "vehicle": vehicle,
+        "state": mission.mode.value,
+        "reason": mission.reason,
+        "position_m": millimetres(tel.position) if tel.has_position else None,
+        "velocity_mps": millimetres(tel.velocity) if tel.has_position else None,
+        "yaw_rad": round(tel.yaw, 4),
+        "setpoint": None
+        if setpoint is None
+        else {
+            "position_m": millimetres(setpoint.position),
+            "velocity_mps": millimetres(setpoint.velocity),
+            "yaw_rad": round(setpoint.yaw, 4),
+        },
+        "goal": goal,
+        "local_goal": local_goal,
+    }
+
+
 @dataclass(frozen=True)
 class TickOutputs:
     setpoint: Setpoint | None
@@ -564,39 +596,15 @@ class Companion:
             return []
         return neighbourhood(self.config.vehicle.prefix, self.fleet.cell(_horizontal(tel)))
 
-    def state(self, now: float, setpoint: Setpoint | None) -> dict[str, Any]:
-        """Where the vehicle is and what the companion does with it, stamped (local NED)."""
-        tel = self.telemetry
-        return {
-            "schema": output_schema("state"),
-            "stamp_s": round(now, 3),
-            "frame": "local_ned",
-            "vehicle": self.config.vehicle.id,
-            "state": self.mission.mode.value,
-            "reason": self.mission.reason,
-            "position_m": millimetres(tel.position) if tel.has_position else None,
-            "velocity_mps": millimetres(tel.velocity) if tel.has_position else None,
-            "yaw_rad": round(tel.yaw, 4),
-            "setpoint": None
-            if setpoint is None
-            else {
-                "position_m": millimetres(setpoint.position),
-                "velocity_mps": millimetres(setpoint.velocity),
-                "yaw_rad": round(setpoint.yaw, 4),
-            },
-            "goal": self.goal,
-            "local_goal": self.local_goal,
-        }
-
     def _publications(
         self, now: float, setpoint: Setpoint | None, tick: Tick | None
     ) -> tuple[Publication, ...]:
         """State and tracks every ``state_period_s``, status every ``status_period_s``."""
         out: tuple[Publication, ...] = ()
         if self.state_cadence.due(now):
-            state = self.state(now, setpoint)
+            state = (now, self.config.vehicle.id, self.mission, self.telemetry, setpoint)
             out += (
-                Publication("state", lambda: state),
+                Publication("state", partial(state_message, *state, self.goal, self.local_goal)),
                 Publication("tracks", partial(tracks_message, now, self.tracks(now, tick))),
             )
         if self.status_cadence.due(now):
