@@ -96,9 +96,11 @@ class FlightLogWriter:
             self._write(HEADER_TOPIC, header, 0.0)
 
     def _write(self, topic: str, record: BaseModel, t: float) -> None:
+        """``model_dump_json``'s bytes, straight from pydantic's serializer (a record a physics
+        step: its ``str`` and ``encode`` were a fifth of the write)."""
         if self._writer is not None:
             at = int((self.epoch_s + t) * 1e9)
-            self._channels[topic].log(record.model_dump_json().encode(), log_time=at)
+            self._channels[topic].log(record.__pydantic_serializer__.to_json(record), log_time=at)
 
     def tick(self, record: TickRecord) -> None:
         if self.keep:
