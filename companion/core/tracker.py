@@ -53,6 +53,7 @@ LIFE = np.dtype(
         ("window", np.int64),  # the hits of the last N scans of its sources, newest in bit 0
         ("scans", np.int64),  # how many scans the window holds so far (at most N)
         ("size", np.float64, (2,)),
+        ("circle", np.bool_),  # a circle footprint (of diameter its first size), else a box
     ]
 )
 """A track's life, one row per track, row ``i`` beside the bank's filter ``i``."""
@@ -103,7 +104,8 @@ class Measurements:
     """(D, 2), zero where none was reported [m/s]"""
     size: FloatArray
     """(D, 2) [m]"""
-    shape: list[str]
+    circle: npt.NDArray[np.bool_]
+    """(D,): a ``circle`` footprint, else a ``box``"""
 
     def __len__(self) -> int:
         return len(self.position)
@@ -143,7 +145,6 @@ class Tracker:
         """Row ``i`` is the filter of track ``i``."""
         self.life = np.zeros(0, dtype=LIFE)
         """Row ``i`` is the life of track ``i``."""
-        self.shapes: list[str] = []
         self.sources: list[tuple[str, ...]] = []
         """The sources that have seen each track, sorted."""
         self._position_noise = np.eye(2) * self.config.measurement_sigma_m**2
@@ -160,11 +161,20 @@ class Tracker:
         """Every track's identity and life, as it is now."""
         life = self.life
         return [
-            Track(i, (s[0], s[1]), shape, born, last, hits, confirmed, frozenset(sources))
-            for i, s, shape, born, last, hits, confirmed, sources in zip(
+            Track(
+                i,
+                (s[0], s[1]),
+                "circle" if circle else "box",
+                born,
+                last,
+                hits,
+                confirmed,
+                frozenset(sources),
+            )
+            for i, s, circle, born, last, hits, confirmed, sources in zip(
                 life["id"].tolist(),
                 life["size"].tolist(),
-                self.shapes,
+                life["circle"].tolist(),
                 life["born"].tolist(),
                 life["last_update"].tolist(),
                 life["hits"].tolist(),
@@ -204,7 +214,7 @@ class Tracker:
             x[:, 2:],
             p,
             life["size"].copy(),
-            np.array([s == "circle" for s in self.shapes], dtype=np.bool_),
+            life["circle"].copy(),
             life["confirmed"].copy(),
             now - life["born"],
             life["hits"].copy(),
@@ -227,7 +237,6 @@ class Tracker:
         if keep.all():
             return
         self.life = self.life[keep]
-        self.shapes = [s for s, k in zip(self.shapes, keep.tolist(), strict=True) if k]
         self.sources = [s for s, k in zip(self.sources, keep.tolist(), strict=True) if k]
         self.bank.keep(keep)
 
@@ -251,7 +260,7 @@ class Tracker:
                 dtype=np.float64,
             ).reshape(count, 2),
             np.array([o.size_m for o in objects], dtype=np.float64).reshape(count, 2),
-            [o.shape for o in objects],
+            np.array([o.shape == "circle" for o in objects], dtype=np.bool_),
         )
 
     def _scan(self, report: ObstacleReport) -> None:
@@ -299,8 +308,8 @@ class Tracker:
         life["size"][rows] = (1 - w) * life["size"][rows] + w * m.size[cols]
         life["hits"][rows] += 1
         life["last_update"][rows] = stamp
-        for i, j in zip(rows.tolist(), cols.tolist(), strict=True):
-            self.shapes[i] = m.shape[j]
+        life["circle"][rows] = m.circle[cols]
+        for i in rows.tolist():
             if source not in self.sources[i]:
                 self.sources[i] = tuple(sorted((*self.sources[i], source)))
         hit = np.zeros(len(life), dtype=np.bool_)
@@ -384,6 +393,6 @@ class Tracker:
         life["born"] = life["last_update"] = stamp
         life["hits"] = life["window"] = life["scans"] = 1
         life["size"] = m.size[new]
+        life["circle"] = m.circle[new]
         self.life = np.concatenate((self.life, life))
-        self.shapes += [m.shape[j] for j in new.tolist()]
         self.sources += [(source,)] * len(new)
