@@ -18,8 +18,9 @@ from typing import Any, Literal, NamedTuple
 
 import numpy as np
 import numpy.typing as npt
+from pydantic_core import to_json
 
-from companion.core.wire import ObstacleReport
+from companion.core.wire import OBSTACLE_SCHEMA, ObstacleReport
 from sim.scenario import SensorSpec
 from sim.world import Cylinder, Polygon, Shape, World
 
@@ -83,27 +84,42 @@ class Sensor:
     def _object(self, seen: Detection, centre: Sequence[float]) -> dict[str, Any]:
         """One detection of a shape whose centre is now ``centre`` [north, east]: that centre
         (a polygon's: its bounds') and a mover's velocity, with the noise; the fields of a
-        :class:`DetectedObject`, which the report validates with the others. In Python floats,
-        the same numbers numpy's two-element arrays gave, drawn in the same order: the arrays
-        cost more than the arithmetic."""
+        :class:`DetectedObject` as its JSON has them (a still shape's velocity left out). In
+        Python floats, the same numbers numpy's two-element arrays gave, drawn in the same
+        order: the arrays cost more than the arithmetic."""
         sigma, velocity = self.spec.noise_m, seen.velocity
         if velocity is not None:
             dn, de = self.rng.normal(0, sigma, 2).tolist()
             velocity = (velocity[0] + dn, velocity[1] + de)
         north, east = seen.centre or centre
         dn, de = self.rng.normal(0.0, sigma, 2).tolist()
-        return {
+        found: dict[str, Any] = {
             "position_m": (north + dn, east + de),
             "size_m": seen.size,
             "shape": seen.kind,
-            "velocity_mps": velocity,
-            "covariance_m2": self.covariance,
         }
+        if velocity is not None:
+            found["velocity_mps"] = velocity
+        found["covariance_m2"] = self.covariance
+        return found
 
     def scan(
         self, position: tuple[float, float], yaw: float, t: float, stamp: float
     ) -> ObstacleReport:
         """What the sensor reports from ``position`` at world time ``t``, stamped ``stamp``."""
+        return ObstacleReport.model_validate(self.fields(position, yaw, t, stamp))
+
+    def payload(self, position: tuple[float, float], yaw: float, t: float, stamp: float) -> bytes:
+        """:meth:`scan`'s JSON, written from its fields: the bytes ``scan(...).to_json()`` gives
+        (a test), without building the report the companion builds again from them (its
+        validation and its serialisation were 70 us of a scan's 170)."""
+        return to_json(self.fields(position, yaw, t, stamp))
+
+    def fields(
+        self, position: tuple[float, float], yaw: float, t: float, stamp: float
+    ) -> dict[str, Any]:
+        """The next scan's report as its JSON has it (``ObstacleReport.to_json``: aliases, the
+        fields in order, none null)."""
         spec, rng = self.spec, self.rng
         objects: list[dict[str, Any]] = []
         distances = self.world.shape_distances(position, t).tolist() if self.world.shapes else []
@@ -138,17 +154,16 @@ class Sensor:
                 kept = kept[np.sort(rng.choice(len(kept), spec.max_points, replace=False))]
             noisy = kept + rng.normal(0.0, spec.noise_m, kept.shape)
             points = list(map(tuple, noisy.tolist()))
-        report = ObstacleReport.model_validate(  # in pydantic's core, objects and all at once
-            {
-                "source": self.source,
-                "seq": self.seq,
-                "stamp_s": stamp,
-                "objects": objects,
-                "points_m": points,
-            }
-        )
         self.seq += 1
-        return report
+        return {
+            "schema": OBSTACLE_SCHEMA,
+            "source": self.source,
+            "seq": self.seq - 1,
+            "stamp_s": float(stamp),
+            "frame": "local_ned",
+            "objects": objects,
+            "points_m": points,
+        }
 
 
 def measured(
@@ -199,7 +214,7 @@ def emitter(world: World, spec: SensorSpec, vehicle: str, key: str) -> Emit:
     sensor = Sensor(world, spec)
 
     def emit(position: tuple[float, float], yaw: float, t: float, stamp: float) -> Emission:
-        return Emission(sensor.source, key, sensor.scan(position, yaw, t, stamp).to_json())
+        return Emission(sensor.source, key, sensor.payload(position, yaw, t, stamp))
 
     return emit
 

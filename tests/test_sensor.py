@@ -11,12 +11,13 @@ import numpy as np
 import pytest
 import zenoh
 
+from companion.core.polygon import ConvexPolygon
 from companion.core.wire import ObstacleReport
 from companion.shell.zenoh_session import ZenohConfig, free_local_port, loopback, open_session
 from sim.app import SimOptions, Simulation
 from sim.scenario import SensorSpec, load, resolve
 from sim.sensor import Sensor
-from sim.world import Box, CellMap, Cylinder, World
+from sim.world import Box, CellMap, Cylinder, Polygon, World
 from tests.aio import run
 
 WORLD = World((Cylinder((10.0, 0.0), 1.0, velocity=(0.0, 1.0)), Box((40.0, 0.0), (2.0, 2.0))))
@@ -83,6 +84,28 @@ def test_map_points_behind_the_field_of_view_are_not_reported() -> None:
     assert report.points_m
     assert {n for n, _ in report.points_m} == {20.0, 21.0}  # the wall ahead's faces only
     assert max(np.abs(bearings)) <= 45.0
+
+
+def test_a_payload_is_the_json_of_the_report_its_scan_makes() -> None:
+    """The bytes the sensor sends, written from its fields, are its report's JSON: every kind
+    of shape, moving and still, a polygon, false alarms, wall points, dropouts and int stamps."""
+    blocked = np.zeros((40, 40), dtype=np.bool_)
+    blocked[20, :] = True
+    world = World(
+        (
+            *WORLD.shapes,
+            Cylinder((3.0, 4.0), 0.7),
+            Box((-6.0, 2.0), (1.0, 3.0), velocity=(0.5, -0.5)),
+            Polygon(ConvexPolygon.from_vertices([(8.0, 8.0), (10.0, 8.0), (9.0, 11.0)])),
+        ),
+        CellMap(blocked, 1.0),
+    )
+    spec = SensorSpec(noise_m=0.3, dropout=0.2, false_alarm_rate=1.0, max_points=30, seed=9)
+    scans, payloads = Sensor(world, spec), Sensor(world, spec)
+    for k in range(200):
+        position, yaw = (15.0 - k % 30, 20.0 - k % 17), 0.1 * k
+        want = scans.scan(position, yaw, 0.05 * k, k).to_json()
+        assert payloads.payload(position, yaw, 0.05 * k, k) == want
 
 
 def test_reports_arrive_over_zenoh_well_formed_stamped_and_at_rate() -> None:
