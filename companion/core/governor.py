@@ -25,7 +25,7 @@ import numpy.typing as npt
 from pydantic import Field
 
 from companion.core.section import Section
-from companion.core.types import Geofence, Setpoint, all_finite
+from companion.core.types import Geofence, Setpoint
 
 Vector3 = npt.NDArray[np.float64]
 
@@ -67,43 +67,51 @@ def govern(
 ) -> Governed:
     """Shape ``candidate`` into a safe setpoint, from the vehicle at ``position``, one tick
     (``dt``) ahead; the velocity changes from the last setpoint's by at most the acceleration
-    limit over ``since_last_s`` (default ``dt``): a report's early tick comes sooner."""
+    limit over ``since_last_s`` (default ``dt``): a report's early tick comes sooner. In Python
+    floats, the numbers numpy's three-element arrays gave (its dispatch was most of the time)."""
     fallback_yaw = candidate.yaw if math.isfinite(candidate.yaw) else 0.0
-    position_finite = all_finite(position)
+    here = position.tolist()
+    north, east = here[0], here[1]
+    position_finite = all(map(math.isfinite, here))
     if not candidate.finite() or not position_finite:
         safe_position = position if position_finite else np.zeros(3)
         return Governed(Setpoint.brake(safe_position, fallback_yaw), ("non_finite",))
     reasons: list[str] = []
-    target = candidate.position.copy()
-    velocity = candidate.velocity.copy()
-    if geofence is not None and not geofence.contains(target[0], target[1]):
-        target[0], target[1] = geofence.clamp(target[0], target[1])
+    tn, te, td = candidate.position.tolist()
+    vn, ve, vd = candidate.velocity.tolist()
+    if geofence is not None and not geofence.contains(tn, te):
+        tn, te = geofence.clamp(tn, te)
         reasons.append("geofence")
-    if geofence is not None and not geofence.contains(
-        position[0] + velocity[0] * dt, position[1] + velocity[1] * dt
-    ):
-        velocity[:2] = 0.0
+    if geofence is not None and not geofence.contains(north + vn * dt, east + ve * dt):
+        vn = ve = 0.0
         reasons.append("geofence")
-    speed = math.hypot(velocity[0], velocity[1])
+    speed = math.hypot(vn, ve)
     if speed > config.max_speed_mps:
-        velocity[:2] *= config.max_speed_mps / speed
+        scale = config.max_speed_mps / speed
+        vn, ve = vn * scale, ve * scale
         reasons.append("speed_limit")
-    if abs(velocity[2]) > config.max_vertical_mps:
-        velocity[2] = math.copysign(config.max_vertical_mps, velocity[2])
+    if abs(vd) > config.max_vertical_mps:
+        vd = math.copysign(config.max_vertical_mps, vd)
         reasons.append("speed_limit")
-    change = velocity - previous_velocity
-    step = math.sqrt(float(change.dot(change)))  # np.linalg.norm's sum, without its dispatch
-    braking = not velocity.any()  # a stop is never rate-limited: stopping is always allowed
+    pn, pe, pd = previous_velocity.tolist()
+    cn, ce, cd = vn - pn, ve - pe, vd - pd
+    step = math.sqrt(cn * cn + ce * ce + cd * cd)
+    braking = not (vn or ve or vd)  # a stop is never rate-limited: stopping is always allowed
     interval = dt if since_last_s is None else since_last_s
     if step > config.max_accel_mps2 * interval and not braking:
-        velocity = previous_velocity + change * (config.max_accel_mps2 * interval / step)
+        scale = config.max_accel_mps2 * interval / step
+        vn, ve, vd = pn + cn * scale, pe + ce * scale, pd + cd * scale
         reasons.append("accel_limit")
-    speed = math.hypot(velocity[0], velocity[1])
+    speed = math.hypot(vn, ve)
     if speed > 1e-6:
-        ahead = free_distance(position[0], position[1], velocity[0] / speed, velocity[1] / speed)
+        ahead = free_distance(north, east, vn / speed, ve / speed)
         allowed = math.sqrt(2.0 * config.max_accel_mps2 * max(ahead - config.braking_margin_m, 0))
         if speed > allowed:
-            velocity[:2] *= allowed / speed
+            scale = allowed / speed
+            vn, ve = vn * scale, ve * scale
             reasons.append("braking_distance")
-        target[:2] = position[:2] + velocity[:2] * dt
-    return Governed(Setpoint(target, velocity, candidate.yaw), tuple(dict.fromkeys(reasons)))
+        tn, te = north + vn * dt, east + ve * dt
+    return Governed(
+        Setpoint(np.array([tn, te, td]), np.array([vn, ve, vd]), candidate.yaw),
+        tuple(dict.fromkeys(reasons)),
+    )
