@@ -130,6 +130,24 @@ def _rint_millimetres(
     return rounded, doubtful[:count]
 
 
+@compiled("float64[:, ::1](float64[:, :], float64[:, :], boolean[:])")
+def _confirmed_rows(
+    position: npt.NDArray[np.float64],
+    size: npt.NDArray[np.float64],
+    confirmed: npt.NDArray[np.bool_],
+) -> npt.NDArray[np.float64]:
+    """North, east and the larger extent of each confirmed track: what a tick's record keeps
+    of its tracks (numpy's stack, max and mask were four calls' dispatch, every tick)."""
+    rows = np.empty((np.count_nonzero(confirmed), 3))
+    k = 0
+    for i in range(len(confirmed)):
+        if confirmed[i]:
+            rows[k, 0], rows[k, 1] = position[i, 0], position[i, 1]
+            rows[k, 2] = max(size[i, 0], size[i, 1])
+            k += 1
+    return rows
+
+
 def tick_record(
     t: float,
     state: str,
@@ -164,9 +182,7 @@ def tick_record(
         reasons=tick.reasons if tick is not None else (),
         virtual=tuple(millimetres(grid.to_world(c)) for c in decision.virtual) if decision else (),
         tracks=tuple(
-            millimetre_rows(
-                np.column_stack((tracks.position, tracks.size.max(axis=1)))[tracks.confirmed]
-            )
+            millimetre_rows(_confirmed_rows(tracks.position, tracks.size, tracks.confirmed))
         ),
         tick_ms=round(tick_ms, 3),
         reached=bool(decision and decision.reached),
