@@ -506,7 +506,8 @@ def toward(start: Cell, target: Cell, cells: float) -> Cell:
 
 
 def path_length_cells(path: list[Cell]) -> float:
-    return sum(math.hypot(b[0] - a[0], b[1] - a[1]) for a, b in itertools.pairwise(path))
+    """The sum of the steps' lengths (``math.dist`` is ``math.hypot`` of the differences)."""
+    return sum(map(math.dist, path, path[1:]))
 
 
 def along(path: list[Cell], cells: float) -> Cell:
