@@ -2,9 +2,12 @@
 
 Checks ``REV`` out into a temporary worktree and runs this tree's benchmark script on the code of
 both trees (each first on ``PYTHONPATH``), ``--runs`` times each, taking turns so that the
-machine's noise falls on both, with the same Python. Every figure the script prints (a label
-followed by a number and a unit: ``p99 3.14 ms``) is collected; the table gives the median of
-each before and after, and their ratio. Run:
+machine's noise falls on both, with the same Python: before then after, then after then
+before (a machine that speeds up or slows down over the runs favours neither side). Every figure
+the script prints (a label followed by a number and a unit: ``p99 3.14 ms``) is collected; the
+table gives the median of each before and after, and the median of the ratios of the runs
+made side by side, with their quartiles: how far one pair of runs can be trusted (this machine's
+noise moved identical trees' figures by 10 % over five runs). Run:
 ``python benchmarks/against.py HEAD~1 benchmarks/tick.py``. ``--before-python`` runs the before
 side on another interpreter: ``--before-python OTHER/bin/python HEAD SCRIPT`` compares the two
 interpreters on this tree's code (a venv for it: ``make setup PYTHON=... VENV=OTHER``).
@@ -70,10 +73,11 @@ def main() -> None:
         try:
             before: list[dict[str, float]] = []
             after: list[dict[str, float]] = []
+            sides = [(before, before_tree, options.before_python), (after, ROOT, sys.executable)]
             for k in range(options.runs):
                 print(f"run {k + 1} of {options.runs}", file=sys.stderr, flush=True)
-                before.append(run(before_tree, options.script, options.args, options.before_python))
-                after.append(run(ROOT, options.script, options.args, sys.executable))
+                for results, tree, python in sides if k % 2 == 0 else sides[::-1]:
+                    results.append(run(tree, options.script, options.args, python))
         finally:
             subprocess.run(
                 ["git", "-C", str(ROOT), "worktree", "remove", "--force", str(before_tree)],
@@ -84,14 +88,19 @@ def main() -> None:
         f"{options.script} {' '.join(options.args)}: {options.rev} on {options.before_python} "
         f"against this tree on {sys.executable}, median of {options.runs} runs each, taking turns"
     )
-    print(f"{'figure':<40} {'before':>10} {'after':>10} {'after/before':>13}")
+    print(f"{'figure':<40} {'before':>10} {'after':>10} {'after/before':>13} {'quartiles':>11}")
     for key in after[0]:
         if not all(key in r for r in before + after):
             continue
         b = statistics.median(r[key] for r in before)
         a = statistics.median(r[key] for r in after)
-        ratio = f"{a / b:.2f}" if b else "-"
-        print(f"{key.split(':', 1)[1]:<40} {b:>10.3g} {a:>10.3g} {ratio:>13}")
+        pairs = [y[key] / x[key] for x, y in zip(before, after, strict=True) if x[key]]
+        ratio, spread = "-", ""
+        if pairs:
+            ratio = f"{statistics.median(pairs):.2f}"
+            low, _, high = statistics.quantiles(pairs, n=4) if len(pairs) > 1 else pairs * 3
+            spread = f"{low:.2f}-{high:.2f}"
+        print(f"{key.split(':', 1)[1]:<40} {b:>10.3g} {a:>10.3g} {ratio:>13} {spread:>11}")
 
 
 if __name__ == "__main__":
