@@ -24,6 +24,7 @@ clock: ``now`` is passed in.
 
 from __future__ import annotations
 
+import itertools
 import json
 import logging
 import math
@@ -32,7 +33,6 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
-import numpy as np
 from pydantic import Field, ValidationError
 from pydantic_core import from_json
 
@@ -424,11 +424,11 @@ class Ingest:
                         f"covariance {o.covariance_m2} is not symmetric positive semi-definite "
                         f"with variances up to {largest:g} m^2"
                     )
-        if report.points_m:  # thousands from a cloud: in one numpy pass
-            far = np.abs(np.asarray(report.points_m, dtype=np.float64)).max(axis=1)
-            if far.max() > c.max_coordinate_m:
-                p = report.points_m[int(far.argmax())]
-                return f"point {p} is beyond {c.max_coordinate_m} m"
+        # hundreds of points from a wall: one pass over their floats (an array of them, 3 x)
+        coordinates = itertools.chain.from_iterable(report.points_m)
+        if report.points_m and max(map(abs, coordinates)) > c.max_coordinate_m:
+            p = max(report.points_m, key=lambda p: max(abs(p[0]), abs(p[1])))
+            return f"point {p} is beyond {c.max_coordinate_m} m"
         return None
 
     def _count(self, rejection: Rejection, now: float) -> None:
