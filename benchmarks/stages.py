@@ -5,8 +5,11 @@ Flies ``--seeds`` of the suite's generated scenarios (``sim/generate.py``) in lo
 suite does (``realistic`` timing, the records alone) and prints, for each stage, its calls, its
 mean time a call and a tick, and its share of the flights' time. A stage's time includes the
 stages inside it (the navigator holds the descent), and the timing wrapper costs about a
-microsecond a call, so the small stages read a little high. The profile of the fifteenth round
-of issue 19 (``docs/speed.md``) came from this. Run: ``python benchmarks/stages.py``.
+microsecond a call, so the small stages read a little high. ``--shipped u-trap,forest`` flies
+shipped scenarios instead. A stage's share of the flights holds still where the machine's noise
+moves every figure: the share of a stage a change did not touch tells how far the rest moved.
+The profile of the fifteenth round of issue 19 (``docs/speed.md``) came from this. Run:
+``python benchmarks/stages.py``.
 """
 
 from __future__ import annotations
@@ -64,11 +67,17 @@ def timed(owner: Any, name: str, totals: list[float]) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=10)
+    parser.add_argument(
+        "--shipped", metavar="NAMES", help="fly these shipped scenarios instead, e.g. u-trap,forest"
+    )
     options = parser.parse_args()
     totals = {label: [0.0, 0.0] for _, _, label in STAGES}
     for owner, name, label in STAGES:
         timed(owner, name, totals[label])
     flights = suite.entries(seeds=options.seeds)[-options.seeds :]
+    if options.shipped:
+        wanted = options.shipped.split(",")
+        flights = [e for e in suite.entries() if e.scenario.name in wanted]
     began = time.perf_counter()
     with tempfile.TemporaryDirectory() as scratch:
         for entry in flights:
@@ -76,7 +85,7 @@ def main() -> None:
             flight.fly(entry.scenario, entry.base, "lockstep", log, scenes=False)
     wall = time.perf_counter() - began
     ticks = totals["the core's step"][0]
-    print(f"{options.seeds} flights, {ticks:.0f} ticks, {wall:.1f} s")
+    print(f"{len(flights)} flights, {ticks:.0f} ticks, {wall:.1f} s")
     for label, (calls, seconds) in totals.items():
         print(
             f"{label:36s} calls {calls:7.0f}  a call {1e6 * seconds / max(calls, 1):7.1f} us  "
