@@ -41,6 +41,7 @@ class Detection(NamedTuple):
 
 
 def detection(shape: Shape) -> Detection:
+    """How ``shape`` is reported: a polygon as the box of its bounds, a cylinder as a circle."""
     if isinstance(shape, Polygon):
         (ln, le), (hn, he) = shape.bounds()
         return Detection("box", (hn - ln, he - le), ((ln + hn) / 2, (le + he) / 2), None)

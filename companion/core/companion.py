@@ -602,9 +602,18 @@ class Companion:
         """State and tracks every ``state_period_s``, status every ``status_period_s``."""
         out: tuple[Publication, ...] = ()
         if self.state_cadence.due(now):
-            state = (now, self.config.vehicle.id, self.mission, self.telemetry, setpoint)
+            state = partial(
+                state_message,
+                now,
+                self.config.vehicle.id,
+                self.mission,
+                self.telemetry,
+                setpoint,
+                self.goal,
+                self.local_goal,
+            )
             out += (
-                Publication("state", partial(state_message, *state, self.goal, self.local_goal)),
+                Publication("state", state),
                 Publication("tracks", partial(tracks_message, now, self.tracks(now, tick))),
             )
         if self.status_cadence.due(now):
