@@ -22,7 +22,7 @@ from pydantic_core import to_json
 
 from companion.core.wire import OBSTACLE_SCHEMA, ObstacleReport
 from sim.scenario import SensorSpec
-from sim.world import Cylinder, Polygon, Shape, World
+from sim.world import Cylinder, Polygon, Shape, World, moved
 
 FALSE_ALARM_SIZE_M = 0.5
 SOURCE = "sim-sensor"
@@ -64,11 +64,11 @@ class Sensor:
         self.seq = 0
         self.detections = [detection(s) for s in world.shapes]
         self.motions = [
-            (*s.center_at(0.0), 0.0, 0.0) if isinstance(s, Polygon) else (*s.center, *s.velocity)
+            (s.center_at(0.0), (0.0, 0.0)) if isinstance(s, Polygon) else (s.center, s.velocity)
             for s in world.shapes
         ]
-        """Each shape's centre and velocity, ``(n, e, vn, ve)``: at ``t`` it is at ``(n + vn t,
-        e + ve t)``, as :meth:`Shape.center_at` puts it (a polygon does not move)."""
+        """Each shape's centre and velocity, for :func:`moved` (as :meth:`Shape.center_at` moves
+        it; a polygon does not move): the shapes' own methods, every scan, cost more."""
         variance = max(spec.noise_m, 1e-3) ** 2
         self.covariance = ((variance, 0.0), (0.0, variance))
 
@@ -125,7 +125,7 @@ class Sensor:
         objects: list[dict[str, Any]] = []
         distances = self.world.shape_distances(position, t).tolist() if self.world.shapes else []
         near = [i for i, d in enumerate(distances) if d <= spec.range_m]
-        centres = [(n + vn * t, e + ve * t) for n, e, vn, ve in map(self.motions.__getitem__, near)]
+        centres = [moved(*self.motions[i], t) for i in near]
         seen = self._in_view(position, yaw, np.array(centres, dtype=np.float64).reshape(-1, 2))
         for i, centre, visible in zip(near, centres, seen, strict=True):
             if not visible or rng.random() < spec.dropout:
