@@ -146,7 +146,7 @@ class Sensor:
                     "shape": "circle",
                 }
             )
-        points: list[tuple[float, float]] = []
+        points: list[list[float]] = []  # pairs as lists: JSON has no tuples (20 us a map's scan)
         if self.world.cells is not None and spec.max_points > 0:
             surface = self.world.cells.surface_points_within(position, spec.range_m)
             kept = surface[self._in_view(position, yaw, surface)]
@@ -154,7 +154,7 @@ class Sensor:
             if len(kept) > spec.max_points:
                 kept = kept[np.sort(rng.choice(len(kept), spec.max_points, replace=False))]
             noisy = kept + rng.normal(0.0, spec.noise_m, kept.shape)
-            points = list(map(tuple, noisy.tolist()))
+            points = noisy.tolist()
         self.seq += 1
         return {
             "schema": OBSTACLE_SCHEMA,
