@@ -20,6 +20,7 @@ from typing import Any, TypeVar, cast
 import numba
 import numpy as np
 import numpy.typing as npt
+from numba.core.typing.templates import Signature
 
 Kernel = TypeVar("Kernel", bound=Callable[..., Any])
 
@@ -60,8 +61,9 @@ FOLDER = cache_folder(HERE, Path(os.environ.get("NUMBA_CACHE_DIR") or HERE / "__
 numba.config.CACHE_DIR = str(FOLDER)  # type: ignore[attr-defined]  # numba's config is untyped
 
 
-def compiled(signature: str) -> Callable[[Kernel], Kernel]:
-    """Compile the decorated function now for ``signature`` (numba's notation), cached."""
+def compiled(signature: str | Signature) -> Callable[[Kernel], Kernel]:
+    """Compile the decorated function now for ``signature`` (numba's notation, or its types
+    where a string cannot name them: a structured array's record), cached."""
     return cast(Callable[[Kernel], Kernel], numba.njit(signature, cache=True, nogil=True))
 
 

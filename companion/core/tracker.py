@@ -18,8 +18,8 @@ unless its footprint mostly overlaps an existing track's. Points are not tracked
 in as arguments.
 
 A track's life is a row of columns (``LIFE``) beside its filter's row of the bank, so a scan's
-bookkeeping is numpy's over every track, as its filtering is: with a hundred tracks, a Python
-object per track cost more than the filters (``benchmarks/tracking.py``).
+bookkeeping is one compiled pass over every track, as its filtering is numpy's: with a hundred
+tracks, a Python object per track cost more than the filters (``benchmarks/tracking.py``).
 """
 
 from __future__ import annotations
@@ -28,11 +28,13 @@ from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from typing import NamedTuple
 
+import numba
 import numpy as np
 import numpy.typing as npt
 from pydantic import Field
 from scipy.optimize import linear_sum_assignment
 
+from companion.core.compiled import compiled
 from companion.core.filter_bank import H_POSITION, H_VELOCITY, POSITION, VELOCITY, FilterBank
 from companion.core.section import Section
 from companion.core.types import TrackEstimate, Tracks
@@ -275,7 +277,6 @@ class Tracker:
             rows, cols = rows[allowed], cols[allowed]
         self._update(rows, cols, m)
         self._refresh(rows, cols, m, source, stamp)
-        self._judge_tentative()
         fresh = np.ones(len(m), dtype=np.bool_)
         fresh[cols] = False
         self._start(np.flatnonzero(fresh), m, source, stamp)
@@ -302,25 +303,15 @@ class Tracker:
         source: str,
         stamp: float,
     ) -> None:
-        """The matched tracks' size (smoothed), shape, hits and sources; every window of a track
-        this source sees, or that it hit, takes this scan's hit or miss."""
-        life, w = self.life, self.config.size_smoothing
-        life["size"][rows] = (1 - w) * life["size"][rows] + w * m.size[cols]
-        life["hits"][rows] += 1
-        life["last_update"][rows] = stamp
-        life["circle"][rows] = m.circle[cols]
+        """The matched tracks' sources, then their lives (:func:`_lived`); a tentative track
+        that can no longer be confirmed is dropped."""
         for i in rows.tolist():
             if source not in self.sources[i]:
                 self.sources[i] = tuple(sorted((*self.sources[i], source)))
-        hit = np.zeros(len(life), dtype=np.bool_)
-        hit[rows] = True
         seeing = np.array([source in s for s in self.sources], dtype=np.bool_).reshape(-1)
-        # one sensor's tracks: whole columns, not copies of them
-        seen = slice(None) if seeing.all() else seeing
-        n = self.config.confirm_window
-        window = life["window"][seen]
-        life["window"][seen] = ((window << 1) | hit[seen]) & ((1 << n) - 1)
-        life["scans"][seen] = np.minimum(life["scans"][seen] + 1, n)
+        c = self.config
+        w, hits, window = c.size_smoothing, c.confirm_hits, c.confirm_window
+        self._keep(_lived(self.life, rows, cols, m.size, m.circle, w, stamp, seeing, hits, window))
 
     def _gated_costs(self, measurements: Measurements) -> FloatArray:
         """Squared Mahalanobis distances, tracks x detections; NOT_ALLOWED outside the gate."""
@@ -361,13 +352,6 @@ class Tracker:
             started.append(int(k))
         return started
 
-    def _judge_tentative(self) -> None:
-        """Confirm on M of N hits; drop a tentative track that can no longer reach M."""
-        m, n, life = self.config.confirm_hits, self.config.confirm_window, self.life
-        hits = np.bitwise_count(life["window"])
-        life["confirmed"] |= hits >= m
-        self._keep(life["confirmed"] | (hits + (n - life["scans"]) >= m))
-
     def _start(
         self, fresh: npt.NDArray[np.intp], m: Measurements, source: str, stamp: float
     ) -> None:
@@ -396,3 +380,58 @@ class Tracker:
         life["circle"] = m.circle[new]
         self.life = np.concatenate((self.life, life))
         self.sources += [(source,)] * len(new)
+
+
+@compiled(
+    numba.boolean[::1](
+        numba.from_dtype(LIFE)[::1],
+        numba.intp[::1],
+        numba.intp[::1],
+        numba.float64[:, ::1],
+        numba.boolean[::1],
+        numba.float64,
+        numba.float64,
+        numba.boolean[::1],
+        numba.int64,
+        numba.int64,
+    )
+)
+def _lived(
+    life: npt.NDArray[np.void],
+    rows: npt.NDArray[np.intp],
+    cols: npt.NDArray[np.intp],
+    size: FloatArray,
+    circle: npt.NDArray[np.bool_],
+    w: float,
+    stamp: float,
+    seeing: npt.NDArray[np.bool_],
+    m: int,
+    n: int,
+) -> npt.NDArray[np.bool_]:
+    """One scan's lives: each matched track (``rows``, by its detection ``cols``) takes the
+    detection's size (smoothed by ``w``) and shape, a hit and the stamp; every window of a track
+    the scan's source is ``seeing`` takes the scan's hit or miss; M of the last N scans
+    confirm. Returns which to keep: confirmed, or still able to reach M. In one pass over the
+    lives (a dozen numpy calls on their columns were a third of a scan)."""
+    hit = np.zeros(len(life), dtype=np.bool_)
+    for k in range(len(rows)):
+        track, seen = life[rows[k]], cols[k]
+        track.size[0] = (1 - w) * track.size[0] + w * size[seen, 0]
+        track.size[1] = (1 - w) * track.size[1] + w * size[seen, 1]
+        track.hits += 1
+        track.last_update = stamp
+        track.circle = circle[seen]
+        hit[rows[k]] = True
+    keep = np.empty(len(life), dtype=np.bool_)
+    for i in range(len(life)):
+        track = life[i]
+        if seeing[i]:
+            track.window = ((track.window << 1) | hit[i]) & ((1 << n) - 1)
+            track.scans = min(track.scans + 1, n)
+        hits, bits = 0, track.window
+        while bits:
+            bits &= bits - 1
+            hits += 1
+        track.confirmed = track.confirmed or hits >= m
+        keep[i] = track.confirmed or hits + (n - track.scans) >= m
+    return keep
