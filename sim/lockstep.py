@@ -86,6 +86,8 @@ class AutopilotLink:
         unknown = Telemetry.unknown()
         self.fix = (unknown.position, unknown.velocity, unknown.yaw, unknown.stamp_s)
         """The last position, velocity, yaw and their stamp (MAVSDK keeps the last it heard)."""
+        self.notice: tuple[object, float, str] = (None, -math.inf, "")
+        """The newest text the stub had sent, and the latest warning then with its time."""
 
     def perform(self, request: VehicleAction, now: float) -> ActionResult:
         def command(cmd: int, *params: float) -> int:
@@ -127,16 +129,15 @@ class AutopilotLink:
         stamp = self.fix[3]
         if arrival is not None and stamp == now:
             stamp = arrival
-        warning = mavlink.MAV_SEVERITY_WARNING
-        notice_stamp, notice = next(
-            ((t, text) for t, level, text in reversed(stub.texts) if level <= warning),
-            (-math.inf, ""),
-        )
+        newest = stub.texts[-1] if stub.texts else None
+        if newest is not self.notice[0]:  # a text since the last sample: look again
+            self.notice = (newest, *_latest_warning(stub.texts))
+        _, notice_stamp, notice = self.notice
         return Telemetry(
             *self.fix[:3],
             armed=stub.armed,
             flight_mode=FLIGHT_MODES[stub.mode],
-            in_air=stub.landed_state != mavlink.MAV_LANDED_STATE_ON_GROUND,
+            in_air=not stub.on_ground,  # landed_state's ON_GROUND
             healthy=stub.prearm_ok and valid,
             connected=True,
             stamp_s=stamp,
@@ -144,6 +145,13 @@ class AutopilotLink:
             notice=notice,
             notice_stamp_s=notice_stamp,
         )
+
+
+def _latest_warning(texts: Sequence[tuple[float, int, str]]) -> tuple[float, str]:
+    """The time and text of the latest of ``texts`` at WARNING or worse; ``(-inf, "")``: none."""
+    warning = mavlink.MAV_SEVERITY_WARNING
+    latest = ((t, text) for t, level, text in reversed(texts) if level <= warning)
+    return next(latest, (-math.inf, ""))
 
 
 @dataclass
