@@ -107,15 +107,12 @@ class Pipeline:
         self.grid.remember_points(evidence)
         footprints = self.grid.footprints(tracks)
         occupancy = self.grid.occupancy(footprints, now)
-        reasons: list[str] = []
         decision = None
-        hold = Setpoint(
-            np.array([position[0], position[1], -self.altitude_m]), np.zeros(3), state.yaw
-        )
-        if data_age_s > self.staleness.hold_after_s:
-            candidate, reasons = hold, ["obstacles_lost"]
-        elif goal is None:
-            candidate = hold
+        lost = data_age_s > self.staleness.hold_after_s
+        if lost or goal is None:  # hold where it is
+            where = np.array([position[0], position[1], -self.altitude_m])
+            candidate = Setpoint(where, np.zeros(3), state.yaw)
+            reasons = ["obstacles_lost"] if lost else []
         else:
             decision = self.navigator.decide(
                 self.grid, occupancy, position, state.yaw, goal, self.altitude_m, now, self.dt
