@@ -15,16 +15,15 @@ from __future__ import annotations
 
 import csv
 import math
-import multiprocessing
 import statistics
 from collections.abc import Callable, Iterable
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from functools import partial
 from pathlib import Path
 
 from companion.core.record import TickRecord
 from companion.shell.flight_log import FlightLog
+from sim import workers
 from sim.flight import DEFAULT_TIMING, Mode, fly
 from sim.generate import generated
 from sim.scenario import SHIPPED, Scenario, load
@@ -141,8 +140,7 @@ def run(
 
         report(_fly(e, mode, logs, i, timing, live(i, e), not lean) for i, e in enumerate(suite))
     else:
-        # spawn: a fresh interpreter per worker, nothing inherited from this one's threads
-        with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
+        with workers.pool(jobs) as pool:
             flown = partial(_fly, mode=mode, logs=logs, instance=0, timing=timing, scenes=not lean)
             report(pool.map(flown, suite))
     if lean:

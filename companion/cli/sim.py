@@ -308,6 +308,10 @@ def run_suite(args: argparse.Namespace) -> int:
     if args.scenarios is not None and not args.scenarios.is_dir():
         raise InputError(f"--scenarios {args.scenarios}: not a folder of .toml scenario files")
     from companion.cli.progress import ProgressBar
+    from sim import workers
+
+    if args.lockstep and args.jobs > 1:
+        workers.start()  # its imports while this process makes its own
     from sim import suite, suite_plot
 
     cases = suite.entries(args.scenarios, args.seeds)
