@@ -354,17 +354,23 @@ def _stamp_discs(
     """Every cell of point evidence still in force (``now - stamp <= decay_s``, as
     :meth:`RollingGrid.points`) stamps the disc on ``grid``, given as ``rows`` of offset and
     half-width: the work is the set cells' discs, not the window (point evidence covers a few
-    hundred cells of 25 600), and no picture of the points is made on the way."""
+    hundred cells of 25 600), and no picture of the points is made on the way. A run of such
+    cells along a row stamps its discs' union, a span a disc row (a wall's cells, each disc
+    stamped on its own, were 64 us a tick of a map flight; the runs are 32)."""
     height, width = stamps.shape
     for y in range(height):
-        for x in range(width):
+        x = 0
+        while x < width:
             if not now - stamps[y, x] <= decay_s:
+                x += 1
                 continue
-            for k in range(rows.shape[0]):
+            start = x
+            while x < width and now - stamps[y, x] <= decay_s:
+                x += 1
+            for k in range(rows.shape[0]):  # the run is [start, x)
                 row, half = y + rows[k, 0], rows[k, 1]
                 if 0 <= row < height:
-                    for column in range(max(x - half, 0), min(x + half + 1, width)):
-                        grid[row, column] = True
+                    grid[row, max(start - half, 0) : min(x + half, width)] = True
 
 
 @compiled(
