@@ -10,6 +10,7 @@ names the first bad one.
 
 from __future__ import annotations
 
+import functools
 import json
 import time
 from collections.abc import Callable
@@ -49,12 +50,15 @@ def _json_channel(
     context: foxglove.Context, topic: str, model: type[BaseModel]
 ) -> foxglove.Channel:
     name = {HEADER_TOPIC: FORMAT, TICK_TOPIC: "companion.tick/1", TRUTH_TOPIC: "sim.truth/1"}
-    schema = foxglove.Schema(
-        name=name[topic],
-        encoding="jsonschema",
-        data=json.dumps(model.model_json_schema()).encode(),
-    )
+    schema = foxglove.Schema(name=name[topic], encoding="jsonschema", data=_json_schema(model))
     return foxglove.Channel(topic, schema=schema, message_encoding="json", context=context)
+
+
+@functools.cache
+def _json_schema(model: type[BaseModel]) -> bytes:
+    """``model``'s JSON schema, made once a process (pydantic took 5 ms for the three of a
+    log, every flight of a suite)."""
+    return json.dumps(model.model_json_schema()).encode()
 
 
 class FlightLogWriter:
