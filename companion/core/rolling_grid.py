@@ -114,6 +114,8 @@ class RollingGrid:
         self, config: GridConfig, vehicle_radius_m: float, geofence: Geofence | None = None
     ) -> None:
         self.config = config
+        self.resolution = config.resolution_m
+        """[m] a cell (read 20 times a tick: an attribute, not a property)."""
         self.radius = vehicle_radius_m
         self.geofence = geofence
         self.cells = max(3, round(config.size_m / config.resolution_m))
@@ -143,10 +145,6 @@ class RollingGrid:
         """The inflation disc ``x^2 + y^2 <= inflate^2`` as rows: offset and half-width."""
 
     # -- frames -------------------------------------------------------------------------------
-
-    @property
-    def resolution(self) -> float:
-        return self.config.resolution_m
 
     @property
     def inflation_m(self) -> float:
