@@ -74,10 +74,11 @@ def main() -> None:
     totals = {label: [0.0, 0.0] for _, _, label in STAGES}
     for owner, name, label in STAGES:
         timed(owner, name, totals[label])
-    flights = suite.entries(seeds=options.seeds)[-options.seeds :]
     if options.shipped:
         wanted = options.shipped.split(",")
         flights = [e for e in suite.entries() if e.scenario.name in wanted]
+    else:
+        flights = suite.entries(seeds=options.seeds)[-options.seeds :]
     began = time.perf_counter()
     with tempfile.TemporaryDirectory() as scratch:
         for entry in flights:
