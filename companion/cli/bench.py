@@ -19,7 +19,7 @@ from companion.tomlfile import load_toml
 QUICK_MAX_CELLS = 4096
 
 
-def add_parser(commands: Any) -> None:
+def add_parsers(commands: Any) -> None:
     p = commands.add_parser(
         "bench",
         help="compare every planner and measure how time grows with the grid",

@@ -11,7 +11,7 @@ from companion.shell.certificates import make_authority
 DEFAULT_NAMES = ["companion", "gcs", "lidar"]
 
 
-def add_parser(commands: Any) -> None:
+def add_parsers(commands: Any) -> None:
     certs = commands.add_parser(
         "certs", help="make a bench CA and a certificate per identity for mutual TLS on Zenoh"
     )

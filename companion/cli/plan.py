@@ -20,7 +20,7 @@ from companion.study.planners import PLANNERS
 from companion.tomlfile import load_toml
 
 
-def add_parser(commands: Any) -> None:
+def add_parsers(commands: Any) -> None:
     p = commands.add_parser(
         "plan",
         help="plan a path on a grid map",

@@ -15,7 +15,7 @@ from companion.errors import InputError
 DEFAULT_LISTEN = "tcp/127.0.0.1:7447"
 
 
-def add_parser(commands: Any) -> None:
+def add_parsers(commands: Any) -> None:
     router = commands.add_parser(
         "router",
         help="run a Zenoh router that a fleet's vehicles connect to",

@@ -12,7 +12,7 @@ from companion.shell.config import load
 from companion.shell.install import DEFAULT_CONFIG, Layout, install, uninstall
 
 
-def add_parser(commands: Any) -> None:
+def add_parsers(commands: Any) -> None:
     service = commands.add_parser("service", help="install or remove the systemd service")
     actions = service.add_subparsers(dest="action", required=True)
     put = actions.add_parser(

@@ -1,0 +1,62 @@
+"""The ``companion`` command's start: a sub-command imports only its own module, the table of
+sub-commands names what each module registers, and Ctrl-C while starting is one line."""
+
+from __future__ import annotations
+
+import argparse
+import subprocess
+import sys
+
+import pytest
+
+from companion import cli
+from tests.conftest import REPO
+
+pytestmark = pytest.mark.own_clock
+
+
+def registered(parser: argparse.ArgumentParser) -> set[str]:
+    """The sub-commands ``parser`` knows."""
+    (commands,) = (a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    return set(commands.choices)
+
+
+def test_a_sub_command_imports_only_its_own_module() -> None:
+    probe = (
+        "import sys\n"
+        "from companion.cli import build_parser\n"
+        "build_parser('suite').parse_args(['suite', '--lockstep'])\n"
+        "print(' '.join(sorted(m for m in sys.modules if m.startswith('companion.'))))"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", probe], cwd=REPO, capture_output=True, text=True, check=True
+    )
+    loaded = set(done.stdout.split())
+    assert "companion.cli.sim" in loaded
+    assert not {f"companion.cli.{m}" for m in set(cli.COMMANDS.values()) - {"sim"}} & loaded
+    assert not {m for m in loaded if m.startswith(("companion.core.", "companion.shell."))}
+
+
+@pytest.mark.parametrize("command", sorted(cli.COMMANDS))
+def test_each_command_s_module_registers_it_and_its_neighbours(command: str) -> None:
+    module = cli.COMMANDS[command]
+    assert registered(cli.build_parser(command)) == {
+        name for name, where in cli.COMMANDS.items() if where == module
+    }
+
+
+def test_help_and_an_unknown_command_know_every_command(capsys: pytest.CaptureFixture[str]) -> None:
+    assert registered(cli.build_parser()) == set(cli.COMMANDS)
+    assert cli.main(["fly-me"]) == 2
+    assert "invalid choice: 'fly-me'" in capsys.readouterr().err
+
+
+def test_ctrl_c_while_starting_is_one_line_and_exit_130(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    def interrupted(command: str | None = None) -> argparse.ArgumentParser:
+        raise KeyboardInterrupt  # as Ctrl-C does in the middle of a module's imports
+
+    monkeypatch.setattr(cli, "build_parser", interrupted)
+    assert cli.main(["sim"]) == 130
+    assert capsys.readouterr().err == "companion: interrupted\n"
