@@ -125,12 +125,13 @@ class Sensor:
         objects: list[dict[str, Any]] = []
         distances = self.world.shape_distances(position, t).tolist() if self.world.shapes else []
         near = [i for i, d in enumerate(distances) if d <= spec.range_m]
-        centres = [moved(*self.motions[i], t) for i in near]
-        seen = self._in_view(position, yaw, np.array(centres, dtype=np.float64).reshape(-1, 2))
-        for i, centre, visible in zip(near, centres, seen, strict=True):
-            if not visible or rng.random() < spec.dropout:
-                continue
-            objects.append(self._object(self.detections[i], centre))
+        if near:  # a map's scan has none: numpy's calls on nothing were 10 us of it
+            centres = [moved(*self.motions[i], t) for i in near]
+            seen = self._in_view(position, yaw, np.array(centres, dtype=np.float64))
+            for i, centre, visible in zip(near, centres, seen, strict=True):
+                if not visible or rng.random() < spec.dropout:
+                    continue
+                objects.append(self._object(self.detections[i], centre))
         for _ in range(rng.poisson(spec.false_alarm_rate)):
             r, bearing = (
                 spec.range_m * math.sqrt(rng.random()),
