@@ -38,7 +38,7 @@ def test_a_sub_command_imports_only_its_own_module() -> None:
 
 
 @pytest.mark.parametrize("command", sorted(cli.COMMANDS))
-def test_each_command_s_module_registers_it_and_its_neighbours(command: str) -> None:
+def test_the_table_names_the_commands_each_module_registers(command: str) -> None:
     module = cli.COMMANDS[command]
     assert registered(cli.build_parser(command)) == {
         name for name, where in cli.COMMANDS.items() if where == module
