@@ -1,4 +1,4 @@
-"""How long ``companion`` takes to start: a sub-command's help, a plan, a one-flight suite.
+"""How long ``companion`` takes to start: the help, a sub-command's, a plan, a one-flight suite.
 
 Each command run ``--runs`` times in a fresh process, in turns, as a user types it; prints the
 median wall time of each. On a small computer a core several times slower makes every second
@@ -26,6 +26,7 @@ def commands(scratch: Path) -> dict[str, list[str]]:
     one.mkdir()
     shutil.copy(SCENARIOS / "paper-example.toml", one)
     return {
+        "help": ["--help"],
         "sim_help": ["sim", "--help"],
         "run_help": ["run", "--help"],
         "plan_paper": ["plan", "--example", "paper"],
