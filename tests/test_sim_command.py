@@ -18,6 +18,7 @@ import pytest
 from mcap.reader import make_reader
 from mcap.writer import Writer
 
+from companion.cli.sim import as_ctrl_c
 from companion.errors import FlightLogError
 from companion.shell.flight_log import HEADER_TOPIC, TICK_TOPIC, read
 from companion.shell.live_view import TOPICS
@@ -93,6 +94,25 @@ def _udp_port_free(port: int) -> bool:
         except OSError:
             return False
     return True
+
+
+def test_a_stop_request_is_handed_to_whatever_handles_ctrl_c_now() -> None:
+    seen: list[int] = []
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: seen.append(signum))
+    try:
+        as_ctrl_c(signal.SIGTERM, None)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    assert seen == [signal.SIGINT]
+
+
+def test_a_stop_request_stops_even_when_ctrl_c_is_ignored() -> None:
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            as_ctrl_c(signal.SIGTERM, None)
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 AS_FROM_A_TERMINAL = (

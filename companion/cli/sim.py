@@ -14,6 +14,7 @@ import os
 import signal
 import sys
 from pathlib import Path
+from types import FrameType
 from typing import TYPE_CHECKING, Any
 
 from companion.errors import InputError
@@ -188,7 +189,7 @@ def run_sim(args: argparse.Namespace) -> int:
     print(f"flying {name} ({mode}); Ctrl-C stops it", file=sys.stderr, flush=True)
     view = _open_view(args.view)
     progress = flight.FlightProgress(scenario)
-    signal.signal(signal.SIGTERM, _interrupt)  # a stop request ends the flight like Ctrl-C
+    signal.signal(signal.SIGTERM, as_ctrl_c)  # a stop request ends the flight like Ctrl-C
     try:
         log = flight.fly(
             scenario,
@@ -298,8 +299,15 @@ def _open_view(port: int | None) -> Any:
     return view
 
 
-def _interrupt(signum: int, frame: object) -> None:
-    raise KeyboardInterrupt
+def as_ctrl_c(signum: int, frame: FrameType | None) -> None:
+    """SIGTERM handled by whatever handles Ctrl-C now: during a real-time flight, asyncio's
+    runner, which cancels the flight. A KeyboardInterrupt raised here instead lands wherever the
+    loop is, once inside a future's lock before its ``with`` began: the lock stayed held, and at
+    exit the interpreter waited for ever on the executor thread that wanted it."""
+    handler = signal.getsignal(signal.SIGINT)
+    if not callable(handler):  # Ctrl-C ignored (a background job of a script): stop all the same
+        raise KeyboardInterrupt
+    handler(signal.SIGINT, frame)
 
 
 def run_suite(args: argparse.Namespace) -> int:
