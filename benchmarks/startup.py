@@ -17,14 +17,14 @@ import tempfile
 import time
 from pathlib import Path
 
-SCENARIOS = Path(__file__).resolve().parent.parent / "sim" / "scenarios"
+from sim.scenario import SHIPPED
 
 
 def commands(scratch: Path) -> dict[str, list[str]]:
     """What is timed, by label: the one-flight suite flies the paper's example in lockstep."""
     one = scratch / "one"
     one.mkdir()
-    shutil.copy(SCENARIOS / "paper-example.toml", one)
+    shutil.copy(SHIPPED / "paper-example.toml", one)
     return {
         "help": ["--help"],
         "sim_help": ["sim", "--help"],
