@@ -240,15 +240,11 @@ def _run_fleet(args: argparse.Namespace, scenario: Any, path: Path) -> int:
 
     plot = (args.plot or OUT / f"{scenario.name}.png").resolve()
     plot.parent.mkdir(parents=True, exist_ok=True)
-    try:
-        if not args.lockstep:
-            return _run_fleet_realtime(args, scenario, path, progress, plot)
-        from sim import fleet
+    if not args.lockstep:
+        return _run_fleet_realtime(args, scenario, path, progress, plot)
+    from sim import fleet
 
-        flown = fleet.fly(scenario, path.parent, args.timing, on_progress=progress)
-    except KeyboardInterrupt:
-        print("interrupted", file=sys.stderr)
-        return 130
+    flown = fleet.fly(scenario, path.parent, args.timing, on_progress=progress)
     from sim.fleet_plot import plot_fleet
 
     summary = fleet.summarize_fleet(flown, args.timing)
