@@ -8,9 +8,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy import ndimage
 
+from companion.core import descent
 from companion.core.config import NAVIGATION_BUDGETS
 from companion.core.descent import PlannerConfig
-from companion.core.grid import connected
+from companion.core.grid import Grid, connected
 from companion.core.navigator import (
     Navigator,
     NavigatorConfig,
@@ -152,3 +153,19 @@ def test_the_nearest_free_cell_is_the_whole_windows_feature_transform_ties_and_a
             assert nearest_free(occupancy, (x, y)) == (int(ix[y, x]), int(iy[y, x]))
             checked += 1
     assert checked > 2000
+
+
+def test_the_same_window_start_and_goal_reuse_the_last_descent_and_any_change_descends_anew() -> (
+    None
+):
+    nav = navigator()
+    blocked = np.zeros((20, 20), dtype=np.bool_)
+    blocked[5:15, 10] = True
+    first = nav.planned(blocked, (2, 10), (18, 10))
+    assert nav.planned(blocked.copy(), (2, 10), (18, 10)) is first
+    walled = blocked.copy()
+    walled[4, 10] = True
+    fresh = nav.planned(walled, (2, 10), (18, 10))
+    assert fresh is not first
+    assert fresh.path == descent.plan(Grid(walled), (2, 10), (18, 10), nav.planner).path
+    assert nav.planned(walled, (2, 11), (18, 10)).path[0] == (2, 11)

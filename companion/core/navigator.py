@@ -118,6 +118,9 @@ class Navigator:
     exit_time: float = -math.inf
     exit_heading: tuple[float, float] | None = None
     """Unit direction, in cells, towards the way out first chosen, kept until the way opens."""
+    last_descent: tuple[tuple[tuple[int, ...], bytes, Cell, Cell], PlanResult] | None = None
+    """The last descent's inputs (the blocked window's shape and bytes, its start and goal) and
+    its plan."""
 
     def decide(
         self,
@@ -207,14 +210,26 @@ class Navigator:
         that traps the vehicle is worse than none."""
         blocked = grid.with_virtual(occupancy, now)
         blocked[start[1], start[0]] = blocked[local[1], local[0]] = False
-        result = descent.plan(Grid(blocked), start, local, self.planner)
+        result = self.planned(blocked, start, local)
         if result.reason != "unreachable" or not grid.any_virtual(now):
             return result
         grid.forget_virtual()
         reasons.append("virtual_forgotten")
         blocked = occupancy.copy()
         blocked[start[1], start[0]] = blocked[local[1], local[0]] = False
-        return descent.plan(Grid(blocked), start, local, self.planner)
+        return self.planned(blocked, start, local)
+
+    def planned(self, blocked: BoolGrid, start: Cell, goal: Cell) -> PlanResult:
+        """``descent.plan`` on ``blocked``, or the last descent's plan again when its window,
+        start and goal were the same, cell for cell: the plan is a function of those alone, and
+        a still map's window does not change between the vehicle's cell crossings (41 % of
+        movingai-room's plans; the bytes' comparison is 1-2 us, a descent 60-100)."""
+        inputs = (blocked.shape, blocked.tobytes(), start, goal)
+        if self.last_descent is not None and self.last_descent[0] == inputs:
+            return self.last_descent[1]
+        result = descent.plan(Grid(blocked), start, goal, self.planner)
+        self.last_descent = (inputs, result)
+        return result
 
     def _target(
         self,
