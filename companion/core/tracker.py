@@ -91,6 +91,12 @@ class TrackerConfig(Section):
     )
 
 
+COLUMNS = 12
+"""An object's numbers as :meth:`Tracker._measurements` lays them out: its position, its
+noise's four entries, its velocity (zero when none was reported), its size, then whether it
+reported a velocity and whether it is a circle (1.0 or 0.0)."""
+
+
 @dataclass(frozen=True)
 class Measurements:
     """One report's detections as arrays, row ``j`` for object ``j``: built in one pass, so
@@ -245,24 +251,27 @@ class Tracker:
     # -- one scan ----------------------------------------------------------------------------
 
     def _measurements(self, objects: Sequence[DetectedObject]) -> Measurements:
-        """Positions (and velocities, when reported) with their noise; each column from a list
-        in one call (filled a row at a time, the noise alone was 40 % of the scan's start)."""
-        count = len(objects)
-        default = self._position_noise.tolist()
-        still = (0.0, 0.0)
+        """Positions (and velocities, when reported) with their noise: every object's numbers
+        in one list, then one array, ``COLUMNS`` wide (a list for each column was twice the
+        time, and a row at a time, the noise alone, 40 % of the scan's start)."""
+        default, still = self._position_noise.ravel().tolist(), (0.0, 0.0)
+        values: list[float] = []
+        extend = values.extend
+        for o in objects:
+            covariance, velocity = o.covariance_m2, o.velocity_mps
+            extend(o.position_m)
+            extend(default if covariance is None else (*covariance[0], *covariance[1]))
+            extend(still if velocity is None else velocity)
+            extend(o.size_m)
+            extend((velocity is not None, o.shape == "circle"))
+        rows = np.array(values, dtype=np.float64).reshape(len(objects), COLUMNS)
         return Measurements(
-            np.array([o.position_m for o in objects], dtype=np.float64).reshape(count, 2),
-            np.array(
-                [default if o.covariance_m2 is None else o.covariance_m2 for o in objects],
-                dtype=np.float64,
-            ).reshape(count, 2, 2),
-            np.array([o.velocity_mps is not None for o in objects], dtype=np.bool_),
-            np.array(
-                [still if o.velocity_mps is None else o.velocity_mps for o in objects],
-                dtype=np.float64,
-            ).reshape(count, 2),
-            np.array([o.size_m for o in objects], dtype=np.float64).reshape(count, 2),
-            np.array([o.shape == "circle" for o in objects], dtype=np.bool_),
+            np.ascontiguousarray(rows[:, 0:2]),
+            rows[:, 2:6].reshape(-1, 2, 2),
+            rows[:, 10] != 0.0,
+            np.ascontiguousarray(rows[:, 6:8]),
+            np.ascontiguousarray(rows[:, 8:10]),
+            rows[:, 11] != 0.0,
         )
 
     def _scan(self, report: ObstacleReport) -> None:
