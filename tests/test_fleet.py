@@ -5,6 +5,9 @@ from __future__ import annotations
 
 import json
 import math
+import signal
+import subprocess
+import sys
 from dataclasses import replace
 from pathlib import Path
 
@@ -28,7 +31,9 @@ from companion.core.types import Telemetry, Tracks
 from sim import fleet, fleet_realtime
 from sim.fleet_scenarios import over_forest
 from sim.scenario import FLEETS, FleetScenario, ScenarioError, load, load_any
+from tests.processes import descendants, still_running
 from tests.test_hostile_inputs import flying, navigating
+from tests.test_sim_command import AS_FROM_A_TERMINAL, COMPANION, _wait_for_line
 
 CONFIG = FleetSection(enabled=True)
 
@@ -258,6 +263,12 @@ def test_vehicles_that_overlap_or_share_an_id_are_refused(tmp_path: Path) -> Non
             load_any(path)
 
 
+HEAD_ON_TOML = (
+    'name = "head-on"\ntime_limit_s = 40\n[vehicle]\naltitude_m = 5.0\n'
+    '[[vehicles]]\nid = "a"\nstart = [0.0, 0.0]\ngoal = [20.0, 0.0]\n'
+    '[[vehicles]]\nid = "b"\nstart = [20.0, 0.0]\ngoal = [0.0, 0.0]\n'
+)
+"""Two vehicles swapping ends, as a file gives them to ``companion sim``."""
 HEAD_ON = FleetScenario.model_validate(
     {
         "name": "head-on",
@@ -318,11 +329,7 @@ def test_companion_sim_flies_a_fleet_file_in_lockstep_with_its_summary_and_pictu
     from companion.cli import main
 
     path = tmp_path / "head-on.toml"
-    path.write_text(
-        'name = "head-on"\ntime_limit_s = 40\n[vehicle]\naltitude_m = 5.0\n'
-        '[[vehicles]]\nid = "a"\nstart = [0.0, 0.0]\ngoal = [20.0, 0.0]\n'
-        '[[vehicles]]\nid = "b"\nstart = [20.0, 0.0]\ngoal = [0.0, 0.0]\n'
-    )
+    path.write_text(HEAD_ON_TOML)
     picture = tmp_path / "fleet.png"
     assert (
         main(["sim", "--scenario", str(path), "--lockstep", "--json", "--plot", str(picture)]) == 0
@@ -336,6 +343,10 @@ def test_companion_sim_flies_a_fleet_file_in_lockstep_with_its_summary_and_pictu
     assert "--view is for one vehicle" in capsys.readouterr().err
 
 
+REAL_TIME_FLEET = pytest.mark.xdist_group("real-time fleet")  # instances 18-19, one at a time
+
+
+@REAL_TIME_FLEET
 def test_in_real_time_each_vehicle_its_own_companion_through_two_routers_one_killed(
     tmp_path: Path,
 ) -> None:
@@ -350,3 +361,30 @@ def test_in_real_time_each_vehicle_its_own_companion_through_two_routers_one_kil
     assert outcome.collisions == 0
     assert sorted(outcome.heard) == ["a", "b"]
     assert all(taken > 50 and stale == 0 for taken, stale in outcome.heard.values())
+
+
+@REAL_TIME_FLEET
+def test_a_stop_request_ends_a_real_time_fleet_and_every_process_it_started(
+    tmp_path: Path,
+) -> None:
+    path = tmp_path / "head-on.toml"
+    path.write_text(HEAD_ON_TOML)
+    args = [COMPANION, "sim", "--scenario", str(path), "--instance", "18"]
+    process = subprocess.Popen(
+        [sys.executable, "-c", AS_FROM_A_TERMINAL, *args],
+        cwd=tmp_path,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        _wait_for_line(process, "0/2 finished", 120)  # its routers and companions all up
+        started = descendants(process.pid)
+        process.send_signal(signal.SIGTERM)
+        _, err = process.communicate(timeout=60)
+    finally:
+        process.kill()
+    assert len(started) == 4, started  # two routers, a companion run for each vehicle
+    assert process.returncode == 130, err
+    assert "interrupted" in err
+    assert not still_running(started, 10)

@@ -180,6 +180,7 @@ def run_sim(args: argparse.Namespace) -> int:
 
     path = resolve(args.scenario)
     scenario, _ = load_any(path)  # a bad file is one line, before anything starts
+    signal.signal(signal.SIGTERM, as_ctrl_c)  # a stop request ends the flight like Ctrl-C
     if isinstance(scenario, FleetScenario):
         return _run_fleet(args, scenario, path)
     name = scenario.name
@@ -189,7 +190,6 @@ def run_sim(args: argparse.Namespace) -> int:
     print(f"flying {name} ({mode}); Ctrl-C stops it", file=sys.stderr, flush=True)
     view = _open_view(args.view)
     progress = flight.FlightProgress(scenario)
-    signal.signal(signal.SIGTERM, as_ctrl_c)  # a stop request ends the flight like Ctrl-C
     try:
         log = flight.fly(
             scenario,
@@ -314,6 +314,7 @@ def run_suite(args: argparse.Namespace) -> int:
     from companion.cli.progress import ProgressBar
     from sim import workers
 
+    signal.signal(signal.SIGTERM, as_ctrl_c)  # a stop request ends the suite like Ctrl-C
     if args.lockstep and args.jobs > 1:
         workers.start()  # its imports while this process makes its own
     from sim import suite, suite_plot

@@ -1,0 +1,40 @@
+"""The processes a command under test started, read from ``/proc``, and waiting for them to end."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import selectors
+import time
+from pathlib import Path
+
+
+def descendants(pid: int) -> list[int]:
+    """Every process below ``pid``: its children, theirs, and so on."""
+    parents: dict[int, int] = {}
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        with contextlib.suppress(OSError, IndexError, ValueError):  # one that ended meanwhile
+            parents[int(stat.parent.name)] = int(stat.read_text().rsplit(")", 1)[1].split()[1])
+    found, frontier = [], [pid]
+    while frontier:
+        below = [child for child, parent in parents.items() if parent in frontier]
+        found += below
+        frontier = below
+    return found
+
+
+def still_running(pids: list[int], timeout: float) -> list[int]:
+    """Those of ``pids`` still running after up to ``timeout`` seconds, each waited for by its
+    pidfd (readable once it has exited, a child of another process or not)."""
+    deadline = time.monotonic() + timeout
+    left = []
+    for pid in pids:
+        try:
+            fd = os.pidfd_open(pid)
+        except ProcessLookupError:  # gone already
+            continue
+        with selectors.DefaultSelector() as selector, contextlib.closing(os.fdopen(fd)) as f:
+            selector.register(f, selectors.EVENT_READ)
+            if not selector.select(max(deadline - time.monotonic(), 0.0)):
+                left.append(pid)
+    return left
