@@ -142,7 +142,7 @@ def run(
     else:
         with workers.pool(jobs) as pool:
             flown = partial(_fly, mode=mode, logs=logs, instance=0, timing=timing, scenes=not lean)
-            report(pool.map(flown, suite))
+            report(pool.imap(flown, suite))
     if lean:
         for i, entry in enumerate(suite):
             if misses(results[i]):  # the same flight again, its log with the scene

@@ -12,7 +12,7 @@ imports nothing of the flights.
 from __future__ import annotations
 
 import multiprocessing
-from concurrent.futures import ProcessPoolExecutor
+import multiprocessing.pool
 from multiprocessing import forkserver
 
 FLIGHT_MODULES = ["sim.suite"]
@@ -31,6 +31,9 @@ def start() -> None:
     forkserver.ensure_running()
 
 
-def pool(jobs: int) -> ProcessPoolExecutor:
-    """``jobs`` worker processes forked from the server (started if it is not yet)."""
-    return ProcessPoolExecutor(jobs, mp_context=_context())
+def pool(jobs: int) -> multiprocessing.pool.Pool:
+    """``jobs`` worker processes forked from the server (started if it is not yet). Its
+    ``with`` ends the workers however the block ends: an executor's waited for every flight
+    queued, and the suite's process stopped (SIGTERM) left its workers and the server waiting
+    for ever, each holding the other's pipe open."""
+    return _context().Pool(jobs)

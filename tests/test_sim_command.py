@@ -26,6 +26,7 @@ from sim.scenario import SHIPPED, load
 from sim.suite import TARGET_STALL_S
 from sim.summary import Summary
 from tests.flying import assert_agrees_with_lockstep
+from tests.processes import descendants, still_running
 
 REPO = Path(__file__).resolve().parents[1]
 COMPANION = str(Path(sys.executable).with_name("companion"))
@@ -159,6 +160,28 @@ def test_an_interrupted_flight_shuts_everything_down_and_reports(
 
 
 @pytest.mark.own_clock
+def test_a_stop_request_ends_a_lockstep_suite_and_its_workers(tmp_path: Path) -> None:
+    args = [COMPANION, "suite", "--lockstep", "--seeds", "40", "--out", str(tmp_path / "out")]
+    process = subprocess.Popen(
+        [sys.executable, "-c", AS_FROM_A_TERMINAL, *args],
+        cwd=tmp_path,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        _wait_for_line(process, "%", 120)  # a flight is in: the workers are flying the rest
+        started = descendants(process.pid)
+        process.send_signal(signal.SIGTERM)
+        _, err = process.communicate(timeout=30)
+    finally:
+        process.kill()
+    assert len(started) >= 3, started  # the fork server and its two workers at least
+    assert process.returncode == 130, err
+    assert "interrupted" in err
+    assert not still_running(started, 10)
+
+
 def test_plot_redraws_a_saved_flight_log_with_the_same_summary(tmp_path: Path) -> None:
     flown = summary_of(
         companion("sim", "--lockstep", "--scenario", "symmetric", "--json", cwd=tmp_path)
