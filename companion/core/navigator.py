@@ -222,7 +222,7 @@ class Navigator:
     def planned(self, blocked: BoolGrid, start: Cell, goal: Cell) -> PlanResult:
         """``descent.plan`` on ``blocked``, or the last descent's plan again when its window,
         start and goal were the same, cell for cell: the plan is a function of those alone, and
-        a still map's window does not change between the vehicle's cell crossings (41 % of
+        a still map's window does not change between the vehicle's cell crossings (40 % of
         movingai-room's plans; the bytes' comparison is 1-2 us, a descent 60-100)."""
         inputs = (blocked.shape, blocked.tobytes(), start, goal)
         if self.last_descent is not None and self.last_descent[0] == inputs:
