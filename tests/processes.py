@@ -1,12 +1,35 @@
-"""The processes a command under test started, read from ``/proc``, and waiting for them to end."""
+"""A command under test started as from a terminal, the processes it started (read from
+``/proc``), and waiting for them to end."""
 
 from __future__ import annotations
 
 import contextlib
 import os
 import selectors
+import subprocess
+import sys
 import time
 from pathlib import Path
+from typing import Any
+
+AS_FROM_A_TERMINAL = (
+    "import os, signal, sys; signal.signal(signal.SIGINT, signal.SIG_DFL); "
+    "os.execv(sys.argv[1], sys.argv[1:])"
+)
+"""SIGINT at its default, as a terminal leaves it: a pytest-xdist worker ignores it, and an
+ignored signal stays ignored across exec, so Python would install no KeyboardInterrupt."""
+
+
+def from_a_terminal(args: list[str], cwd: Path, **popen: Any) -> subprocess.Popen[str]:
+    """``args`` running with SIGINT at its default, its output piped as text."""
+    return subprocess.Popen(
+        [sys.executable, "-c", AS_FROM_A_TERMINAL, *args],
+        cwd=cwd,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        **popen,
+    )
 
 
 def descendants(pid: int) -> list[int]:

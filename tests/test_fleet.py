@@ -6,8 +6,6 @@ from __future__ import annotations
 import json
 import math
 import signal
-import subprocess
-import sys
 from dataclasses import replace
 from pathlib import Path
 
@@ -31,9 +29,9 @@ from companion.core.types import Telemetry, Tracks
 from sim import fleet, fleet_realtime
 from sim.fleet_scenarios import over_forest
 from sim.scenario import FLEETS, FleetScenario, ScenarioError, load, load_any
-from tests.processes import descendants, still_running
+from tests.processes import descendants, from_a_terminal, still_running
 from tests.test_hostile_inputs import flying, navigating
-from tests.test_sim_command import AS_FROM_A_TERMINAL, COMPANION, _wait_for_line
+from tests.test_sim_command import COMPANION, _wait_for_line
 
 CONFIG = FleetSection(enabled=True)
 
@@ -370,13 +368,7 @@ def test_a_stop_request_ends_a_real_time_fleet_and_every_process_it_started(
     path = tmp_path / "head-on.toml"
     path.write_text(HEAD_ON_TOML)
     args = [COMPANION, "sim", "--scenario", str(path), "--instance", "18"]
-    process = subprocess.Popen(
-        [sys.executable, "-c", AS_FROM_A_TERMINAL, *args],
-        cwd=tmp_path,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
+    process = from_a_terminal(args, tmp_path)
     try:
         _wait_for_line(process, "0/2 finished", 120)  # its routers and companions all up
         started = descendants(process.pid)

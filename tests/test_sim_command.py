@@ -26,7 +26,7 @@ from sim.scenario import SHIPPED, load
 from sim.suite import TARGET_STALL_S
 from sim.summary import Summary
 from tests.flying import assert_agrees_with_lockstep
-from tests.processes import descendants, still_running
+from tests.processes import descendants, from_a_terminal, still_running
 
 REPO = Path(__file__).resolve().parents[1]
 COMPANION = str(Path(sys.executable).with_name("companion"))
@@ -116,12 +116,6 @@ def test_a_stop_request_stops_even_when_ctrl_c_is_ignored() -> None:
         signal.signal(signal.SIGINT, previous)
 
 
-AS_FROM_A_TERMINAL = (
-    "import os, signal, sys; signal.signal(signal.SIGINT, signal.SIG_DFL); "
-    "os.execv(sys.argv[1], sys.argv[1:])"
-)
-
-
 @pytest.mark.parametrize(
     ("stop", "instance"), [(signal.SIGINT, 30), (signal.SIGTERM, 12)], ids=["ctrl-c", "sigterm"]
 )
@@ -129,15 +123,9 @@ def test_an_interrupted_flight_shuts_everything_down_and_reports(
     stop: signal.Signals, instance: int, tmp_path: Path
 ) -> None:
     args = [COMPANION, "sim", "--scenario", "forest", "--json", "--instance", str(instance)]
-    # As from a terminal: SIGINT at its default (a pytest-xdist worker ignores it, and an ignored
-    # signal stays ignored across exec, so Python would install no KeyboardInterrupt for it).
-    args = [sys.executable, "-c", AS_FROM_A_TERMINAL, *args]
     # faulthandler on: if it hangs, SIGABRT makes it write every thread's stack (a CI run once
-    # printed its summary and then did not exit within 20 s; it did not happen again here)
-    env = {**os.environ, "PYTHONFAULTHANDLER": "1"}
-    process = subprocess.Popen(
-        args, cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env
-    )
+    # printed its summary and then did not exit within 20 s: a lock SIGTERM left held)
+    process = from_a_terminal(args, tmp_path, env={**os.environ, "PYTHONFAULTHANDLER": "1"})
     try:
         _wait_for_line(process, "navigating", 60)
         process.send_signal(stop)
@@ -162,13 +150,7 @@ def test_an_interrupted_flight_shuts_everything_down_and_reports(
 @pytest.mark.own_clock
 def test_a_stop_request_ends_a_lockstep_suite_and_its_workers(tmp_path: Path) -> None:
     args = [COMPANION, "suite", "--lockstep", "--seeds", "40", "--out", str(tmp_path / "out")]
-    process = subprocess.Popen(
-        [sys.executable, "-c", AS_FROM_A_TERMINAL, *args],
-        cwd=tmp_path,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
+    process = from_a_terminal(args, tmp_path)
     try:
         _wait_for_line(process, "%", 120)  # a flight is in: the workers are flying the rest
         started = descendants(process.pid)
