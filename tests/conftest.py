@@ -17,11 +17,11 @@ REPO = Path(__file__).resolve().parents[1]
 # 0's stub. 0 `companion sim`'s default (the README's flight); 1-5 test_autopilot_mavsdk; 6
 # test_sensor; 7 test_ground_station; 8 test_mavproxy; 9 test_monitoring; 10 and 11 the ROS 2
 # and autopilot-sensor flights; 12 and 30 the interrupted `companion sim`; 13-17 and 26-29
-# test_daemon_in_the_loop; 18-19 the real-time fleet; 20 the link's telemetry; 21-23
-# test_stops; 24-25 test_sim_realtime; 31 the port in use; 32 the link's second wait; 36-37
-# test_systemd; 39 test_refusals; 33-35 and 38 the benchmarks (daemon_cpu, reaction, soak,
-# view, and timing.py by default 38: one beside `make test` does not meet it). Lockstep
-# needs none (0).
+# test_daemon_in_the_loop; 18-19 the real-time fleet and its stop (one xdist group: one at a
+# time); 20 the link's telemetry; 21-23 test_stops; 24-25 test_sim_realtime; 31 the port in
+# use; 32 the link's second wait; 36-37 test_systemd; 39 test_refusals; 33-35 and 38 the
+# benchmarks (daemon_cpu, reaction, soak, view, and timing.py by default 38: one beside `make
+# test` does not meet it). Lockstep needs none (0).
 MOVINGAI = benchmark_folder()
 
 # Derandomized so a CI failure reproduces; no deadline because these machines are noisy.
