@@ -168,4 +168,7 @@ def test_the_same_window_start_and_goal_reuse_the_last_descent_and_any_change_de
     fresh = nav.planned(walled, (2, 10), (18, 10))
     assert fresh is not first
     assert fresh.path == descent.plan(Grid(walled), (2, 10), (18, 10), nav.planner).path
-    assert nav.planned(walled, (2, 11), (18, 10)).path[0] == (2, 11)
+    moved = nav.planned(walled, (2, 11), (18, 10))
+    assert moved.path[0] == (2, 11)
+    nav.planner = PlannerConfig()  # another planner's config, the same window
+    assert nav.planned(walled, (2, 11), (18, 10)) is not moved

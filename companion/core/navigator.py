@@ -118,9 +118,11 @@ class Navigator:
     exit_time: float = -math.inf
     exit_heading: tuple[float, float] | None = None
     """Unit direction, in cells, towards the way out first chosen, kept until the way opens."""
-    last_descent: tuple[tuple[tuple[int, ...], bytes, Cell, Cell], PlanResult] | None = None
-    """The last descent's inputs (the blocked window's shape and bytes, its start and goal) and
-    its plan."""
+    last_descent: (
+        tuple[tuple[PlannerConfig, tuple[int, ...], bytes, Cell, Cell], PlanResult] | None
+    ) = None
+    """The last descent's inputs (the planner's config, the blocked window's shape and bytes,
+    its start and goal) and its plan."""
 
     def decide(
         self,
@@ -221,10 +223,11 @@ class Navigator:
 
     def planned(self, blocked: BoolGrid, start: Cell, goal: Cell) -> PlanResult:
         """``descent.plan`` on ``blocked``, or the last descent's plan again when its window,
-        start and goal were the same, cell for cell: the plan is a function of those alone, and
-        a still map's window does not change between the vehicle's cell crossings (40 % of
-        movingai-room's plans; the bytes' comparison is 1-2 us, a descent 60-100)."""
-        inputs = (blocked.shape, blocked.tobytes(), start, goal)
+        start and goal were the same, cell for cell, with the same planner's config: the plan
+        is a function of those alone, and a still map's window does not change between the
+        vehicle's cell crossings (40 % of movingai-room's plans; the bytes' comparison is 1-2
+        us, a descent 60-100)."""
+        inputs = (self.planner, blocked.shape, blocked.tobytes(), start, goal)
         if self.last_descent is not None and self.last_descent[0] == inputs:
             return self.last_descent[1]
         result = descent.plan(Grid(blocked), start, goal, self.planner)
