@@ -1,5 +1,6 @@
-"""The ``companion`` command's start: a sub-command imports only its own module, the table of
-sub-commands names what each module registers, and Ctrl-C while starting is one line."""
+"""The ``companion`` command's start: a sub-command imports only its own module, help only the
+table of sub-commands, which names what each module registers; Ctrl-C while starting is one
+line."""
 
 from __future__ import annotations
 
@@ -33,15 +34,32 @@ def test_a_sub_command_imports_only_its_own_module() -> None:
     )
     loaded = set(done.stdout.split())
     assert "companion.cli.sim" in loaded
-    assert not {f"companion.cli.{m}" for m in set(cli.COMMANDS.values()) - {"sim"}} & loaded
+    others = {f"companion.cli.{c.module}" for c in cli.COMMANDS.values()} - {"companion.cli.sim"}
+    assert not others & loaded
     assert not {m for m in loaded if m.startswith(("companion.core.", "companion.shell."))}
+
+
+def test_help_is_every_command_and_its_line_with_no_command_imported() -> None:
+    probe = (
+        "import sys\n"
+        "from companion.cli import build_parser\n"
+        "print(' '.join(build_parser().format_help().split()))\n"
+        "print(' '.join(sorted(m for m in sys.modules if m.startswith('companion.'))))"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", probe], cwd=REPO, capture_output=True, text=True, check=True
+    )
+    shown, loaded = done.stdout.splitlines()
+    for name, command in cli.COMMANDS.items():
+        assert f"{name} {command.help}" in shown
+    assert not {f"companion.cli.{c.module}" for c in cli.COMMANDS.values()} & set(loaded.split())
 
 
 @pytest.mark.parametrize("command", sorted(cli.COMMANDS))
 def test_the_table_names_the_commands_each_module_registers(command: str) -> None:
-    module = cli.COMMANDS[command]
+    module = cli.COMMANDS[command].module
     assert registered(cli.build_parser(command)) == {
-        name for name, where in cli.COMMANDS.items() if where == module
+        name for name, where in cli.COMMANDS.items() if where.module == module
     }
 
 

@@ -11,26 +11,36 @@ import argparse
 import importlib
 import sys
 from collections.abc import Sequence
-from typing import NoReturn
+from typing import NamedTuple, NoReturn
 
 from companion.errors import InputError
 
+
+class Command(NamedTuple):
+    module: str
+    """``companion/cli/<module>.py``, which builds its parser and runs it."""
+    help: str
+    """Its line in ``companion --help``."""
+
+
 COMMANDS = {
-    "plan": "plan",
-    "bench": "bench",
-    "run": "run",
-    "check-config": "run",
-    "sim": "sim",
-    "suite": "sim",
-    "plot": "sim",
-    "certs": "certs",
-    "service": "service",
-    "router": "router",
+    "plan": Command("plan", "plan a path on a grid map"),
+    "bench": Command("bench", "compare every planner and measure how time grows with the grid"),
+    "run": Command("run", "run the companion daemon (what systemd starts)"),
+    "check-config": Command("run", "validate a config file without starting"),
+    "sim": Command("sim", "fly a simulated drone through a scenario with the whole stack"),
+    "suite": Command("sim", "fly every scenario and judge the lot"),
+    "plot": Command("sim", "draw a flight log (from companion sim) as a PNG"),
+    "certs": Command(
+        "certs", "make a bench CA and a certificate per identity for mutual TLS on Zenoh"
+    ),
+    "service": Command("service", "install or remove the systemd service"),
+    "router": Command("router", "run a Zenoh router that a fleet's vehicles connect to"),
 }
-"""The module (``companion/cli/<module>.py``) each sub-command is in. Only the one asked for is
-imported: every module's imports, the study's, the daemon's, the certificates', took a
-second or two before any command started, and held up the suite's workers (``--help`` or an
-unknown command imports them all)."""
+"""Each sub-command's module and line. Only the module of the one asked for is imported:
+every module's imports, the study's, the daemon's, the certificates', took a second or two
+before any command started, and held up the suite's workers; ``--help`` and an unknown
+command are answered from this table alone (importing them all took 2.5 s)."""
 
 
 class UsageError(InputError):
@@ -43,13 +53,16 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser(command: str | None = None) -> argparse.ArgumentParser:
-    """The parser with ``command``'s sub-commands only, or with all of them (None, or a name
-    that is none of :data:`COMMANDS`)."""
+    """The parser with ``command``'s module's sub-commands, in full; for None, or a name that
+    is none of :data:`COMMANDS`, every command by its name and line alone: enough for
+    ``--help`` and to say what is not a command."""
     parser = _Parser(prog="companion", description=__doc__)
     commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    modules = [COMMANDS[command]] if command in COMMANDS else dict.fromkeys(COMMANDS.values())
-    for module in modules:
-        importlib.import_module(f"companion.cli.{module}").add_parsers(commands)
+    if command in COMMANDS:
+        importlib.import_module(f"companion.cli.{COMMANDS[command].module}").add_parsers(commands)
+    else:
+        for name, known in COMMANDS.items():
+            commands.add_parser(name, help=known.help)
     return parser
 
 

@@ -7,6 +7,7 @@ import os
 from pathlib import Path
 from typing import Any
 
+from companion.cli import COMMANDS
 from companion.cli.progress import ProgressBar
 from companion.errors import InputError
 from companion.study.config import GeneticConfig, StudyConfig
@@ -22,7 +23,7 @@ QUICK_MAX_CELLS = 4096
 def add_parsers(commands: Any) -> None:
     p = commands.add_parser(
         "bench",
-        help="compare every planner and measure how time grows with the grid",
+        help=COMMANDS["bench"].help,
         description="Run every planner on random and Moving AI maps; write CSV, JSON and plots.",
     )
     p.add_argument("--quick", action="store_true", help="small grids and a lighter GA (< 30 s)")

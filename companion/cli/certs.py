@@ -6,15 +6,14 @@ import argparse
 from pathlib import Path
 from typing import Any
 
+from companion.cli import COMMANDS
 from companion.shell.certificates import make_authority
 
 DEFAULT_NAMES = ["companion", "gcs", "lidar"]
 
 
 def add_parsers(commands: Any) -> None:
-    certs = commands.add_parser(
-        "certs", help="make a bench CA and a certificate per identity for mutual TLS on Zenoh"
-    )
+    certs = commands.add_parser("certs", help=COMMANDS["certs"].help)
     certs.add_argument("folder", type=Path, help="where ca.pem, NAME.pem and NAME.key go")
     certs.add_argument(
         "names",

@@ -10,6 +10,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from companion.cli import COMMANDS
 from companion.core.grid import Cell, Grid
 from companion.core.planning import PlanResult
 from companion.errors import InputError
@@ -23,7 +24,7 @@ from companion.tomlfile import load_toml
 def add_parsers(commands: Any) -> None:
     p = commands.add_parser(
         "plan",
-        help="plan a path on a grid map",
+        help=COMMANDS["plan"].help,
         description="Plan from start to goal on a Moving AI .map file or on the paper's example.",
     )
     p.add_argument(

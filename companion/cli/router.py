@@ -10,6 +10,7 @@ from typing import Any
 
 from pydantic import ValidationError
 
+from companion.cli import COMMANDS
 from companion.errors import InputError
 
 DEFAULT_LISTEN = "tcp/127.0.0.1:7447"
@@ -18,7 +19,7 @@ DEFAULT_LISTEN = "tcp/127.0.0.1:7447"
 def add_parsers(commands: Any) -> None:
     router = commands.add_parser(
         "router",
-        help="run a Zenoh router that a fleet's vehicles connect to",
+        help=COMMANDS["router"].help,
         description=__doc__,
     )
     router.add_argument(

@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from companion import __version__
+from companion.cli import COMMANDS
 from companion.core import compiled
 from companion.errors import InputError
 from companion.shell import logs
@@ -24,7 +25,7 @@ log = logging.getLogger("companion")
 
 
 def add_parsers(commands: Any) -> None:
-    run = commands.add_parser("run", help="run the companion daemon (what systemd starts)")
+    run = commands.add_parser("run", help=COMMANDS["run"].help)
     run.add_argument("--config", type=Path, required=True, help="e.g. configs/companion.toml")
     run.add_argument("--log-level", default="INFO", choices=["DEBUG", "INFO", "WARNING"])
     run.add_argument(
@@ -37,7 +38,7 @@ def add_parsers(commands: Any) -> None:
         help="auto: JSON lines under systemd's journal, text on a terminal",
     )
     run.set_defaults(run=run_daemon)
-    check = commands.add_parser("check-config", help="validate a config file without starting")
+    check = commands.add_parser("check-config", help=COMMANDS["check-config"].help)
     check.add_argument("config", type=Path, nargs="?")
     check.add_argument(
         "--defaults", action="store_true", help="print every key at its default, documented"

@@ -7,13 +7,14 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from companion.cli import COMMANDS
 from companion.errors import InputError
 from companion.shell.config import load
 from companion.shell.install import DEFAULT_CONFIG, Layout, install, uninstall
 
 
 def add_parsers(commands: Any) -> None:
-    service = commands.add_parser("service", help="install or remove the systemd service")
+    service = commands.add_parser("service", help=COMMANDS["service"].help)
     actions = service.add_subparsers(dest="action", required=True)
     put = actions.add_parser(
         "install",

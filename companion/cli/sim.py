@@ -17,6 +17,7 @@ from pathlib import Path
 from types import FrameType
 from typing import TYPE_CHECKING, Any
 
+from companion.cli import COMMANDS
 from companion.errors import InputError
 
 if TYPE_CHECKING:
@@ -30,7 +31,7 @@ LABELS = {"plot": "picture", "log": "flight log"}
 def add_parsers(commands: Any) -> None:
     sim = commands.add_parser(
         "sim",
-        help="fly a simulated drone through a scenario with the whole stack",
+        help=COMMANDS["sim"].help,
         description="Fly a scenario: by default in real time, the daemon flying the simulator "
         "through the real MAVSDK and an embedded Zenoh network on loopback.",
     )
@@ -94,7 +95,7 @@ def add_parsers(commands: Any) -> None:
 
     suite = commands.add_parser(
         "suite",
-        help="fly every scenario and judge the lot",
+        help=COMMANDS["suite"].help,
         description="Fly the shipped scenarios (or a folder of them) and N seeded random ones.",
     )
     suite.add_argument("--lockstep", action="store_true", help="simulated clock, in parallel")
@@ -116,7 +117,7 @@ def add_parsers(commands: Any) -> None:
     _timing_option(suite)
     suite.set_defaults(run=run_suite)
 
-    plot = commands.add_parser("plot", help="draw a flight log (from companion sim) as a PNG")
+    plot = commands.add_parser("plot", help=COMMANDS["plot"].help)
     plot.add_argument("log", type=Path, help="a flight log, e.g. sim-out/u-trap.mcap")
     plot.add_argument("--out", type=Path, metavar="FILE.png", help="default: beside the log")
     plot.add_argument("--json", action="store_true", help="print the log's summary as JSON")
