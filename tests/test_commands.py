@@ -22,37 +22,35 @@ def registered(parser: argparse.ArgumentParser) -> set[str]:
     return set(commands.choices)
 
 
-def test_a_sub_command_imports_only_its_own_module() -> None:
+def in_a_fresh_interpreter(parse: str) -> tuple[str, set[str]]:
+    """What ``parse`` (Python, given ``build_parser``) prints, and the ``companion.`` modules
+    loaded by then, in an interpreter of its own."""
     probe = (
-        "import sys\n"
-        "from companion.cli import build_parser\n"
-        "build_parser('suite').parse_args(['suite', '--lockstep'])\n"
+        f"import sys\nfrom companion.cli import build_parser\n{parse}\n"
         "print(' '.join(sorted(m for m in sys.modules if m.startswith('companion.'))))"
     )
     done = subprocess.run(
         [sys.executable, "-c", probe], cwd=REPO, capture_output=True, text=True, check=True
     )
-    loaded = set(done.stdout.split())
+    printed, _, loaded = done.stdout.rstrip("\n").rpartition("\n")
+    return printed, set(loaded.split())
+
+
+COMMAND_MODULES = {f"companion.cli.{c.module}" for c in cli.COMMANDS.values()}
+
+
+def test_a_sub_command_imports_only_its_own_module() -> None:
+    _, loaded = in_a_fresh_interpreter("build_parser('suite').parse_args(['suite', '--lockstep'])")
     assert "companion.cli.sim" in loaded
-    others = {f"companion.cli.{c.module}" for c in cli.COMMANDS.values()} - {"companion.cli.sim"}
-    assert not others & loaded
+    assert not (COMMAND_MODULES - {"companion.cli.sim"}) & loaded
     assert not {m for m in loaded if m.startswith(("companion.core.", "companion.shell."))}
 
 
 def test_help_is_every_command_and_its_line_with_no_command_imported() -> None:
-    probe = (
-        "import sys\n"
-        "from companion.cli import build_parser\n"
-        "print(' '.join(build_parser().format_help().split()))\n"
-        "print(' '.join(sorted(m for m in sys.modules if m.startswith('companion.'))))"
-    )
-    done = subprocess.run(
-        [sys.executable, "-c", probe], cwd=REPO, capture_output=True, text=True, check=True
-    )
-    shown, loaded = done.stdout.splitlines()
+    shown, loaded = in_a_fresh_interpreter("print(' '.join(build_parser().format_help().split()))")
     for name, command in cli.COMMANDS.items():
         assert f"{name} {command.help}" in shown
-    assert not {f"companion.cli.{c.module}" for c in cli.COMMANDS.values()} & set(loaded.split())
+    assert not COMMAND_MODULES & loaded
 
 
 @pytest.mark.parametrize("command", sorted(cli.COMMANDS))
