@@ -147,7 +147,6 @@ def test_an_interrupted_flight_shuts_everything_down_and_reports(
     assert _udp_port_free(14540 + instance)  # and MAVSDK's
 
 
-@pytest.mark.own_clock
 def test_a_stop_request_ends_a_lockstep_suite_and_its_workers(tmp_path: Path) -> None:
     args = [COMPANION, "suite", "--lockstep", "--seeds", "40", "--out", str(tmp_path / "out")]
     process = from_a_terminal(args, tmp_path)
@@ -164,6 +163,7 @@ def test_a_stop_request_ends_a_lockstep_suite_and_its_workers(tmp_path: Path) ->
     assert not still_running(started, 10)
 
 
+@pytest.mark.own_clock
 def test_plot_redraws_a_saved_flight_log_with_the_same_summary(tmp_path: Path) -> None:
     flown = summary_of(
         companion("sim", "--lockstep", "--scenario", "symmetric", "--json", cwd=tmp_path)
