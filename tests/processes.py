@@ -1,5 +1,5 @@
-"""A command under test started as from a terminal, the processes it started (read from
-``/proc``), and waiting for them to end."""
+"""A command under test started as from a terminal, a line of its output waited for, the
+processes it started (read from ``/proc``), and waiting for them to end."""
 
 from __future__ import annotations
 
@@ -30,6 +30,24 @@ def from_a_terminal(args: list[str], cwd: Path, **popen: Any) -> subprocess.Pope
         text=True,
         **popen,
     )
+
+
+def wait_for_line(process: subprocess.Popen[str], needle: str, timeout: float) -> str:
+    """Read the process's stderr until a line holds ``needle``, within ``timeout`` seconds."""
+    assert process.stderr is not None
+    selector = selectors.DefaultSelector()
+    selector.register(process.stderr, selectors.EVENT_READ)
+    deadline = time.monotonic() + timeout
+    seen = ""
+    while time.monotonic() < deadline:
+        if selector.select(deadline - time.monotonic()):
+            line = process.stderr.readline()
+            seen += line
+            if needle in line:
+                return seen
+            if not line:
+                break
+    raise AssertionError(f"no {needle!r} from the process within {timeout} s:\n{seen}")
 
 
 def descendants(pid: int) -> list[int]:

@@ -29,9 +29,9 @@ from companion.core.types import Telemetry, Tracks
 from sim import fleet, fleet_realtime
 from sim.fleet_scenarios import over_forest
 from sim.scenario import FLEETS, FleetScenario, ScenarioError, load, load_any
-from tests.processes import descendants, from_a_terminal, still_running
+from tests.processes import descendants, from_a_terminal, still_running, wait_for_line
 from tests.test_hostile_inputs import flying, navigating
-from tests.test_sim_command import COMPANION, _wait_for_line
+from tests.test_sim_command import COMPANION
 
 CONFIG = FleetSection(enabled=True)
 
@@ -370,7 +370,7 @@ def test_a_stop_request_ends_a_real_time_fleet_and_every_process_it_started(
     args = [COMPANION, "sim", "--scenario", str(path), "--instance", "18"]
     process = from_a_terminal(args, tmp_path)
     try:
-        _wait_for_line(process, "0/2 finished", 120)  # its routers and companions all up
+        wait_for_line(process, "0/2 finished", 120)  # its routers and companions all up
         started = descendants(process.pid)
         process.send_signal(signal.SIGTERM)
         _, err = process.communicate(timeout=60)

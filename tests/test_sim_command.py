@@ -4,13 +4,11 @@ from __future__ import annotations
 
 import json
 import os
-import selectors
 import shutil
 import signal
 import socket
 import subprocess
 import sys
-import time
 from pathlib import Path
 from typing import Any
 
@@ -26,7 +24,7 @@ from sim.scenario import SHIPPED, load
 from sim.suite import TARGET_STALL_S
 from sim.summary import Summary
 from tests.flying import assert_agrees_with_lockstep
-from tests.processes import descendants, from_a_terminal, still_running
+from tests.processes import descendants, from_a_terminal, still_running, wait_for_line
 
 REPO = Path(__file__).resolve().parents[1]
 COMPANION = str(Path(sys.executable).with_name("companion"))
@@ -70,24 +68,6 @@ def test_companion_sim_json_as_the_readme_says_flies_the_default_scenario(tmp_pa
     assert_agrees_with_lockstep(flown, scenario, SHIPPED)
 
 
-def _wait_for_line(process: subprocess.Popen[str], needle: str, timeout: float) -> str:
-    """Read the process's stderr until a line holds ``needle``, within ``timeout`` seconds."""
-    assert process.stderr is not None
-    selector = selectors.DefaultSelector()
-    selector.register(process.stderr, selectors.EVENT_READ)
-    deadline = time.monotonic() + timeout
-    seen = ""
-    while time.monotonic() < deadline:
-        if selector.select(deadline - time.monotonic()):
-            line = process.stderr.readline()
-            seen += line
-            if needle in line:
-                return seen
-            if not line:
-                break
-    raise AssertionError(f"no {needle!r} from the process within {timeout} s:\n{seen}")
-
-
 def _udp_port_free(port: int) -> bool:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         try:
@@ -127,7 +107,7 @@ def test_an_interrupted_flight_shuts_everything_down_and_reports(
     # printed its summary and then did not exit within 20 s: a lock SIGTERM left held)
     process = from_a_terminal(args, tmp_path, env={**os.environ, "PYTHONFAULTHANDLER": "1"})
     try:
-        _wait_for_line(process, "navigating", 60)
+        wait_for_line(process, "navigating", 60)
         process.send_signal(stop)
         try:
             out, err = process.communicate(timeout=20)
@@ -151,7 +131,7 @@ def test_a_stop_request_ends_a_lockstep_suite_and_its_workers(tmp_path: Path) ->
     args = [COMPANION, "suite", "--lockstep", "--seeds", "40", "--out", str(tmp_path / "out")]
     process = from_a_terminal(args, tmp_path)
     try:
-        _wait_for_line(process, "%", 120)  # a flight is in: the workers are flying the rest
+        wait_for_line(process, "%", 120)  # a flight is in: the workers are flying the rest
         started = descendants(process.pid)
         process.send_signal(signal.SIGTERM)
         _, err = process.communicate(timeout=30)
