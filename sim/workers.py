@@ -34,6 +34,7 @@ def start() -> None:
 def pool(jobs: int) -> multiprocessing.pool.Pool:
     """``jobs`` worker processes forked from the server (started if it is not yet). Its
     ``with`` ends the workers however the block ends: an executor's waited for every flight
-    queued, and the suite's process stopped (SIGTERM) left its workers and the server waiting
-    for ever, each holding the other's pipe open."""
+    queued, and once the suite's process was stopped (SIGTERM) its workers waited for ever on
+    a task queue whose writing end they held themselves, and the server, whose pipe they held
+    open, waited for them."""
     return _context().Pool(jobs)
