@@ -9,6 +9,7 @@ value here, not an exception: older than ``slow_after_s`` the speed is halved
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -177,9 +178,7 @@ def free_distance_of(
     within what is left. Touching, a way out creeps, at the speed that stops within
     ``CREEP_M``.
     """
-    step = grid.resolution / 2
-    distances = np.arange(step, reach_m + step, step)
-    within = distances[distances <= 2.0 * grid.resolution + 1e-9]
+    distances, within = sample_distances(grid.resolution, reach_m)
     window = np.ascontiguousarray(occupancy)
     lazy: dict[str, npt.NDArray[Any]] = {}
 
@@ -222,9 +221,23 @@ def free_distance_of(
     return free
 
 
+@functools.lru_cache(maxsize=8)
+def sample_distances(
+    resolution: float, reach_m: float
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    """Where :func:`free_distance_of` samples: every half cell out to ``reach_m``, and those
+    within two cells, read-only. The same every tick while the resolution and the governor's
+    limits are (their three numpy calls were 1.3 % of a lockstep flight, every tick)."""
+    step = resolution / 2
+    distances = np.arange(step, reach_m + step, step)
+    within = distances[distances <= 2.0 * resolution + 1e-9]
+    distances.flags.writeable = within.flags.writeable = False
+    return distances, within
+
+
 @compiled(
-    "int64(boolean[:, ::1], float64[::1], float64, float64, float64, float64, float64,"
-    " int64, int64)"
+    "int64(boolean[:, ::1], Array(float64, 1, 'C', readonly=True), float64, float64, float64,"
+    " float64, float64, int64, int64)"
 )
 def _first_occupied(
     occupancy: npt.NDArray[np.bool_],

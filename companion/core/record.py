@@ -183,7 +183,9 @@ def tick_record(
         virtual=tuple(millimetres(grid.to_world(c)) for c in decision.virtual) if decision else (),
         tracks=tuple(
             millimetre_rows(_confirmed_rows(tracks.position, tracks.size, tracks.confirmed))
-        ),
+        )
+        if len(tracks)
+        else (),  # a map's flight has none: two kernels' calls for nothing, every tick
         tick_ms=round(tick_ms, 3),
         reached=bool(decision and decision.reached),
     )
