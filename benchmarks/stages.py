@@ -8,7 +8,12 @@ stages inside it (the navigator holds the descent), and the timing wrapper costs
 microsecond a call, so the small stages read a little high. ``--shipped u-trap,forest`` flies
 shipped scenarios instead. A stage's share of the flights holds still where the machine's noise
 moves every figure: the share of a stage a change did not touch tells how far the rest moved.
-The profile of the fifteenth round of issue 19 (``docs/speed.md``) came from this. Run:
+``--kernels`` times every compiled kernel too (numba's, the core's and the simulator's, each
+call from Python with its dispatch): how much of a tick is machine code already, and the
+kernels that take most of it. The libraries' calls a tick makes (jiter's JSON, pydantic's
+schema, construction and serialisation, the MCAP writer) are stages of their own: with the
+kernels, what a tick compiled as a whole would still spend. The profiles of the fifteenth and
+the twenty-first rounds of issue 19 (``docs/speed.md``) came from this. Run:
 ``python benchmarks/stages.py``.
 """
 
@@ -16,14 +21,30 @@ from __future__ import annotations
 
 import argparse
 import functools
+import importlib
+import pkgutil
+import sys
 import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from companion.core import companion, descent, ingest, navigator, pipeline, rolling_grid, tracker
-from sim import flight, lockstep, suite
+import numba
+
+from companion.core import (
+    companion,
+    descent,
+    ingest,
+    navigator,
+    pipeline,
+    record,
+    rolling_grid,
+    tracker,
+    wire,
+)
+from companion.shell import flight_log
+from sim import flight, lockstep, sensor, suite
 
 STAGES: tuple[tuple[Any, str, str], ...] = (  # where each is looked up when it is called
     (companion.Companion, "step", "the core's step"),
@@ -35,6 +56,8 @@ STAGES: tuple[tuple[Any, str, str], ...] = (  # where each is looked up when it 
     (navigator, "visible_carrot", "  carrot"),
     (companion.Companion, "_take_reports", "reports"),
     (ingest.Ingest, "accept", "  ingest"),
+    (ingest, "parsed", "    the JSON read (jiter)"),
+    (wire.ObstacleReport, "model_validate", "    the schema (pydantic)"),
     (tracker.Tracker, "update", "  tracker"),
     (rolling_grid.RollingGrid, "occupancy", "occupancy"),
     (rolling_grid.RollingGrid, "footprints", "footprints"),
@@ -42,9 +65,12 @@ STAGES: tuple[tuple[Any, str, str], ...] = (  # where each is looked up when it 
     (rolling_grid.RollingGrid, "recentre", "recentre"),
     (pipeline, "govern", "governor"),
     (companion.Companion, "_record", "record"),
+    (record.TickRecord, "model_construct", "  its construction (pydantic)"),
     (tracker.Tracker, "predicted", "tracks predicted"),
     (lockstep.Flight, "physics", "simulator: physics and judge"),
     (lockstep.Flight, "event", "simulator: events (ticks included)"),
+    (sensor, "to_json", "simulator: reports' JSON (pydantic)"),
+    (flight_log.FlightLogWriter, "_write", "the log's records (pydantic, MCAP)"),
 )
 
 
@@ -64,13 +90,33 @@ def timed(owner: Any, name: str, totals: list[float]) -> None:
     setattr(owner, name, wrapper)
 
 
+def time_kernels() -> dict[str, list[float]]:
+    """Every compiled kernel of the core and the simulator timed (:func:`timed`) wherever a
+    module holds it, one total a kernel. Every module is imported first: a kernel compiled
+    after this would find a timing wrapper where it looks for another kernel."""
+    for package in ("companion.core", "sim"):
+        for module in pkgutil.iter_modules(importlib.import_module(package).__path__):
+            importlib.import_module(f"{package}.{module.name}")
+    totals: dict[str, list[float]] = {}
+    for name, module in list(sys.modules.items()):
+        if name.split(".")[0] not in ("companion", "sim"):
+            continue
+        for attribute, value in list(vars(module).items()):
+            if isinstance(value, numba.core.dispatcher.Dispatcher):
+                kernel = f"{value.py_func.__module__}.{value.py_func.__name__}"
+                timed(module, attribute, totals.setdefault(kernel, [0.0, 0.0]))
+    return totals
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=10)
     parser.add_argument(
         "--shipped", metavar="NAMES", help="fly these shipped scenarios instead, e.g. u-trap,forest"
     )
+    parser.add_argument("--kernels", action="store_true", help="time the compiled kernels too")
     options = parser.parse_args()
+    kernels = time_kernels() if options.kernels else {}
     totals = {label: [0.0, 0.0] for _, _, label in STAGES}
     for owner, name, label in STAGES:
         timed(owner, name, totals[label])
@@ -88,10 +134,21 @@ def main() -> None:
     ticks = totals["the core's step"][0]
     print(f"{len(flights)} flights, {ticks:.0f} ticks, {wall:.1f} s")
     for label, (calls, seconds) in totals.items():
-        print(
-            f"{label:36s} calls {calls:7.0f}  a call {1e6 * seconds / max(calls, 1):7.1f} us  "
-            f"a tick {1e6 * seconds / ticks:7.1f} us  of the flights {100 * seconds / wall:5.1f} %"
-        )
+        print(row(label, calls, seconds, ticks, wall))
+    if kernels:
+        calls, seconds = (sum(k[i] for k in kernels.values()) for i in (0, 1))
+        print(row("compiled kernels, all of them", calls, seconds, ticks, wall))
+        busiest = sorted(kernels.items(), key=lambda k: -k[1][1])[:12]
+        for kernel, (calls, seconds) in busiest:
+            print(row(f"  {kernel.removeprefix('companion.core.')}", calls, seconds, ticks, wall))
+
+
+def row(label: str, calls: float, seconds: float, ticks: float, wall: float) -> str:
+    """One stage's line: its calls, its time a call and a tick, its share of the flights."""
+    return (
+        f"{label:36s} calls {calls:7.0f}  a call {1e6 * seconds / max(calls, 1):7.1f} us  "
+        f"a tick {1e6 * seconds / ticks:7.1f} us  of the flights {100 * seconds / wall:5.1f} %"
+    )
 
 
 if __name__ == "__main__":
