@@ -4,7 +4,10 @@ Starts the simulator (u-trap, instance 33) and the daemon as separate processes,
 and reads the daemon's user + system CPU time from /proc over 15 s of flight, from the moment
 its status first says ``navigating`` (past start-up and take-off: a fixed wait once measured
 start-up's imports on a busy machine); refuses to give a figure unless the daemon was still
-navigating at the end (it once measured an idle daemon waiting for the wrong system id). Run:
+navigating at the end (it once measured an idle daemon waiting for the wrong system id). Flies
+``--runs`` times (3) and prints the median and the range (this machine's noise moved one
+figure 7.3 to 10.5 % over a morning), and its parts: the event loop's thread (the core's tick,
+the shell's I/O) and the other threads (MAVSDK's and Zenoh's own). Run:
 ``python benchmarks/daemon_cpu.py``.
 
 ``--share F`` (repeatable, needs root and a cgroup CPU controller) flies the daemon held to F of
@@ -23,6 +26,7 @@ import argparse
 import contextlib
 import json
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -48,9 +52,15 @@ PERIOD_US = 10_000
 them for most of 100 ms (the kernel's default)."""
 
 
-def cpu_seconds(pid: int) -> float:
-    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+def cpu_seconds(stat: Path) -> float:
+    """User + system CPU time [s] from a process's or a thread's ``stat``."""
+    fields = stat.read_text().rsplit(")", 1)[1].split()
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def cpu_parts(pid: int) -> tuple[float, float]:
+    """The process's CPU time [s] and its main thread's (the event loop's)."""
+    return cpu_seconds(Path(f"/proc/{pid}/stat")), cpu_seconds(Path(f"/proc/{pid}/task/{pid}/stat"))
 
 
 def daemon_state() -> str | None:
@@ -98,21 +108,21 @@ def joining(procs: Path) -> Callable[[], None]:
     return join
 
 
-def flown_share(daemon: subprocess.Popen[bytes]) -> float:
-    """The daemon's CPU [% of a core] over ``WINDOW_S`` of navigating."""
+def flown_share(daemon: subprocess.Popen[bytes]) -> tuple[float, float]:
+    """The daemon's CPU [% of a core] over ``WINDOW_S`` of navigating, and its event loop's."""
     deadline = time.monotonic() + 120.0
     while daemon_state() != "navigating":  # start-up and take-off
         if time.monotonic() > deadline or daemon.poll() is not None:
             raise SystemExit("the daemon never started navigating: no figure")
         time.sleep(0.2)
-    before, began = cpu_seconds(daemon.pid), time.monotonic()
+    before, began = cpu_parts(daemon.pid), time.monotonic()
     time.sleep(WINDOW_S)
-    used = cpu_seconds(daemon.pid) - before
-    share = 100.0 * used / (time.monotonic() - began)
+    after, elapsed = cpu_parts(daemon.pid), time.monotonic() - began
     state = daemon_state()
     if state != "navigating":  # an idle daemon's CPU is not the figure
         raise SystemExit(f"the daemon was not flying at the end but {state!r}: no figure")
-    return share
+    whole, loop = (100.0 * (a - b) / elapsed for a, b in zip(after, before, strict=True))
+    return whole, loop
 
 
 def fly(share: float | None) -> dict[str, float]:
@@ -135,7 +145,7 @@ def fly(share: float | None) -> dict[str, float]:
             with companion_process.running(
                 config, Path(scratch), "--log-level", "WARNING", **popen
             ) as daemon:
-                figures = {"cpu": flown_share(daemon)}
+                figures = dict(zip(("cpu", "loop"), flown_share(daemon), strict=True))
                 deadline = time.monotonic() + scenario.time_limit_s
                 while share is not None and time.monotonic() < deadline:
                     if daemon_state() != "navigating":  # holding at the goal, or worse
@@ -171,12 +181,19 @@ def main() -> None:
     parser.add_argument(
         "--share", type=float, action="append", metavar="F", help="of one core, 0.1-1"
     )
+    parser.add_argument("--runs", type=int, default=3, help="flights for the plain figure")
     options = parser.parse_args()
     if not options.share:
-        share = fly(None)["cpu"]
+        runs = [fly(None) for _ in range(options.runs)]
+        whole, loop, other = (
+            statistics.median(part(r) for r in runs)
+            for part in (lambda r: r["cpu"], lambda r: r["loop"], lambda r: r["cpu"] - r["loop"])
+        )
+        low, high = min(r["cpu"] for r in runs), max(r["cpu"] for r in runs)
         print(
-            f"daemon process CPU over {WINDOW_S:.0f} s of flight at 20 Hz: {share:.1f} % of one "
-            "core (target 10 %)"
+            f"daemon process CPU over {WINDOW_S:.0f} s of flight at 20 Hz: {whole:.1f} % of one "
+            f"core (median of {options.runs}, {low:.1f}-{high:.1f}; target 10 %): the event "
+            f"loop's thread {loop:.1f} %, the other threads {other:.1f} %"
         )
         return
     if not all(0.1 <= s <= 1.0 for s in options.share):
