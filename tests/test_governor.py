@@ -10,7 +10,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from companion.core.governor import GovernorConfig, govern
-from companion.core.pipeline import free_distance_of
+from companion.core.pipeline import free_distance_of, sample_distances
 from companion.core.rolling_grid import GridConfig, RollingGrid
 from companion.core.types import Evidence, Geofence, Setpoint, TrackEstimate, Tracks
 from tests.test_rolling_grid import track
@@ -234,3 +234,15 @@ def test_the_free_distance_ahead_is_the_first_occupied_sample_of_the_ray(
     expected = float(distances[first - 1]) if first > 0 else 0.0
     free = free_distance_of(grid, occupancy, reach, grid.footprints(Tracks.of([], 0.0)), 0.0)
     assert free(north, east, dn, de) == expected
+
+
+def test_the_rays_samples_are_made_once_a_reach_and_cannot_be_written() -> None:
+    """Every tick asks for the same samples while the limits are the same: the same arrays,
+    read-only, shared; a new reach (``CA_MAX_SPD`` set in flight) gets its own."""
+    distances, within = sample_distances(0.25, 2.5)
+    assert sample_distances(0.25, 2.5)[0] is distances
+    assert distances.tolist() == [0.125 * k for k in range(1, 21)]
+    assert within.tolist() == [0.125, 0.25, 0.375, 0.5]
+    with pytest.raises(ValueError, match="read-only"):
+        distances[0] = 1.0
+    assert sample_distances(0.25, 3.0)[0][-1] == 3.0
