@@ -421,21 +421,19 @@ def visible_carrot(
     for it cuts no corner into the inflation and the governor's braking ray ahead is free (seen
     from the cell's centre instead, a vehicle off the centre beside a door headed into the
     inflation and was braked to zero for ever). When it sees none (it is inside the inflation),
-    the plan's first step."""
-    carrot, travelled = path[0], 0.0
+    the plan's first step. The lines of sight in one kernel call (:func:`_in_sight`), not a
+    call a cell."""
+    ahead: list[Cell] = []
+    travelled = 0.0
     for a, b in itertools.pairwise(path):
         travelled += math.hypot(b[0] - a[0], b[1] - a[1])
-        if travelled > cells or not segment_free(occupancy, at, (b[0] + 0.5, b[1] + 0.5)):
+        if travelled > cells:
             break
-        carrot = b
+        ahead.append(b)
+    cells_ahead = np.array(ahead, dtype=np.int64).reshape(-1, 2)
+    seen = _in_sight(np.ascontiguousarray(occupancy), cells_ahead, at[0], at[1])
+    carrot = ahead[seen - 1] if seen else path[0]
     return carrot if carrot != path[0] or len(path) == 1 else path[1]
-
-
-def segment_free(occupancy: BoolGrid, a: tuple[float, float], b: tuple[float, float]) -> bool:
-    """True if every cell the segment between two points (window cells, fractional) passes,
-    sampled every third of a cell, is free."""
-    steps = math.ceil(max(abs(b[0] - a[0]), abs(b[1] - a[1])) * 3) + 1
-    return _sampled_free(np.ascontiguousarray(occupancy), *a, *b, steps, False)
 
 
 @compiled("boolean(boolean[:, ::1], float64, float64, float64, float64, int64, boolean)")
@@ -456,6 +454,19 @@ def _sampled_free(
         if not (0 <= cx < width and 0 <= cy < height) or occupancy[cy, cx]:
             return False
     return True
+
+
+@compiled("int64(boolean[:, ::1], int64[:, ::1], float64, float64)")
+def _in_sight(occupancy: BoolGrid, cells: npt.NDArray[np.int64], ax: float, ay: float) -> int:
+    """How many of ``cells``, in order, are seen from ``(ax, ay)`` (window cells, fractional):
+    the straight line to each one's centre on free cells only, sampled every third of a cell."""
+    count: int = cells.shape[0]
+    for k in range(count):
+        bx, by = cells[k, 0] + 0.5, cells[k, 1] + 0.5
+        steps = math.ceil(max(abs(bx - ax), abs(by - ay)) * 3) + 1
+        if not _sampled_free(occupancy, ax, ay, bx, by, steps, False):
+            return k
+    return count
 
 
 @compiled("int64(int64[:, ::1], int64, int64, boolean[:, ::1], int64, int64)")
