@@ -131,7 +131,7 @@ def plan(
             "unreachable",
             "no path joins start and goal (checked before descending)",
         )
-    occupied = np.ascontiguousarray(grid.blocked).copy()
+    occupied = grid.blocked.copy()  # C order, whatever the layout of blocked
     field = PotentialField.build(occupied, goal, config.field)
     c = config.field
     path, virtual, ended, updated, floods = _descend(

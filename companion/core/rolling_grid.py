@@ -313,17 +313,13 @@ class RollingGrid:
         )
 
     def _paint_tracks(self, grid: BoolGrid, tracks: Footprints) -> None:
-        """Every track's footprint, swept from now to the horizon when it moves, grown."""
+        """Every track's footprint, swept from now to the horizon when it moves, grown: the
+        columns handed to the kernel as they are (a table of them was seven numpy calls)."""
         if not len(tracks):
             return
-        shapes = np.empty((len(tracks), 8), dtype=np.float64)
-        shapes[:, 0:2] = tracks.position
-        shapes[:, 2:4] = tracks.sweep
-        shapes[:, 4:6] = tracks.half + tracks.growth[:, None]
-        shapes[:, 6] = tracks.growth
-        shapes[:, 7] = tracks.circle
-        origin = np.array(self.origin, dtype=np.int64)
-        _paint(grid, shapes, origin, self.resolution)
+        ox, oy = self.origin
+        p, sweep, half = tracks.position, tracks.sweep, tracks.half
+        _paint(grid, p, sweep, half, tracks.growth, tracks.circle, ox, oy, self.resolution)
 
 
 def _beyond(first: int, cells: int, r: float, low: float, high: float) -> tuple[int, int]:
@@ -401,32 +397,44 @@ def _sweeps_and_growth(
             sweep[k, 0], sweep[k, 1] = velocity[k, 0] * ahead, velocity[k, 1] * ahead
 
 
-@compiled("void(boolean[:, ::1], float64[:, ::1], int64[::1], float64)")
+@compiled(
+    "void(boolean[:, ::1], float64[:, :], float64[:, :], float64[:, :], float64[:], boolean[:],"
+    " int64, int64, float64)"
+)
 def _paint(
-    grid: BoolGrid, shapes: npt.NDArray[np.float64], origin: npt.NDArray[np.int64], r: float
+    grid: BoolGrid,
+    position: FloatArray,
+    sweep: FloatArray,
+    half: FloatArray,
+    growth: FloatArray,
+    circle: npt.NDArray[np.bool_],
+    ox: int,
+    oy: int,
+    r: float,
 ) -> None:
-    """:meth:`RollingGrid._paint_tracks` cell by cell over each footprint's bounding box: a row
-    of ``shapes`` is north, east, sweep north, sweep east, half sizes (north, east) grown, the
-    growth, and 1 for a circle. A cell is painted when its centre is within the footprint
-    (a disc, or a box with corners rounded by the growth) of the sweep's nearest point."""
+    """:meth:`RollingGrid._paint_tracks` cell by cell over each footprint's bounding box, the
+    window's origin the world cell ``(ox, oy)``: a footprint's half sizes are grown by its
+    growth. A cell is painted when its centre is within the footprint (a disc, or a box with
+    corners rounded by the growth) of the sweep's nearest point."""
     cells = grid.shape[0]
-    for k in range(shapes.shape[0]):
-        pn, pe, tn, te, hn, he, g, circle = shapes[k]
-        if circle:
+    for k in range(position.shape[0]):
+        pn, pe, tn, te, g = position[k, 0], position[k, 1], sweep[k, 0], sweep[k, 1], growth[k]
+        hn, he = half[k, 0] + g, half[k, 1] + g
+        if circle[k]:
             he = hn  # a disc's radius is its first half size, as the governor reads it
-        y0 = int(np.floor((min(pn, pn + tn) - hn) / r)) - origin[1]
-        y1 = int(np.floor((max(pn, pn + tn) + hn) / r)) - origin[1]
-        x0 = int(np.floor((min(pe, pe + te) - he) / r)) - origin[0]
-        x1 = int(np.floor((max(pe, pe + te) + he) / r)) - origin[0]
+        y0 = int(np.floor((min(pn, pn + tn) - hn) / r)) - oy
+        y1 = int(np.floor((max(pn, pn + tn) + hn) / r)) - oy
+        x0 = int(np.floor((min(pe, pe + te) - he) / r)) - ox
+        x1 = int(np.floor((max(pe, pe + te) + he) / r)) - ox
         length2 = tn * tn + te * te
         scale = length2 if length2 > 0 else 1.0
         for y in range(max(y0, 0), min(y1, cells - 1) + 1):
-            n = (origin[1] + y + 0.5) * r - pn
+            n = (oy + y + 0.5) * r - pn
             for x in range(max(x0, 0), min(x1, cells - 1) + 1):
-                e = (origin[0] + x + 0.5) * r - pe
+                e = (ox + x + 0.5) * r - pe
                 t = min(max((n * tn + e * te) / scale, 0.0), 1.0)
                 on, oe = n - t * tn, e - t * te  # offset from the sweep's nearest point
-                if circle:
+                if circle[k]:
                     inside = on**2 + oe**2 <= hn**2
                 else:
                     qn = max(abs(on) - (hn - g), 0.0)
