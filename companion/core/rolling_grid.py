@@ -231,11 +231,12 @@ class RollingGrid:
 
     def _virtual_in_force(self, now: float) -> list[tuple[int, int]]:
         """The window cells of the virtual obstacles younger than their decay; one older is
-        forgotten for good."""
+        forgotten for good (none is when the oldest is not: ``now - t`` falls as ``t`` grows)."""
         decay = self.config.virtual_decay_s
-        if any(now - t > decay for t in self.virtual_cells.values()):
+        if now - min(self.virtual_cells.values(), default=now) > decay:
             self.virtual_cells = {c: t for c, t in self.virtual_cells.items() if now - t <= decay}
-        return [self._window_cell(c) for c in self.virtual_cells]
+        ox, oy = self.origin
+        return [(x - ox, y - oy) for x, y in self.virtual_cells]
 
     def virtual(self, now: float) -> BoolGrid:
         """The remembered virtual obstacles still in force."""
