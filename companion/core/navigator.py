@@ -338,7 +338,9 @@ class Navigator:
         kept: list[Cell] = []
         nearest = _nearest_if_free(self.route, ox, oy, occupancy, *start) if near else -1
         if nearest >= 0:  # still valid: from the vehicle on along it
-            kept = [start, *map(tuple, (self.route[nearest + 1 :] - (ox, oy)).tolist())]
+            ahead = self.route[nearest + 1 :]  # to window cells by columns, paired by zip
+            xs, ys = (ahead[:, 0] - ox).tolist(), (ahead[:, 1] - oy).tolist()
+            kept = [start, *zip(xs, ys, strict=True)]
             if fresh:
                 return kept
         path = coarse_route(occupancy, start, target) or fine_route(occupancy, start, target)
