@@ -227,7 +227,7 @@ def sample_distances(
 ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
     """Where :func:`free_distance_of` samples: every half cell out to ``reach_m``, and those
     within two cells, read-only. The same every tick while the resolution and the governor's
-    limits are (their three numpy calls were 1.3 % of a lockstep flight, every tick)."""
+    limits are: three numpy calls a tick made the same numbers again."""
     step = resolution / 2
     distances = np.arange(step, reach_m + step, step)
     within = distances[distances <= 2.0 * resolution + 1e-9]
