@@ -200,10 +200,13 @@ class RollingGrid:
         shift = (new[0] - self.origin[0], new[1] - self.origin[1])
         if shift != (0, 0):
             if self.newest_point_s > -math.inf:
-                self._point_stamps = _shifted(self._point_stamps, shift)
+                _shift(self._point_stamps, *shift)
             self.origin = new
+            (ox, oy), n = new, self.cells  # those still inside, as inside() and _window_cell()
             self.virtual_cells = {
-                c: t for c, t in self.virtual_cells.items() if self.inside(self._window_cell(c))
+                c: t
+                for c, t in self.virtual_cells.items()
+                if 0 <= c[0] - ox < n and 0 <= c[1] - oy < n
             }
         return shift
 
@@ -445,16 +448,17 @@ def _paint(
                     grid[y, x] = True
 
 
-def _shifted(layer: StampGrid, shift: tuple[int, int]) -> StampGrid:
-    """``layer`` seen from an origin moved by ``shift`` cells: the overlap kept, the rest empty."""
-    dx, dy = shift
-    size = layer.shape[0]
-    out = np.full_like(layer, -math.inf)
-    if abs(dx) >= size or abs(dy) >= size:
-        return out
-    src_y = slice(max(dy, 0), size + min(dy, 0))
-    dst_y = slice(max(-dy, 0), size + min(-dy, 0))
-    src_x = slice(max(dx, 0), size + min(dx, 0))
-    dst_x = slice(max(-dx, 0), size + min(-dx, 0))
-    out[dst_y, dst_x] = layer[src_y, src_x]
-    return out
+@compiled("void(float64[:, :], int64, int64)")
+def _shift(layer: StampGrid, dx: int, dy: int) -> None:
+    """``layer`` seen from an origin moved by ``(dx, dy)`` cells, in place: each cell takes the
+    value of the cell ``(dx, dy)`` beyond it, -inf where that lies outside. Rows and cells are
+    visited away from the shift, so each value is read before it is overwritten (a new layer,
+    filled and copied into, was 67 us of each cell crossing in a map's flight)."""
+    height, width = layer.shape
+    for i in range(height):
+        y = i if dy >= 0 else height - 1 - i
+        sy = y + dy
+        for j in range(width):
+            x = j if dx >= 0 else width - 1 - j
+            sx = x + dx
+            layer[y, x] = layer[sy, sx] if 0 <= sy < height and 0 <= sx < width else -np.inf
