@@ -202,7 +202,7 @@ class RollingGrid:
             if self.newest_point_s > -math.inf:
                 _shift(self._point_stamps, *shift)
             self.origin = new
-            (ox, oy), n = new, self.cells  # those still inside, as inside() and _window_cell()
+            (ox, oy), n = new, self.cells  # those still in the window: inside()'s test, inlined
             self.virtual_cells = {
                 c: t
                 for c, t in self.virtual_cells.items()
@@ -228,9 +228,6 @@ class RollingGrid:
         for x, y in cells:
             if self.inside((x, y)):
                 self.virtual_cells[(x + ox, y + oy)] = now
-
-    def _window_cell(self, world: tuple[int, int]) -> tuple[int, int]:
-        return (world[0] - self.origin[0], world[1] - self.origin[1])
 
     def _virtual_in_force(self, now: float) -> list[tuple[int, int]]:
         """The window cells of the virtual obstacles younger than their decay; one older is
@@ -322,8 +319,17 @@ class RollingGrid:
         if not len(tracks):
             return
         ox, oy = self.origin
-        p, sweep, half = tracks.position, tracks.sweep, tracks.half
-        _paint(grid, p, sweep, half, tracks.growth, tracks.circle, ox, oy, self.resolution)
+        _paint(
+            grid,
+            tracks.position,
+            tracks.sweep,
+            tracks.half,
+            tracks.growth,
+            tracks.circle,
+            ox,
+            oy,
+            self.resolution,
+        )
 
 
 def _beyond(first: int, cells: int, r: float, low: float, high: float) -> tuple[int, int]:
