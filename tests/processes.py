@@ -1,5 +1,5 @@
-"""A command under test started as from a terminal, a line of its output waited for, the
-processes it started (read from ``/proc``), and waiting for them to end."""
+"""The ``companion`` command under test, started as from a terminal, a line of its output
+waited for, the processes it started (read from ``/proc``), and waiting for them to end."""
 
 from __future__ import annotations
 
@@ -12,6 +12,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+COMPANION = str(Path(sys.executable).with_name("companion"))
+"""The ``companion`` command of the environment the tests run in."""
 AS_FROM_A_TERMINAL = (
     "import os, signal, sys; signal.signal(signal.SIGINT, signal.SIG_DFL); "
     "os.execv(sys.argv[1], sys.argv[1:])"

@@ -29,9 +29,14 @@ from companion.core.types import Telemetry, Tracks
 from sim import fleet, fleet_realtime
 from sim.fleet_scenarios import over_forest
 from sim.scenario import FLEETS, FleetScenario, ScenarioError, load, load_any
-from tests.processes import descendants, from_a_terminal, still_running, wait_for_line
+from tests.processes import (
+    COMPANION,
+    descendants,
+    from_a_terminal,
+    still_running,
+    wait_for_line,
+)
 from tests.test_hostile_inputs import flying, navigating
-from tests.test_sim_command import COMPANION
 
 CONFIG = FleetSection(enabled=True)
 

@@ -8,7 +8,6 @@ import shutil
 import signal
 import socket
 import subprocess
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -24,10 +23,15 @@ from sim.scenario import SHIPPED, load
 from sim.suite import TARGET_STALL_S
 from sim.summary import Summary
 from tests.flying import assert_agrees_with_lockstep
-from tests.processes import descendants, from_a_terminal, still_running, wait_for_line
+from tests.processes import (
+    COMPANION,
+    descendants,
+    from_a_terminal,
+    still_running,
+    wait_for_line,
+)
 
 REPO = Path(__file__).resolve().parents[1]
-COMPANION = str(Path(sys.executable).with_name("companion"))
 README_COMMAND = ".venv/bin/companion sim --json"
 PNG = b"\x89PNG\r\n\x1a\n"
 
