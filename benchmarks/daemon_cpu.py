@@ -185,11 +185,9 @@ def main() -> None:
     options = parser.parse_args()
     if not options.share:
         runs = [fly(None) for _ in range(options.runs)]
-        whole, loop, other = (
-            statistics.median(part(r) for r in runs)
-            for part in (lambda r: r["cpu"], lambda r: r["loop"], lambda r: r["cpu"] - r["loop"])
-        )
-        low, high = min(r["cpu"] for r in runs), max(r["cpu"] for r in runs)
+        parts = [(r["cpu"], r["loop"], r["cpu"] - r["loop"]) for r in runs]
+        whole, loop, other = (statistics.median(column) for column in zip(*parts, strict=True))
+        low, high = min(p[0] for p in parts), max(p[0] for p in parts)
         print(
             f"daemon process CPU over {WINDOW_S:.0f} s of flight at 20 Hz: {whole:.1f} % of one "
             f"core (median of {options.runs}, {low:.1f}-{high:.1f}; target 10 %): the event "
