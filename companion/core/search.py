@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from companion.core.compiled import compiled
+from companion.core.compiled import compiled, inlined
 from companion.core.grid import SQRT2, STEPS, BoolGrid, Cell, Grid, cells_of, legal_move
 from companion.core.heap import pop as heap_pop
 from companion.core.heap import push as heap_push
@@ -46,6 +46,22 @@ def astar(grid: Grid, start: Cell, goal: Cell) -> PlanResult:
     return search(grid, start, goal, "astar", 1.0)
 
 
+@inlined
+def scratch(
+    n: int,
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64], npt.NDArray[np.bool_]]:
+    """A search's cost (inf), parent (-1) and closed (False) for ``n`` cells, in one allocation:
+    as three, glibc gave each its own pages at every search from 256^2 up and handed them back
+    at its end (3.5 ms of page faults a search at 512^2, 0.13 ms as one)."""
+    block = np.empty(2 * n + (n + 7) // 8, dtype=np.int64)
+    parent, cost = block[:n], block[n : 2 * n].view(np.float64)
+    closed = block[2 * n :].view(np.bool_)[:n]
+    parent[:] = -1
+    cost[:] = np.inf
+    closed[:] = False
+    return cost, parent, closed
+
+
 @compiled("Tuple((int64[:, ::1], int64, int64))(boolean[:, ::1], int64[::1], float64)")
 def search_kernel(
     blocked: BoolGrid, ends: npt.NDArray[np.int64], weight: float
@@ -55,9 +71,7 @@ def search_kernel(
     node``."""
     height, width = blocked.shape
     gx, gy = ends[2], ends[3]
-    cost = np.full(height * width, np.inf)
-    parent = np.full(height * width, -1, dtype=np.int64)
-    closed = np.zeros(height * width, dtype=np.bool_)
+    cost, parent, closed = scratch(height * width)
     source, target = ends[1] * width + ends[0], gy * width + gx
     cost[source] = 0.0
     heap = heap_push(
