@@ -19,7 +19,7 @@ from tests.strategies import assert_legal_path, grids_with_endpoints
 
 pytestmark = pytest.mark.own_clock
 
-EXACT = ("astar", "dijkstra", "floyd", "dp")
+EXACT = ("astar", "jps", "dijkstra", "floyd", "dp")
 SMALL_CELLS = 4096  # maps up to 64 x 64: every scenario row; larger maps: a sample
 SAMPLE_ROWS = 12
 
@@ -47,7 +47,7 @@ def scenario_files(movingai: Path, name: str) -> list[Path]:
     ]
 
 
-@pytest.mark.parametrize("planner", ["astar", "dijkstra"])
+@pytest.mark.parametrize("planner", ["astar", "jps", "dijkstra"])
 @pytest.mark.parametrize("name", map_names())
 def test_optimal_lengths_match_moving_ai(movingai: Path, name: str, planner: str) -> None:
     grid = parse_map(movingai / name)

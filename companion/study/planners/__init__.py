@@ -10,10 +10,10 @@ from collections.abc import Callable
 from companion.core.grid import Cell, Grid
 from companion.core.planning import PlanResult
 from companion.study.config import StudyConfig
-from companion.study.planners import apf, astar, dijkstra, dp, floyd, ga
+from companion.study.planners import apf, astar, dijkstra, dp, floyd, ga, jps
 
 Planner = Callable[[Grid, Cell, Cell, StudyConfig], PlanResult]
 
 PLANNERS: dict[str, Planner] = {
-    module.NAME: module.plan for module in (apf, astar, dijkstra, floyd, dp, ga)
+    module.NAME: module.plan for module in (apf, astar, jps, dijkstra, floyd, dp, ga)
 }

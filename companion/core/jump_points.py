@@ -1,0 +1,203 @@
+"""Jump point search (Harabor & Grastien 2011): A* whose successors are only the cells where an
+optimal path may turn, on our grid (moves cost 1 and sqrt 2, no blocked corner cut).
+
+Of the many equal-cost ways across open ground A* expands every cell; here a straight run goes on
+until it reaches the goal or a cell with a *forced* neighbour, and a diagonal run until either
+straight run from one of its cells finds one. Without corner cutting (the rules of Harabor &
+Grastien 2014, and of Moving AI's benchmarks) a straight move into a cell forces the side cell
+that is free where the cell behind it is blocked, and a diagonal move forces nothing: its own
+legality needs both cells beside it free. The heuristic, the costs and the heap are A*'s
+(``search.py``), so the lengths are the optimum too (tests: against A* and Moving AI's optimal
+lengths); the path between two jump points is a straight or a diagonal line, filled in.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+
+from companion.core.compiled import compiled, inlined, spliced
+from companion.core.grid import STEPS, BoolGrid, Cell, Grid, cells_of
+from companion.core.heap import pop as heap_pop
+from companion.core.heap import push as heap_push
+from companion.core.planning import PlanResult, check_endpoints
+from companion.core.search import octile, scratch
+
+NAME = "jps"
+
+
+def jump_point_search(grid: Grid, start: Cell, goal: Cell) -> PlanResult:
+    """Shortest 8-connected path without corner cutting, or ``unreachable``."""
+    check_endpoints(grid, start, goal)
+    ends = np.array([*start, *goal], dtype=np.int64)
+    path, expanded, pushed = _search(np.ascontiguousarray(grid.blocked), ends)
+    stats = {"nodes_expanded": int(expanded), "nodes_pushed": int(pushed)}
+    if path.shape[0] == 0:
+        detail = "no path joins start and goal (the search exhausted the reachable cells)"
+        return PlanResult(NAME, False, (start,), "unreachable", detail, stats=stats)
+    return PlanResult(NAME, True, cells_of(path), stats=stats)
+
+
+@spliced
+def _free(open_: BoolGrid, x: int, y: int) -> bool:
+    """Whether ``(x, y)`` is free, on the grid's free cells framed by a blocked border
+    (:func:`_framed`): a run tests up to six cells a step, and testing the edge as well took
+    up to half of a search across open ground (squares-800-k50: 7.5 -> 4.0 ms)."""
+    return bool(open_[y + 1, x + 1])
+
+
+@inlined
+def _framed(blocked: BoolGrid) -> BoolGrid:
+    """The free cells of ``blocked`` with a border of blocked ones, ``[y + 1, x + 1]``."""
+    height, width = blocked.shape
+    open_ = np.zeros((height + 2, width + 2), dtype=np.bool_)
+    for y in range(height):
+        for x in range(width):
+            open_[y + 1, x + 1] = not blocked[y, x]
+    return open_
+
+
+@spliced
+def _forced(open_: BoolGrid, x: int, y: int, dx: int, dy: int) -> bool:
+    """Whether the straight move ``(dx, dy)`` into ``(x, y)`` forces a side cell: free, with the
+    cell behind it (beside the one the move came from) blocked."""
+    if dy == 0:
+        return (_free(open_, x, y + 1) and not _free(open_, x - dx, y + 1)) or (
+            _free(open_, x, y - 1) and not _free(open_, x - dx, y - 1)
+        )
+    return (_free(open_, x + 1, y) and not _free(open_, x + 1, y - dy)) or (
+        _free(open_, x - 1, y) and not _free(open_, x - 1, y - dy)
+    )
+
+
+@spliced
+def _run(open_: BoolGrid, x: int, y: int, dx: int, dy: int, gx: int, gy: int) -> int:
+    """The jump point a straight run from ``(x, y)`` by ``(dx, dy)`` stops at (its index in the
+    grid, not in the frame), or -1 when it meets a blocked cell or the edge first."""
+    width: int = open_.shape[1] - 2
+    while True:
+        x, y = x + dx, y + dy
+        if not _free(open_, x, y):
+            return -1
+        if (x == gx and y == gy) or _forced(open_, x, y, dx, dy):
+            return y * width + x
+
+
+@inlined
+def _jump(open_: BoolGrid, x: int, y: int, dx: int, dy: int, gx: int, gy: int) -> int:
+    """The jump point from ``(x, y)`` in direction ``(dx, dy)``, or -1: a diagonal run stops
+    at a cell from which either straight run it is made of finds one."""
+    if dx == 0 or dy == 0:
+        return _run(open_, x, y, dx, dy, gx, gy)
+    width: int = open_.shape[1] - 2
+    while True:
+        ahead = _free(open_, x + dx, y + dy)
+        if not (ahead and _free(open_, x + dx, y) and _free(open_, x, y + dy)):
+            return -1  # blocked, or a corner it would cut
+        x, y = x + dx, y + dy
+        if x == gx and y == gy:
+            return y * width + x
+        if _run(open_, x, y, dx, 0, gx, gy) >= 0 or _run(open_, x, y, 0, dy, gx, gy) >= 0:
+            return y * width + x
+
+
+@inlined
+def _directions(
+    open_: BoolGrid, x: int, y: int, dx: int, dy: int, out: npt.NDArray[np.int64]
+) -> int:
+    """The directions worth jumping in from ``(x, y)``, reached by ``(dx, dy)`` (``(0, 0)``: the
+    start, all eight), into ``out``; returns how many. A diagonal arrival keeps its two straight
+    parts and itself; a straight one keeps itself and, for each side cell it forces, that side
+    and the diagonal towards it."""
+    if dx == 0 and dy == 0:
+        for k in range(8):
+            out[k, 0], out[k, 1] = STEPS[k, 0], STEPS[k, 1]
+        return 8
+    if dx != 0 and dy != 0:
+        out[0, 0], out[0, 1] = dx, 0
+        out[1, 0], out[1, 1] = 0, dy
+        out[2, 0], out[2, 1] = dx, dy
+        return 3
+    out[0, 0], out[0, 1] = dx, dy
+    m = 1
+    for side in (1, -1):
+        sx, sy = (0, side) if dy == 0 else (side, 0)  # the side cell's offset
+        if _free(open_, x + sx, y + sy) and not _free(open_, x + sx - dx, y + sy - dy):
+            out[m, 0], out[m, 1] = sx, sy
+            out[m + 1, 0], out[m + 1, 1] = dx + sx, dy + sy
+            m += 2
+    return m
+
+
+@inlined
+def _filled(
+    parent: npt.NDArray[np.int64], source: int, target: int, width: int
+) -> npt.NDArray[np.int64]:
+    """The cells from ``source`` to ``target``, every cell of each line between two jump
+    points."""
+    steps, node = 0, target
+    while node != source:
+        before = parent[node]
+        steps += max(abs(node % width - before % width), abs(node // width - before // width))
+        node = before
+    path = np.empty((steps + 1, 2), dtype=np.int64)
+    path[0, 0], path[0, 1] = source % width, source // width
+    i, node = steps, target
+    while node != source:
+        before = parent[node]
+        x, y, bx, by = node % width, node // width, before % width, before // width
+        sx, sy = (bx > x) - (bx < x), (by > y) - (by < y)
+        while x != bx or y != by:
+            path[i, 0], path[i, 1] = x, y
+            i, x, y = i - 1, x + sx, y + sy
+        node = before
+    return path
+
+
+@compiled("Tuple((int64[:, ::1], int64, int64))(boolean[:, ::1], int64[::1])")
+def _search(
+    blocked: BoolGrid, ends: npt.NDArray[np.int64]
+) -> tuple[npt.NDArray[np.int64], int, int]:
+    """:func:`jump_point_search` from ``ends[:2]`` to ``ends[2:]``: the path's ``(x, y)`` rows
+    (none if unreachable), jump points expanded and pushed. A heap row is A*'s: ``f, -g, order,
+    node``."""
+    height, width = blocked.shape
+    gx, gy = ends[2], ends[3]
+    cost, parent, closed = scratch(height * width)
+    open_ = _framed(blocked)
+    source, target = ends[1] * width + ends[0], gy * width + gx
+    cost[source] = 0.0
+    heap = heap_push(np.empty((1024, 4)), 0, octile(ends[0], ends[1], gx, gy), 0, 0, source)
+    directions = np.empty((8, 2), dtype=np.int64)
+    size, pushed, expanded = 1, 0, 0
+    while size > 0:
+        g, node = -heap[0, 1], int(heap[0, 3])
+        heap_pop(heap, size)
+        size -= 1
+        if closed[node]:
+            continue
+        closed[node] = True
+        if node == target:
+            break
+        expanded += 1
+        y, x = node // width, node % width
+        dx = dy = 0
+        if parent[node] >= 0:
+            px, py = parent[node] % width, parent[node] // width
+            dx, dy = (x > px) - (x < px), (y > py) - (y < py)
+        for k in range(_directions(open_, x, y, dx, dy, directions)):
+            near = _jump(open_, x, y, directions[k, 0], directions[k, 1], gx, gy)
+            if near < 0 or closed[near]:
+                continue
+            nx, ny = near % width, near // width
+            new = g + octile(x, y, nx, ny)  # a straight or a diagonal line: its exact cost
+            if new >= cost[near]:
+                continue
+            cost[near] = new
+            parent[near] = node
+            pushed += 1
+            heap = heap_push(heap, size, new + octile(nx, ny, gx, gy), -new, pushed, near)
+            size += 1
+    if not closed[target]:
+        return np.empty((0, 2), dtype=np.int64), expanded, pushed
+    return _filled(parent, source, target, width), expanded, pushed
