@@ -2,8 +2,10 @@
 
 For each map: the potential field's whole plan (connectivity check, field, descent with escapes:
 ``descent.plan``, as the navigator calls it), our A* (``search.astar``, no corner cutting, octile
-costs) and pyastar2d (C++ A*, the reference extra), each timed in turn so the machine's noise
-falls on all three; medians of ``--repeats`` runs and the ratio to pyastar2d. pyastar2d's rules
+costs), our jump point search (``jump_points.jump_point_search``: A* with the same rules, the
+same optimum, successors only where a path may turn) and pyastar2d (C++ A*, the reference
+extra), each timed in turn so the machine's noise falls on all four; medians of ``--repeats``
+runs and the ratio to pyastar2d. pyastar2d's rules
 are not ours: a diagonal costs as much as a straight step and may pass between two blocked
 cells that touch at a corner; each line says how many corners its path cut and its length (by
 our costs) against the optimum under ours, so a ratio is read knowing what the reference
@@ -25,6 +27,7 @@ from field_speed import free_pair, squares
 
 from companion.core import descent, search
 from companion.core.grid import Cell, Grid, legal_move
+from companion.core.jump_points import jump_point_search
 from companion.core.potential import add_square
 from companion.study.references import pyastar2d_plan
 from companion.study.sweep import random_problem
@@ -58,10 +61,16 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=7, help="runs per median (default 7)")
     args = parser.parse_args()
     print(
-        f"{'map':<22} {'apf ms':>8} {'astar ms':>9} {'pyastar2d ms':>13}  ratios to pyastar2d; "
+        f"{'map':<22} {'apf ms':>8} {'astar ms':>9} {'jps ms':>7} {'pyastar2d ms':>13}  ratios to "
+        "pyastar2d; "
         "the corners its path cuts, its length against the optimum"
     )
-    planners = {"apf": descent.plan, "astar": search.astar, "pyastar2d": pyastar2d_plan}
+    planners = {
+        "apf": descent.plan,
+        "astar": search.astar,
+        "jps": jump_point_search,
+        "pyastar2d": pyastar2d_plan,
+    }
     for name, grid, start, goal in problems():
         # the first call of each pays for nothing the others do not
         first = {p: plan(grid, start, goal) for p, plan in planners.items()}
@@ -74,10 +83,10 @@ def main() -> None:
         for _ in range(args.repeats):
             for p, plan in planners.items():
                 times[p].append(timed(plan, grid, start, goal))
-        apf, astar, ref = (statistics.median(times[p]) for p in planners)
+        apf, astar, jps, ref = (statistics.median(times[p]) for p in planners)
         print(
-            f"{name:<22} {apf:>8.2f} {astar:>9.2f} {ref:>13.2f}  "
-            f"apf/ref {apf / ref:.2f}x astar/ref {astar / ref:.2f}x; "
+            f"{name:<22} {apf:>8.2f} {astar:>9.2f} {jps:>7.2f} {ref:>13.2f}  "
+            f"apf/ref {apf / ref:.2f}x astar/ref {astar / ref:.2f}x jps/ref {jps / ref:.2f}x; "
             f"{cuts} corners, {reference.length / optimum.length:.3f}",
             flush=True,
         )
