@@ -1,7 +1,10 @@
 """A binary min-heap for compiled searches: one row per entry, ``key, tie, order, node``, popped
 in that lexicographic order. A row is one cache line, so a sift touches one line per level; the
 heap grows by doubling (the caller keeps the returned array). Start one as ``np.empty((n, 4))``.
-Both are spliced into the search that calls them (``compiled.spliced``)."""
+Both are spliced into the search that calls them (``compiled.spliced``). Both move a hole, not
+the entry (rows shift into it, the entry is written once where it belongs), and a pop takes the
+hole to the bottom by the first-popping child, then the last entry up into it (Floyd's), one
+comparison a level where sifting the last entry down took two."""
 
 from __future__ import annotations
 
@@ -14,18 +17,29 @@ Heap = npt.NDArray[np.float64]
 
 
 @inlined
-def _before(heap: Heap, i: int, j: int) -> bool:
-    """Entry ``i`` pops before entry ``j``."""
-    for k in range(3):
-        if heap[i, k] != heap[j, k]:
-            return bool(heap[i, k] < heap[j, k])
-    return False
+def _before(heap: Heap, i: int, key: float, tie: float, order: float) -> bool:
+    """Entry ``i`` pops before the entry ``key, tie, order``."""
+    if heap[i, 0] != key:
+        return bool(heap[i, 0] < key)
+    if heap[i, 1] != tie:
+        return bool(heap[i, 1] < tie)
+    return bool(heap[i, 2] < order)
 
 
 @inlined
-def _swap(heap: Heap, i: int, j: int) -> None:
+def _move(heap: Heap, to: int, row: int) -> None:
     for k in range(4):
-        heap[i, k], heap[j, k] = heap[j, k], heap[i, k]
+        heap[to, k] = heap[row, k]
+
+
+@inlined
+def _place(heap: Heap, hole: int, key: float, tie: float, order: float, node: float) -> None:
+    """The entry ``key, tie, order, node`` into ``hole`` or, shifting rows down into the hole,
+    above it where it belongs."""
+    while hole > 0 and not _before(heap, (hole - 1) // 2, key, tie, order):
+        _move(heap, hole, (hole - 1) // 2)
+        hole = (hole - 1) // 2
+    heap[hole, 0], heap[hole, 1], heap[hole, 2], heap[hole, 3] = key, tie, order, node
 
 
 @spliced
@@ -33,11 +47,7 @@ def push(heap: Heap, size: int, key: float, tie: float, order: float, node: int)
     """Add an entry to the ``size`` in ``heap``; returns the heap (a larger one when it grew)."""
     if size == heap.shape[0]:
         heap = doubled(heap)
-    heap[size, 0], heap[size, 1], heap[size, 2], heap[size, 3] = key, tie, order, node
-    i = size
-    while i > 0 and _before(heap, i, (i - 1) // 2):
-        _swap(heap, i, (i - 1) // 2)
-        i = (i - 1) // 2
+    _place(heap, size, key, tie, order, node)
     return heap
 
 
@@ -45,14 +55,13 @@ def push(heap: Heap, size: int, key: float, tie: float, order: float, node: int)
 def pop(heap: Heap, size: int) -> None:
     """Remove the first entry of the ``size`` in ``heap`` (read it at ``heap[0]`` before)."""
     size -= 1
-    for k in range(4):
-        heap[0, k] = heap[size, k]
-    i = 0
-    while 2 * i + 1 < size:
-        m = 2 * i + 1
-        if m + 1 < size and _before(heap, m + 1, m):
-            m += 1
-        if not _before(heap, m, i):
-            break
-        _swap(heap, m, i)
-        i = m
+    hole = 0
+    while 2 * hole + 1 < size:
+        child = 2 * hole + 1
+        if child + 1 < size and _before(
+            heap, child + 1, heap[child, 0], heap[child, 1], heap[child, 2]
+        ):
+            child += 1
+        _move(heap, hole, child)
+        hole = child
+    _place(heap, hole, heap[size, 0], heap[size, 1], heap[size, 2], heap[size, 3])
