@@ -58,28 +58,22 @@ def _framed(blocked: BoolGrid) -> BoolGrid:
 
 
 @spliced
-def _forced(open_: BoolGrid, x: int, y: int, dx: int, dy: int) -> bool:
-    """Whether the straight move ``(dx, dy)`` into ``(x, y)`` forces a side cell: free, with the
-    cell behind it (beside the one the move came from) blocked."""
-    if dy == 0:
-        return (_free(open_, x, y + 1) and not _free(open_, x - dx, y + 1)) or (
-            _free(open_, x, y - 1) and not _free(open_, x - dx, y - 1)
-        )
-    return (_free(open_, x + 1, y) and not _free(open_, x + 1, y - dy)) or (
-        _free(open_, x - 1, y) and not _free(open_, x - 1, y - dy)
-    )
-
-
-@spliced
 def _run(open_: BoolGrid, x: int, y: int, dx: int, dy: int, gx: int, gy: int) -> int:
     """The jump point a straight run from ``(x, y)`` by ``(dx, dy)`` stops at (its index in the
-    grid, not in the frame), or -1 when it meets a blocked cell or the edge first."""
+    grid, not in the frame), or -1 when it meets a blocked cell or the edge first. A cell is
+    one when a side cell is free and the one behind it, beside the cell the run came from, is
+    blocked (a forced neighbour): the cells beside each step are those behind the next, so a
+    step reads three cells, not five."""
     width: int = open_.shape[1] - 2
+    sx, sy = abs(dy), abs(dx)  # the offset to one side; the other side is its negative
+    one, other = _free(open_, x + sx, y + sy), _free(open_, x - sx, y - sy)
     while True:
         x, y = x + dx, y + dy
         if not _free(open_, x, y):
             return -1
-        if (x == gx and y == gy) or _forced(open_, x, y, dx, dy):
+        one_behind, other_behind = one, other
+        one, other = _free(open_, x + sx, y + sy), _free(open_, x - sx, y - sy)
+        if (x == gx and y == gy) or (one and not one_behind) or (other and not other_behind):
             return y * width + x
 
 
