@@ -53,6 +53,14 @@ def test_help_is_every_command_and_its_line_with_no_command_imported() -> None:
     assert not COMMAND_MODULES & loaded
 
 
+def test_help_says_what_the_command_is_in_a_users_words() -> None:
+    shown = " ".join(cli.build_parser().format_help().split())
+    assert cli.DESCRIPTION in shown
+    assert cli.EPILOG in shown
+    assert ":class:" not in shown  # no docstring markup
+    assert "``" not in shown
+
+
 @pytest.mark.parametrize("command", sorted(cli.COMMANDS))
 def test_the_table_names_the_commands_each_module_registers(command: str) -> None:
     module = cli.COMMANDS[command].module

@@ -15,6 +15,14 @@ from typing import NamedTuple, NoReturn
 
 from companion.errors import InputError
 
+DESCRIPTION = (
+    "Obstacle avoidance for a drone's companion computer: plan on a grid map, compare the "
+    "planners, fly the simulator, run the daemon. Bad input (a map, a cell, a config value) is "
+    "one line on stderr and exit status 2; Ctrl-C exits 130."
+)
+"""What ``companion --help`` says the command is (the module's docstring is for its readers)."""
+EPILOG = "Each command's own options: companion COMMAND --help."
+
 
 class Command(NamedTuple):
     module: str
@@ -56,7 +64,7 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     """The parser with ``command``'s module's sub-commands, in full; for None, or a name that
     is none of :data:`COMMANDS`, every command by its name and line alone: enough for
     ``--help`` and to say what is not a command."""
-    parser = _Parser(prog="companion", description=__doc__)
+    parser = _Parser(prog="companion", description=DESCRIPTION, epilog=EPILOG)
     commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     if command in COMMANDS:
         importlib.import_module(f"companion.cli.{COMMANDS[command].module}").add_parsers(commands)
