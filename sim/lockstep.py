@@ -34,7 +34,7 @@ from companion.core.companion import (
     VehicleAction,
 )
 from companion.core.mission import OFFBOARD_MODES, Action, Mode
-from companion.core.record import TickRecord
+from companion.core.record import TickRecord, timed
 from companion.core.scene import Scene
 from companion.core.types import Setpoint, Telemetry
 from companion.shell.config import CompanionConfig
@@ -308,7 +308,7 @@ class Flight:
         if self.on_scene is not None and out.scene is not None:
             self.on_scene(out.scene)
         assert out.record is not None
-        record = out.record.model_copy(update={"tick_ms": round(elapsed_ms, 3)})
+        record = timed(out.record, elapsed_ms)
         self.log.tick(record)
         if self.on_tick is not None:
             self.on_tick(record)

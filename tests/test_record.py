@@ -1,5 +1,6 @@
-"""The flight log's rounding: numpy's, checked against Python's round value for value (the
-core's tick records and the simulator's truth)."""
+"""The flight log's records: numpy's rounding, checked against Python's round value for value
+(the core's tick records and the simulator's truth), and the tick records' construction against
+pydantic's own."""
 
 from __future__ import annotations
 
@@ -9,8 +10,15 @@ import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
+from pydantic import BaseModel
 
-from companion.core.record import millimetre_rows
+from companion.core.record import (
+    SetpointRecord,
+    TickRecord,
+    constructed,
+    millimetre_rows,
+    timed,
+)
 from sim.recording import truth_records
 from sim.vehicle import State
 from sim.world import Cylinder, World
@@ -56,3 +64,54 @@ def test_truth_records_round_every_field_as_python_does(shapes: tuple[Cylinder, 
         assert record.position == tuple(round(v, 3) for v in state.position.tolist())
         assert record.speed_mps == round(float(np.hypot(*state.velocity[:2])), 3)
         assert record.clearance_m == (round(clearance, 3) if shapes else None)
+
+
+TICK = {
+    "t": 12.5,
+    "state": "navigating",
+    "why": "",
+    "flight_mode": "OFFBOARD",
+    "position": (1.0, -2.0, -3.0),
+    "velocity": (0.5, 0.0, 0.0),
+    "local_goal": (4.0, 5.0),
+    "reasons": ("route", "escape"),
+    "virtual": ((1.5, 2.5),),
+    "tracks": ((3.0, 4.0, 1.2),),
+    "tick_ms": 0.0,
+    "reached": False,
+}
+
+
+def same_instance(got: BaseModel | None, want: BaseModel) -> None:
+    """Equal as pydantic compares them, and in everything it keeps beside the fields."""
+    assert got == want
+    assert type(got) is type(want)
+    for attribute in (
+        "__dict__",
+        "__pydantic_fields_set__",
+        "__pydantic_extra__",
+        "__pydantic_private__",
+    ):
+        assert getattr(got, attribute) == getattr(want, attribute), attribute
+    assert list(got.__dict__) == list(want.__dict__)  # the fields' order, as the JSON has it
+    assert got.model_dump_json() == want.model_dump_json()
+
+
+@pytest.mark.parametrize(
+    "setpoint", [None, {"position": (1.0, 2.0, -3.0), "velocity": (0.0, 0.5, 0.0), "yaw": 0.25}]
+)
+def test_a_constructed_tick_record_is_the_one_model_construct_makes(
+    setpoint: dict[str, object] | None,
+) -> None:
+    sent = None if setpoint is None else constructed(SetpointRecord, setpoint)
+    if setpoint is not None:
+        same_instance(sent, SetpointRecord.model_construct(**setpoint))
+    values = {**TICK, "setpoint": sent}
+    same_instance(constructed(TickRecord, values), TickRecord.model_construct(**values))
+
+
+def test_a_timed_record_is_the_one_model_copy_makes() -> None:
+    record = constructed(TickRecord, {**TICK, "setpoint": None})
+    want = record.model_copy(update={"tick_ms": 1.234})
+    same_instance(timed(record, 1.2344), want)
+    assert record.tick_ms == 0.0  # the core's record is left as it was

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, Literal, TypeVar
 
 import numpy as np
 import numpy.typing as npt
@@ -81,6 +81,44 @@ class TruthRecord(Record):
         description="to the nearest true obstacle surface (negative inside); null in a world "
         "with no obstacle"
     )  # not infinity: JSON has none, and the log was written and could not be read back
+
+
+R = TypeVar("R", bound=Record)
+_set = object.__setattr__  # a frozen model's attributes, as pydantic sets them
+
+
+def constructed(model: type[R], values: dict[str, Any]) -> R:
+    """``model.model_construct(**values)``, for ``values`` that give every field without a
+    default: the same instance, its fields in the model's order (a test holds it so), without
+    pydantic's walk over the fields for their aliases and defaults in Python (a tick record
+    and its setpoint's took 27 us of a lockstep tick). Unvalidated: for the core's own values,
+    checked already."""
+    fields = {name: values.get(name, d) for name, d in _FIELDS[model]}
+    return _built(model, fields, set(values))
+
+
+def _built(model: type[R], fields: dict[str, Any], given: set[str]) -> R:
+    """An instance of ``model`` holding ``fields``, as pydantic's own construction leaves one."""
+    record = model.__new__(model)
+    _set(record, "__dict__", fields)
+    _set(record, "__pydantic_fields_set__", given)
+    _set(record, "__pydantic_extra__", None)
+    _set(record, "__pydantic_private__", None)
+    return record
+
+
+_FIELDS: dict[type[Record], tuple[tuple[str, Any], ...]] = {
+    model: tuple((name, field.default) for name, field in model.model_fields.items())
+    for model in (SetpointRecord, TickRecord)
+}
+"""Each model's fields in order, with their defaults (pydantic's marker for none)."""
+
+
+def timed(record: TickRecord, tick_ms: float) -> TickRecord:
+    """``record`` with the tick's compute time the shell measured (``model_copy`` walked the
+    model in Python for one field: 17 us a lockstep tick)."""
+    fields = {**record.__dict__, "tick_ms": round(tick_ms, 3)}
+    return _built(TickRecord, fields, record.__pydantic_fields_set__ | {"tick_ms"})
 
 
 BODY: TypeAdapter[TickRecord | TruthRecord] = TypeAdapter(
@@ -162,30 +200,40 @@ def tick_record(
     tick_ms: float,
 ) -> TickRecord:
     """The record of one control tick (positions to the millimetre). Built from the core's own
-    values, checked already, so not validated again (``model_construct``: a tick's budget)."""
+    values, checked already, so not validated again (:func:`constructed`: a tick's budget)."""
     decision = tick.decision if tick is not None else None
-    return TickRecord.model_construct(
-        t=round(t, 4),
-        state=state,
-        why=why,
-        flight_mode=flight_mode,
-        position=millimetres(position),
-        velocity=millimetres(velocity),
-        setpoint=SetpointRecord.model_construct(
-            position=millimetres(sent.position),
-            velocity=millimetres(sent.velocity),
-            yaw=round(sent.yaw, 4),
+    setpoint = None
+    if sent is not None:
+        setpoint = constructed(
+            SetpointRecord,
+            {
+                "position": millimetres(sent.position),
+                "velocity": millimetres(sent.velocity),
+                "yaw": round(sent.yaw, 4),
+            },
         )
-        if sent is not None
-        else None,
-        local_goal=millimetres(decision.local_goal) if decision and decision.local_goal else None,
-        reasons=tick.reasons if tick is not None else (),
-        virtual=tuple(millimetres(grid.to_world(c)) for c in decision.virtual) if decision else (),
-        tracks=tuple(
-            millimetre_rows(_confirmed_rows(tracks.position, tracks.size, tracks.confirmed))
-        )
-        if len(tracks)
-        else (),  # a map's flight has none: two kernels' calls for nothing, every tick
-        tick_ms=round(tick_ms, 3),
-        reached=bool(decision and decision.reached),
+    virtual = tuple(millimetres(grid.to_world(c)) for c in decision.virtual) if decision else ()
+    return constructed(
+        TickRecord,
+        {
+            "t": round(t, 4),
+            "state": state,
+            "why": why,
+            "flight_mode": flight_mode,
+            "position": millimetres(position),
+            "velocity": millimetres(velocity),
+            "setpoint": setpoint,
+            "local_goal": millimetres(decision.local_goal)
+            if decision and decision.local_goal
+            else None,
+            "reasons": tick.reasons if tick is not None else (),
+            "virtual": virtual,
+            "tracks": tuple(
+                millimetre_rows(_confirmed_rows(tracks.position, tracks.size, tracks.confirmed))
+            )
+            if len(tracks)
+            else (),  # a map's flight has none: two kernels' calls for nothing, every tick
+            "tick_ms": round(tick_ms, 3),
+            "reached": bool(decision and decision.reached),
+        },
     )

@@ -43,7 +43,7 @@ from companion.core.companion import (
 )
 from companion.core.mission import OFFBOARD_MODES, Action, Mode
 from companion.core.proximity import obstacle_distance_fields
-from companion.core.record import TickRecord
+from companion.core.record import TickRecord, timed
 from companion.core.scene import Scene
 from companion.core.throttle import Throttle
 from companion.core.tunables import values
@@ -340,7 +340,7 @@ class Daemon:
             elapsed = loop.time() - began
             self.stats.ticks.append(elapsed * 1e3)
             if self.recorder is not None and out.record is not None:
-                self.recorder(out.record.model_copy(update={"tick_ms": round(elapsed * 1e3, 3)}))
+                self.recorder(timed(out.record, elapsed * 1e3))
             if elapsed > period:
                 self.stats.overruns += 1
             if began - last_ping >= 1.0:
