@@ -151,6 +151,11 @@ def test_the_geofence_layer_is_the_centres_outside_the_fence_less_the_margin(
         Geofence(n0, n1 + 0.25, e0, e1 + 0.25),
     )
     g.recentre(north, east)
+    assert_fence_layer(g)
+
+
+def assert_fence_layer(g: RollingGrid) -> None:
+    """The window's occupancy is the centres outside the fence less the radius and margin."""
     n, e = g.centres()
     margin = 0.4 + 0.1  # the radius and the safety margin
     bounds = g.geofence
@@ -161,6 +166,25 @@ def test_the_geofence_layer_is_the_centres_outside_the_fence_less_the_margin(
         g.occupancy(g.footprints(Tracks.of([], 0.0)), 0.0),
         outside_n[:, None] | outside_e[None, :],
     )
+
+
+@given(
+    st.lists(st.tuples(st.floats(-20.0, 20.0), st.floats(-20.0, 20.0), st.booleans()), max_size=8)
+)
+def test_the_geofence_layer_follows_the_window_and_a_new_fence(
+    moves: list[tuple[float, float, bool]],
+) -> None:
+    g = RollingGrid(
+        GridConfig(size_m=10.0, resolution_m=0.25, safety_margin_m=0.1, layers=["geofence"]),
+        0.4,
+        Geofence(-6.0, 6.0, -3.0, 9.0),
+    )
+    for north, east, new_fence in moves:  # painted at each place, and again after moving
+        if new_fence:
+            g.geofence = Geofence(north - 4.0, north + 3.0, east - 8.0, east + 2.0)
+        assert_fence_layer(g)
+        g.recentre(north, east)
+        assert_fence_layer(g)
 
 
 def test_a_virtual_obstacle_stays_on_its_world_cell_and_is_gone_once_it_left_the_window() -> None:

@@ -128,6 +128,10 @@ class RollingGrid:
         it is -inf (most worlds have no walls, and the stamps were shifted and scanned whole
         every tick for nothing)."""
         self.point_stamps = np.full(shape, -math.inf)
+        self._fence_memo: tuple[
+            tuple[tuple[int, int], float], Geofence | None, tuple[int, int, int, int]
+        ] = (((0, 0), math.nan), None, (0, 0, 0, 0))
+        """:meth:`_fence_runs`' last window and margin, fence, and runs."""
         self.virtual_cells: dict[tuple[int, int], float] = {}
         """World cells ``(i, j)`` of the remembered virtual obstacles, each with when it was
         placed: a handful of cells (37 on average in movingai-room), where a stamped picture of
@@ -278,19 +282,35 @@ class RollingGrid:
 
     def _paint_fence(self, grid: BoolGrid, fence: Geofence) -> None:
         """The rows whose centres lie beyond the fence's north edges less the radius and
-        margin, and the columns beyond its east edges: a run at each end (centres grow along
-        each axis), found with the very sums :meth:`centres` makes and set by slices (the
-        centres, their comparisons and an outer or were 18 us; this is 10-11)."""
+        margin, and the columns beyond its east edges: a run at each end, set by slices, none
+        where no cell lies beyond (:meth:`_fence_runs`)."""
+        rows_below, rows_above, columns_below, columns_above = self._fence_runs(fence)
+        if rows_below:
+            grid[:rows_below] = True
+        if rows_above < self.cells:
+            grid[rows_above:] = True
+        if columns_below:
+            grid[:, :columns_below] = True
+        if columns_above < self.cells:
+            grid[:, columns_above:] = True
+
+    def _fence_runs(self, fence: Geofence) -> tuple[int, int, int, int]:
+        """The rows below and the first above the fence, the columns likewise (centres grow
+        along each axis, found with the very sums :meth:`centres` makes), worked out again
+        only when the window, the fence or the margin changed: the window moves at a cell
+        crossing, and painting the fence every tick was 22 us of a lockstep tick, its four
+        slices set whether or not a cell lay beyond."""
         margin = self.inflation_m
-        ox, oy = self.origin
-        below, above = _beyond(
-            oy, self.cells, self.resolution, fence.north_min + margin, fence.north_max - margin
-        )
-        grid[:below] = grid[above:] = True
-        below, above = _beyond(
-            ox, self.cells, self.resolution, fence.east_min + margin, fence.east_max - margin
-        )
-        grid[:, :below] = grid[:, above:] = True
+        if self._fence_memo[0] != (self.origin, margin) or self._fence_memo[1] is not fence:
+            ox, oy = self.origin
+            rows = _beyond(
+                oy, self.cells, self.resolution, fence.north_min + margin, fence.north_max - margin
+            )
+            columns = _beyond(
+                ox, self.cells, self.resolution, fence.east_min + margin, fence.east_max - margin
+            )
+            self._fence_memo = ((self.origin, margin), fence, (*rows, *columns))
+        return self._fence_memo[2]
 
     def footprints(self, tracks: Tracks) -> Footprints:
         """Each track's footprint, its sweep (a neighbour's own, its intent; else a mover's
