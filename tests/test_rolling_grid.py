@@ -302,3 +302,16 @@ def test_points_are_inflated_as_a_dilation_by_the_disc(
         g.occupancy(g.footprints(Tracks.of([], 0.0)), 0.0),
         ndimage.binary_dilation(fresh, structure=disc),
     )
+
+
+@given(
+    st.lists(st.floats(-10.0, 10.0) | st.just(-math.inf), min_size=16 * 16, max_size=16 * 16),
+    st.floats(-10.0, 10.0),
+)
+def test_the_point_cells_in_force_are_the_stamps_younger_than_the_decay(
+    stamps: list[float], now: float
+) -> None:
+    g = RollingGrid(GridConfig(size_m=4.0, resolution_m=0.25), 0.4)
+    g.point_stamps[:] = np.array(stamps).reshape(16, 16)
+    in_force = now - g.point_stamps <= g.config.point_decay_s
+    np.testing.assert_array_equal(g.point_cells(now), np.array(np.nonzero(in_force)))

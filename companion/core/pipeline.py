@@ -187,19 +187,13 @@ def free_distance_of(
         remembered point, centre to centre [m]: a distance transform's value, for the few
         cells asked (the whole window's transform was a tick's p99)."""
         x, y, inside = grid.to_cells(at)
-        out = np.full(len(at), np.inf)
-        ys, xs = lazy["points"]
-        if len(xs) and inside.any():
-            dx = x[inside, None] - xs
-            dy = y[inside, None] - ys
-            out[inside] = np.sqrt((dx * dx + dy * dy).min(axis=1)) * grid.resolution
-        return out
+        return _to_nearest(x, y, inside, lazy["points"], grid.resolution)
 
     def free(north: float, east: float, dn: float, de: float) -> float:
         x, y = grid.to_cell(north, east)
         if grid.inside((x, y)) and occupancy[y, x]:
             if "points" not in lazy:  # only here, and once per tick
-                lazy["points"] = np.asarray(np.nonzero(grid.points(now)))
+                lazy["points"] = grid.point_cells(now)
                 lazy["painted"] = np.append(tracks.growth, grid.inflation_m)
                 lazy["still"] = np.zeros_like(tracks.sweep)
                 lazy["real"] = np.append(~tracks.intent, True)
@@ -219,6 +213,32 @@ def free_distance_of(
         return float(distances[first - 1]) if first > 0 else 0.0
 
     return free
+
+
+@compiled("float64[::1](int64[::1], int64[::1], boolean[::1], int64[:, ::1], float64)")
+def _to_nearest(
+    x: npt.NDArray[np.int64],
+    y: npt.NDArray[np.int64],
+    inside: npt.NDArray[np.bool_],
+    cells: npt.NDArray[np.int64],
+    resolution: float,
+) -> npt.NDArray[np.float64]:
+    """For each window cell ``(x, y)`` inside the window, the distance to the nearest of
+    ``cells`` (rows, columns), centre to centre [m]; inf for the others, or with none: the
+    squared distances in integers, as numpy's arrays of every pair made them (those arrays
+    were most of a tick in a margin)."""
+    out = np.full(x.shape[0], np.inf)
+    for i in range(x.shape[0]):
+        if not inside[i] or cells.shape[1] == 0:
+            continue
+        nearest = -1
+        for k in range(cells.shape[1]):
+            dx, dy = x[i] - cells[1, k], y[i] - cells[0, k]
+            squared = dx * dx + dy * dy
+            if nearest < 0 or squared < nearest:
+                nearest = squared
+        out[i] = math.sqrt(nearest) * resolution
+    return out
 
 
 @functools.lru_cache(maxsize=8)

@@ -257,9 +257,11 @@ class RollingGrid:
             blocked[y, x] = True
         return blocked
 
-    def points(self, now: float) -> BoolGrid:
-        """The cells of point evidence still in force (younger than its decay time)."""
-        return np.asarray(now - self.point_stamps <= self.config.point_decay_s)
+    def point_cells(self, now: float) -> npt.NDArray[np.int64]:
+        """The rows and the columns, ``(2, N)`` in ``np.nonzero``'s order, of the cells of
+        point evidence still in force (younger than its decay time)."""
+        stamps = np.ascontiguousarray(self.point_stamps)
+        return _in_force(stamps, now, self.config.point_decay_s)
 
     def forget_virtual(self) -> None:
         self.virtual_cells = {}
@@ -369,6 +371,27 @@ def _first_not(holds: Callable[[int], bool], guess: float, cells: int) -> int:
     while k < cells and holds(k):
         k += 1
     return k
+
+
+@compiled("int64[:, ::1](float64[:, ::1], float64, float64)")
+def _in_force(stamps: StampGrid, now: float, decay_s: float) -> npt.NDArray[np.int64]:
+    """:meth:`RollingGrid.point_cells`: counted, then listed, with no picture of the window
+    (the window's comparison, its picture and ``nonzero`` were 180 us of the ticks that need
+    them, a vehicle inside an obstacle's margin)."""
+    height, width = stamps.shape
+    count = 0
+    for y in range(height):
+        for x in range(width):
+            if now - stamps[y, x] <= decay_s:
+                count += 1
+    cells = np.empty((2, count), dtype=np.int64)
+    k = 0
+    for y in range(height):
+        for x in range(width):
+            if now - stamps[y, x] <= decay_s:
+                cells[0, k], cells[1, k] = y, x
+                k += 1
+    return cells
 
 
 @compiled("void(boolean[:, ::1], float64[:, ::1], float64, float64, int64[:, ::1])")
