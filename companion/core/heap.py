@@ -1,10 +1,10 @@
 """A binary min-heap for compiled searches: one row per entry, ``key, tie, order, node``, popped
-in that lexicographic order. A row is one cache line, so a sift touches one line per level; the
-heap grows by doubling (the caller keeps the returned array). Start one as ``np.empty((n, 4))``.
-Both are spliced into the search that calls them (``compiled.spliced``). Both move a hole, not
-the entry (rows shift into it, the entry is written once where it belongs), and a pop takes the
-hole to the bottom by the first-popping child, then the last entry up into it (Floyd's), one
-comparison a level where sifting the last entry down took two."""
+in that lexicographic order. A row is 32 bytes, two to a cache line, so a sift touches a line a
+level; the heap grows by doubling (the caller keeps the returned array). Start one as
+``np.empty((n, 4))``. Both are spliced into the search that calls them (``compiled.spliced``).
+Both move a hole, not the entry (rows shift into it, the entry is written once where it
+belongs), and a pop takes the hole to the bottom by the first-popping child, then the last
+entry up into it (Floyd's), one comparison a level where sifting the last entry down took two."""
 
 from __future__ import annotations
 

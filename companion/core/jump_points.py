@@ -41,8 +41,8 @@ def jump_point_search(grid: Grid, start: Cell, goal: Cell) -> PlanResult:
 @spliced
 def _free(open_: BoolGrid, x: int, y: int) -> bool:
     """Whether ``(x, y)`` is free, on the grid's free cells framed by a blocked border
-    (:func:`_framed`): a run tests up to six cells a step, and testing the edge as well took
-    up to half of a search across open ground (squares-800-k50: 7.5 -> 4.0 ms)."""
+    (:func:`_framed`): a run tests three cells a step, and testing the edge as well took up
+    to half of a search across open ground (squares-800-k50: 7.5 -> 4.0 ms)."""
     return bool(open_[y + 1, x + 1])
 
 
