@@ -90,9 +90,9 @@ _set = object.__setattr__  # a frozen model's attributes, as pydantic sets them
 def constructed(model: type[R], values: dict[str, Any]) -> R:
     """``model.model_construct(**values)``, for ``values`` that give every field without a
     default: the same instance, its fields in the model's order (a test holds it so), without
-    pydantic's walk over the fields for their aliases and defaults in Python (a tick record
-    and its setpoint's took 27 us of a lockstep tick). Unvalidated: for the core's own values,
-    checked already."""
+    pydantic's walk over the fields for their aliases and defaults in Python (the record's
+    stage of a lockstep tick 56 -> 43 us). Unvalidated: for the core's own values, checked
+    already."""
     fields = {name: values.get(name, d) for name, d in _FIELDS[model]}
     return _built(model, fields, set(values))
 
@@ -115,8 +115,8 @@ _FIELDS: dict[type[Record], tuple[tuple[str, Any], ...]] = {
 
 
 def timed(record: TickRecord, tick_ms: float) -> TickRecord:
-    """``record`` with the tick's compute time the shell measured (``model_copy`` walked the
-    model in Python for one field: 17 us a lockstep tick)."""
+    """``record`` with the tick's compute time the shell measured, as ``model_copy`` makes it,
+    without its walk over the model in Python for one field."""
     fields = {**record.__dict__, "tick_ms": round(tick_ms, 3)}
     return _built(TickRecord, fields, record.__pydantic_fields_set__ | {"tick_ms"})
 

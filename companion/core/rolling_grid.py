@@ -300,8 +300,8 @@ class RollingGrid:
         """The rows below and the first above the fence, the columns likewise (centres grow
         along each axis, found with the very sums :meth:`centres` makes), worked out again
         only when the window, the fence or the margin changed: the window moves at a cell
-        crossing, and painting the fence every tick was 22 us of a lockstep tick, its four
-        slices set whether or not a cell lay beyond."""
+        crossing, and working them out and setting four slices, whether or not a cell lay
+        beyond, every tick was a sixth of the occupancy's 47 us."""
         margin = self.inflation_m
         if self._fence_memo[0] != (self.origin, margin) or self._fence_memo[1] is not fence:
             ox, oy = self.origin
@@ -376,8 +376,8 @@ def _first_not(holds: Callable[[int], bool], guess: float, cells: int) -> int:
 @compiled("int64[:, ::1](float64[:, ::1], float64, float64)")
 def _in_force(stamps: StampGrid, now: float, decay_s: float) -> npt.NDArray[np.int64]:
     """:meth:`RollingGrid.point_cells`: counted, then listed, with no picture of the window
-    (the window's comparison, its picture and ``nonzero`` were 180 us of the ticks that need
-    them, a vehicle inside an obstacle's margin)."""
+    (numpy's comparison of the window, its picture and ``nonzero`` were a quarter of the ticks
+    that need them, a vehicle inside an obstacle's margin)."""
     height, width = stamps.shape
     count = 0
     for y in range(height):
