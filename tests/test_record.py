@@ -23,6 +23,8 @@ from sim.recording import truth_records
 from sim.vehicle import State
 from sim.world import Cylinder, World
 
+pytestmark = pytest.mark.own_clock
+
 finite = st.floats(allow_nan=False, allow_infinity=False, min_value=-1e7, max_value=1e7)
 # a millimetre's half and the floats either side of it: where rint(v * 1000) can go wrong
 halves = st.builds(
