@@ -81,6 +81,15 @@ def test_a_table_of_tracks_stays_as_it_was_while_the_tracker_goes_on() -> None:
     assert (kept.hits, kept.confirmed, kept.position_m) == (1, False, (1.0, 2.0))
 
 
+def test_no_track_is_an_empty_table_at_the_moment_asked() -> None:
+    got, want = Tracker().predicted(2.5), Tracks.of((), 2.5)
+    assert (len(got), got.stamp_s, got.sources) == (0, 2.5, ())
+    for name in Tracks.__dataclass_fields__:
+        column, expected = getattr(got, name), getattr(want, name)
+        if isinstance(expected, np.ndarray):
+            assert (column.shape, column.dtype) == (expected.shape, expected.dtype), name
+
+
 def test_three_hits_confirm_a_track() -> None:
     tracker = Tracker()
     assert not tracker.step([report(0, 0.0, detection(1, 2))], 0.0)[0].confirmed

@@ -214,6 +214,8 @@ class Tracker:
         themselves are not moved. The bank's prediction, for every track at once (the planner
         asks for this every tick); the lives copied, for the tracker goes on changing its own."""
         n, life = len(self.life), self.life
+        if not n:  # a map's flight, every tick: the bank's kernel and a dozen copies of nothing
+            return Tracks.none(now)
         x, p = self.bank.predicted(now)
         return Tracks(
             now,

@@ -199,6 +199,11 @@ class Tracks:
             column((t.sweep_m is not None for t in estimates), np.bool_),
         )
 
+    @classmethod
+    def none(cls, stamp_s: float) -> Tracks:
+        """The table of no track at ``stamp_s``, its columns made once and shared."""
+        return cls(stamp_s, *_NO_TRACK_COLUMNS)
+
     def estimates(self) -> list[TrackEstimate]:
         """The rows, one named tuple each: Python's numbers, a 4 x 4 array's covariance."""
         return [
@@ -241,3 +246,10 @@ class Tracks:
             return np.concatenate((mine, theirs)) if isinstance(mine, np.ndarray) else mine + theirs
 
         return replace(self, **{f.name: both(f.name) for f in fields(self)[1:]})
+
+
+_NO_TRACK_COLUMNS: tuple[Any, ...] = tuple(
+    getattr(Tracks.of((), 0.0), name) for name in Tracks.__dataclass_fields__ if name != "stamp_s"
+)
+"""The columns of :meth:`Tracks.none`: empty, so nothing can change them for another tick (a
+read-only flag would keep them from the kernels' signatures)."""
