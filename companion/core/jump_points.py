@@ -17,11 +17,11 @@ import numpy as np
 import numpy.typing as npt
 
 from companion.core.compiled import compiled, inlined, spliced
-from companion.core.grid import STEPS, BoolGrid, Cell, Grid, cells_of
+from companion.core.grid import STEPS, BoolGrid, Cell, Grid
 from companion.core.heap import pop as heap_pop
 from companion.core.heap import push as heap_push
 from companion.core.planning import PlanResult, check_endpoints
-from companion.core.search import octile, scratch
+from companion.core.search import octile, scratch, searched
 
 NAME = "jps"
 
@@ -30,12 +30,7 @@ def jump_point_search(grid: Grid, start: Cell, goal: Cell) -> PlanResult:
     """Shortest 8-connected path without corner cutting, or ``unreachable``."""
     check_endpoints(grid, start, goal)
     ends = np.array([*start, *goal], dtype=np.int64)
-    path, expanded, pushed = _search(np.ascontiguousarray(grid.blocked), ends)
-    stats = {"nodes_expanded": int(expanded), "nodes_pushed": int(pushed)}
-    if path.shape[0] == 0:
-        detail = "no path joins start and goal (the search exhausted the reachable cells)"
-        return PlanResult(NAME, False, (start,), "unreachable", detail, stats=stats)
-    return PlanResult(NAME, True, cells_of(path), stats=stats)
+    return searched(NAME, start, _search(np.ascontiguousarray(grid.blocked), ends))
 
 
 @spliced

@@ -33,7 +33,13 @@ def search(grid: Grid, start: Cell, goal: Cell, name: str, weight: float) -> Pla
     check_endpoints(grid, start, goal)
     blocked = np.ascontiguousarray(grid.blocked)
     ends = np.array([*start, *goal], dtype=np.int64)
-    path, expanded, pushed = search_kernel(blocked, ends, weight)
+    return searched(name, start, search_kernel(blocked, ends, weight))
+
+
+def searched(name: str, start: Cell, found: tuple[npt.NDArray[np.int64], int, int]) -> PlanResult:
+    """A search kernel's path (none: unreachable) and its counts of cells expanded and pushed,
+    as ``name``'s plan."""
+    path, expanded, pushed = found
     stats = {"nodes_expanded": int(expanded), "nodes_pushed": int(pushed)}
     if path.shape[0] == 0:
         detail = "no path joins start and goal (the search exhausted the reachable cells)"
