@@ -65,7 +65,7 @@ STAGES: tuple[tuple[Any, str, str], ...] = (  # where each is looked up when it 
     (rolling_grid.RollingGrid, "recentre", "recentre"),
     (pipeline, "govern", "governor"),
     (companion.Companion, "_record", "record"),
-    (record.TickRecord, "model_construct", "  its construction (pydantic)"),
+    (record, "constructed", "  its construction"),
     (tracker.Tracker, "predicted", "tracks predicted"),
     (lockstep.Flight, "physics", "simulator: physics and judge"),
     (lockstep.Flight, "event", "simulator: events (ticks included)"),
