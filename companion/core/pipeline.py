@@ -228,8 +228,10 @@ def _to_nearest(
     squared distances in integers, as numpy's arrays of every pair made them (those arrays
     were most of a tick in a margin)."""
     out = np.full(x.shape[0], np.inf)
+    if cells.shape[1] == 0:
+        return out
     for i in range(x.shape[0]):
-        if not inside[i] or cells.shape[1] == 0:
+        if not inside[i]:
             continue
         nearest = -1
         for k in range(cells.shape[1]):
