@@ -53,7 +53,7 @@ PILOT_MODES = {"MANUAL", "ALTCTL", "POSCTL", "STABILIZED", "ACRO"}
 """Modes flown by the pilot's sticks: leaving OFFBOARD for one is the pilot's doing."""
 RETRY_S = {Action.ARM: 5.0, Action.START_OFFBOARD: 1.0}
 """After the autopilot refuses, ask again no sooner than this [s]."""
-NO_TRACKS = Tracks.of((), 0.0)
+NO_TRACKS = Tracks.none(0.0)
 """What a tick that made no plan saw, made once (18 us a tick before take-off); its record
 reads no stamp."""
 
