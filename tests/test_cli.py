@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -12,6 +11,7 @@ import pytest
 from companion.cli import main
 from companion.study.movingai import parse_scenarios
 from tests.conftest import REPO, map_names
+from tests.processes import COMPANION
 
 pytestmark = pytest.mark.own_clock
 
@@ -71,10 +71,7 @@ def test_first_scenario_row_of_every_shared_map(
 
 def companion(*argv: str) -> subprocess.CompletedProcess[str]:
     """The installed console script, as a user runs it."""
-    script = Path(sys.executable).with_name("companion")
-    return subprocess.run(
-        [str(script), *argv], capture_output=True, text=True, timeout=60, cwd=REPO
-    )
+    return subprocess.run([COMPANION, *argv], capture_output=True, text=True, timeout=60, cwd=REPO)
 
 
 @pytest.mark.parametrize(

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import grp
 import os
-import sys
 from pathlib import Path
 
 import pytest
@@ -14,8 +13,9 @@ from companion.cli import main
 from companion.shell.config import CompanionConfig, load
 from companion.shell.install import Layout, credentials_grant, serial_grant, unit_for
 from tests.conftest import REPO
+from tests.processes import COMPANION
 
-COMMAND = Path(sys.executable).with_name("companion")
+COMMAND = Path(COMPANION)
 
 
 def install(root: Path, *extra: str) -> int:

@@ -6,7 +6,6 @@ import os
 import re
 import shutil
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -14,6 +13,7 @@ import pytest
 from companion.errors import ConfigError
 from companion.shell.config import SECTION_ORDER, CompanionConfig, documented_defaults, load
 from tests.conftest import REPO
+from tests.processes import COMPANION
 
 UNIT = REPO / "systemd/companion.service"
 
@@ -31,8 +31,7 @@ def analyze() -> str:
 def unit_here(tmp_path: Path) -> Path:
     """The shipped unit with ExecStart pointing at this checkout's companion (verify checks it)."""
     here = tmp_path / "companion.service"
-    script = Path(sys.executable).with_name("companion")
-    here.write_text(UNIT.read_text().replace("/opt/companion/venv/bin/companion", str(script)))
+    here.write_text(UNIT.read_text().replace("/opt/companion/venv/bin/companion", COMPANION))
     return here
 
 
@@ -111,7 +110,7 @@ def test_a_bad_config_stops_start_up_with_one_line(tmp_path: Path, command: str)
     bad.write_text("[governor]\nmax_speed_mps = 0\n")
     argv = [command, str(bad)] if command == "check-config" else [command, "--config", str(bad)]
     done = subprocess.run(
-        [str(Path(sys.executable).with_name("companion")), *argv],
+        [COMPANION, *argv],
         capture_output=True,
         text=True,
         timeout=60,
