@@ -6,8 +6,11 @@ import os
 from pathlib import Path
 
 import numba
+import pytest
 
 from companion.core import compiled
+
+pytestmark = pytest.mark.own_clock
 
 
 def test_a_change_to_any_core_module_moves_the_cache_to_a_new_folder(tmp_path: Path) -> None:

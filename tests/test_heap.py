@@ -5,10 +5,13 @@ from __future__ import annotations
 import heapq
 
 import numpy as np
+import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
 from companion.core import heap
+
+pytestmark = pytest.mark.own_clock
 
 Row = tuple[float, float, float, float]
 

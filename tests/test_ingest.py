@@ -17,6 +17,9 @@ from companion.core.wire import DetectedObject, ObstacleReport
 from companion.errors import ConfigError
 from companion.shell.zenoh_session import ZenohConfig
 
+pytestmark = pytest.mark.own_clock
+
+
 NOW = 1_000.0
 
 

@@ -15,6 +15,9 @@ from companion.shell.install import Layout, credentials_grant, serial_grant, uni
 from tests.conftest import REPO
 from tests.processes import COMPANION
 
+pytestmark = pytest.mark.own_clock
+
+
 COMMAND = Path(COMPANION)
 
 

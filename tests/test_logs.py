@@ -11,6 +11,8 @@ import pytest
 
 from companion.shell import logs
 
+pytestmark = pytest.mark.own_clock
+
 
 def test_stderr_is_the_journal_only_when_journal_stream_names_it(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch

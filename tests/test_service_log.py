@@ -4,11 +4,15 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import pytest
+
 from companion.core.record import TickRecord
 from companion.shell.config import LogSection
 from companion.shell.flight_log import read
 from companion.shell.service_log import SIZE_CHECK_TICKS, ServiceLog
 from tests.test_summary import tick
+
+pytestmark = pytest.mark.own_clock
 
 
 def service_log(tmp_path: Path, **limits: float) -> ServiceLog:
