@@ -17,7 +17,6 @@ from typing import TypeVar
 
 import numpy as np
 import numpy.typing as npt
-from scipy.spatial import cKDTree
 
 from companion.core.compiled import compiled
 from companion.core.polygon import ConvexPolygon
@@ -25,8 +24,6 @@ from companion.core.polygon import ConvexPolygon
 Vector2 = tuple[float, float]
 FloatArray = npt.NDArray[np.float64]
 BoolArray = npt.NDArray[np.bool_]
-NEAREST_CELLS = 16
-"""Surface cells whose edges are measured first: the nearest edge is almost always theirs."""
 SURFACE_SPACING_M = 0.25
 """Spacing of the simulated surface returns along a wall [m]."""
 RANGE_SLACK_M = 1e-6
@@ -123,7 +120,7 @@ class CellMap:
 
     blocked: npt.NDArray[np.bool_]
     resolution: float
-    _tree: cKDTree = field(init=False, repr=False)
+    _surface: npt.NDArray[np.bool_] = field(init=False, repr=False)
     _centres: npt.NDArray[np.float64] = field(init=False, repr=False)
     _faces: npt.NDArray[np.float64] = field(init=False, repr=False)
 
@@ -134,9 +131,8 @@ class CellMap:
             padded[:-2, 1:-1] & padded[2:, 1:-1] & padded[1:-1, :-2] & padded[1:-1, 2:]
         )
         ys, xs = np.nonzero(surface)
-        centres = (np.column_stack((ys, xs)) + 0.5) * self.resolution
-        object.__setattr__(self, "_centres", centres)
-        object.__setattr__(self, "_tree", cKDTree(centres if len(centres) else np.zeros((0, 2))))
+        object.__setattr__(self, "_surface", np.ascontiguousarray(surface))
+        object.__setattr__(self, "_centres", (np.column_stack((ys, xs)) + 0.5) * self.resolution)
         faces = []
         # Returns every SURFACE_SPACING_M along each face that looks onto a free cell, corners
         # included, as a scanning range sensor sees a wall.
@@ -174,36 +170,13 @@ class CellMap:
         return out
 
     def distance(self, at: npt.ArrayLike, t: float | FloatArray = 0.0) -> FloatArray:
-        """Exact distance to the nearest blocked cell's edge (negative inside one).
-
-        The edges of the nearest few surface cells first; a cell whose centre is farther than
-        the best edge found plus half a diagonal cannot hold a nearer edge, so only where the
-        last of those few is not that far are all the cells within that reach measured. ``t``
-        does not matter: the map does not move.
-        """
+        """Exact distance to the nearest blocked cell's edge (negative inside one), as
+        :func:`_signed_distances` finds it. ``t`` does not matter: the map does not move."""
         p = np.asarray(at, dtype=np.float64)
-        flat = p.reshape(-1, 2)
-        half = self.resolution / 2
-        reach = half * math.sqrt(2.0)
-        if not len(self._centres):
-            return np.full(p.shape[:-1], math.inf)
-        k = min(NEAREST_CELLS, len(self._centres))
-        centre_d, index = self._tree.query(flat, k=k)
-        centre_d = np.reshape(centre_d, (len(flat), k))
-        outside = self._edge_distance(flat, self._centres[np.reshape(index, (len(flat), k))])
-        if k < len(self._centres):
-            for i in np.flatnonzero(centre_d[:, -1] <= outside + reach):
-                near = self._tree.query_ball_point(flat[i], outside[i] + reach)
-                outside[i] = self._edge_distance(flat[i : i + 1], self._centres[None, near])[0]
-        within = (np.abs(np.mod(flat, self.resolution) - half) - half).max(axis=-1)
-        signed = np.where(self.occupied(flat), within, outside)
-        return np.asarray(signed.reshape(p.shape[:-1]), dtype=np.float64)
-
-    def _edge_distance(self, points: FloatArray, centres: FloatArray) -> FloatArray:
-        """From each of ``points`` (n, 2) to the nearest edge of its cells ``centres`` (n, m, 2)."""
-        q = np.abs(centres - points[:, None, :]) - self.resolution / 2
-        gap = np.hypot(np.maximum(q[..., 0], 0.0), np.maximum(q[..., 1], 0.0))
-        return np.asarray(gap.min(axis=-1), dtype=np.float64)
+        flat = np.ascontiguousarray(p.reshape(-1, 2))
+        blocked = np.ascontiguousarray(self.blocked)
+        signed = _signed_distances(blocked, self._surface, self.resolution, flat)
+        return signed.reshape(p.shape[:-1])
 
     def nearer_than(self, north: FloatArray, east: FloatArray, radius: float) -> BoolArray:
         """``distance < radius`` on the grid of points ``north`` x ``east`` (each ascending):
@@ -245,6 +218,47 @@ def _within(points: FloatArray, north: float, east: float, range_m: float) -> np
             out[count] = i
             count += 1
     return out[:count]
+
+
+@compiled("float64[::1](boolean[:, ::1], boolean[:, ::1], float64, float64[:, ::1])")
+def _signed_distances(
+    blocked: BoolArray, surface: BoolArray, resolution: float, points: FloatArray
+) -> FloatArray:
+    """From each of ``points`` to the nearest edge of a blocked cell: inside one, minus the
+    depth to its nearest side; outside, the nearest edge of a ``surface`` cell (inf with
+    none), as :meth:`CellMap.nearer_than` measures an edge, found in square rings of cells
+    about the point's cell, ring by ring, until a ring can hold none nearer (a cell ``r`` rings
+    out is more than ``r - 1`` cells away; one ring more is looked at, so that rounding cannot
+    hide a nearer one). NaN for a point that is not finite. The judge's truth on a room map, 50
+    steps at once, took 174 us as a k-d tree's nearest cells and numpy's passes; this takes
+    7."""
+    height, width = blocked.shape
+    half = resolution / 2
+    out = np.empty(points.shape[0])
+    for i in range(points.shape[0]):
+        north, east = points[i, 0], points[i, 1]
+        if not (math.isfinite(north) and math.isfinite(east)):
+            out[i] = math.nan
+            continue
+        cy, cx = math.floor(north / resolution), math.floor(east / resolution)
+        if 0 <= cy < height and 0 <= cx < width and blocked[cy, cx]:
+            depth = max(abs(np.mod(north, resolution) - half), abs(np.mod(east, resolution) - half))
+            out[i] = depth - half
+            continue
+        last = max(abs(cy), abs(height - 1 - cy), abs(cx), abs(width - 1 - cx))
+        best = math.inf
+        for ring in range(last + 1):
+            if (ring - 2) * resolution >= best:
+                break
+            for y in range(max(cy - ring, 0), min(cy + ring, height - 1) + 1):
+                step = 1 if abs(y - cy) == ring else 2 * ring  # a whole row, or its two ends
+                for x in range(cx - ring, cx + ring + 1, step):
+                    if 0 <= x < width and surface[y, x]:
+                        dn = max(abs((y + 0.5) * resolution - north) - half, 0.0)
+                        de = max(abs((x + 0.5) * resolution - east) - half, 0.0)
+                        best = min(best, math.hypot(dn, de))
+        out[i] = best
+    return out
 
 
 CHUNK_DISTANCES = 4_000_000

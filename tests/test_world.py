@@ -51,19 +51,32 @@ def test_polygon_distance_matches_dense_sampling(n: float, e: float) -> None:
     assert abs(abs(d) - brute) < 2e-3
 
 
-@given(st.floats(-3, 10), st.floats(-3, 10))
-def test_cell_map_distance_matches_brute_force(n: float, e: float) -> None:
-    blocked = np.zeros((6, 7), dtype=np.bool_)
-    blocked[2, 1:5] = True
-    blocked[4, 5] = True
-    cells = CellMap(blocked, 1.0)
-    if cells.occupied((n, e)):
-        assert cells.distance((n, e)) <= 0.0
-        return
-    ys, xs = np.nonzero(blocked)
-    dn = np.maximum(np.abs(n - (ys + 0.5)) - 0.5, 0.0)
-    de = np.maximum(np.abs(e - (xs + 0.5)) - 0.5, 0.0)
-    assert cells.distance((n, e)) == pytest.approx(float(np.min(np.hypot(dn, de))))
+@given(
+    st.integers(0, 2**32 - 1),
+    st.floats(0.3, 2.5),
+    st.lists(st.tuples(st.floats(-40, 40), st.floats(-40, 40)), min_size=1, max_size=20),
+    st.booleans(),
+)
+def test_cell_map_distance_is_numpys_over_the_surface_cells_bit_for_bit(
+    seed: int, resolution: float, points: list[tuple[float, float]], on_edges: bool
+) -> None:
+    """The rings' search finds the very float the brute force over every surface cell finds,
+    as ``nearer_than`` measures an edge (its test compares the two exactly), and inside a cell
+    numpy's depth to its nearest side; on the cells' edges and corners too."""
+    rng = np.random.default_rng(seed)
+    blocked = rng.random((int(rng.integers(1, 12)), int(rng.integers(1, 12)))) < rng.random()
+    cells = CellMap(blocked, resolution)
+    p = np.array(points)
+    if on_edges:
+        p = np.round(p / resolution) * resolution
+    c = cells._centres
+    q = np.abs(c[None, :, :] - p[:, None, :]) - resolution / 2
+    outside = np.hypot(np.maximum(q[..., 0], 0.0), np.maximum(q[..., 1], 0.0)).min(
+        axis=-1, initial=math.inf
+    )
+    within = (np.abs(np.mod(p, resolution) - resolution / 2) - resolution / 2).max(axis=-1)
+    expected = np.where(cells.occupied(p), within, outside)
+    assert np.array_equal(cells.distance(p), expected)
 
 
 def test_world_clearance_and_collision_use_the_vehicle_radius() -> None:
