@@ -220,6 +220,41 @@ def _within(points: FloatArray, north: float, east: float, range_m: float) -> np
     return out[:count]
 
 
+@compiled(
+    "void(float64[:, ::1], float64[::1], int64[::1], float64[:, ::1], float64[:, ::1], "
+    "float64[::1], int64[::1], float64[:, ::1], float64[:, ::1], float64[:, ::1], "
+    "float64[:, ::1])"
+)
+def _discs_and_boxes(
+    points: FloatArray,
+    times: FloatArray,
+    discs: npt.NDArray[np.int64],
+    disc_centre: FloatArray,
+    disc_velocity: FloatArray,
+    radius: FloatArray,
+    boxes: npt.NDArray[np.int64],
+    box_centre: FloatArray,
+    box_velocity: FloatArray,
+    half: FloatArray,
+    out: FloatArray,
+) -> None:
+    """``out[i, k]``: the signed distance from point ``i`` at ``times[i]`` to the disc or box
+    whose shape index is ``k``, as :meth:`Cylinder.distance` and :meth:`Box.distance` give it,
+    float for float: a centre moves to ``c + v t``. Where numpy's passes over every pair and
+    their temporaries were the cost: the forest's 45 trees, the judge's 50 steps 72 -> 36 us
+    (the clearances); the U-trap's scan 16 -> 8 us."""
+    for i in range(points.shape[0]):
+        north, east, t = points[i, 0], points[i, 1], times[i]
+        for j in range(discs.shape[0]):
+            dn = north - (disc_centre[j, 0] + disc_velocity[j, 0] * t)
+            de = east - (disc_centre[j, 1] + disc_velocity[j, 1] * t)
+            out[i, discs[j]] = math.hypot(dn, de) - radius[j]
+        for j in range(boxes.shape[0]):
+            qn = abs(north - (box_centre[j, 0] + box_velocity[j, 0] * t)) - half[j, 0]
+            qe = abs(east - (box_centre[j, 1] + box_velocity[j, 1] * t)) - half[j, 1]
+            out[i, boxes[j]] = math.hypot(max(qn, 0.0), max(qe, 0.0)) + min(max(qn, qe), 0.0)
+
+
 @compiled("float64[::1](boolean[:, ::1], boolean[:, ::1], float64, float64[:, ::1])")
 def _signed_distances(
     blocked: BoolArray, surface: BoolArray, resolution: float, points: FloatArray
@@ -274,8 +309,8 @@ def _columns(
     """The shapes of ``kind``: their indices among ``shapes``, their centres and velocities (a
     row each), and the shapes."""
     kept = [(i, s) for i, s in enumerate(shapes) if isinstance(s, kind)]
-    centre = np.array([s.center for _, s in kept]).reshape(-1, 2)
-    velocity = np.array([s.velocity for _, s in kept]).reshape(-1, 2)
+    centre = np.array([s.center for _, s in kept], dtype=np.float64).reshape(-1, 2)
+    velocity = np.array([s.velocity for _, s in kept], dtype=np.float64).reshape(-1, 2)
     return np.array([i for i, _ in kept], dtype=np.intp), centre, velocity, [s for _, s in kept]
 
 
@@ -340,34 +375,28 @@ class World:
     def shape_distances(self, at: npt.ArrayLike, t: float | FloatArray) -> FloatArray:
         """Signed distance from each of ``p`` to each shape at ``t`` (one time, or each point's
         own: a flight's truth, 50 steps at once): ``(..., shapes)``; the cylinders and the boxes
-        each in one numpy pass (a fleet's forest has hundreds)."""
-        p = np.asarray(at, dtype=np.float64)[..., None, :]
-        out = np.empty((*p.shape[:-2], len(self.shapes)))
-        t = np.asarray(t, dtype=np.float64)[..., None, None]  # against each shape's centre
-        k, centre, velocity, radius = self._cylinders
-        if len(k):
-            d = p - (centre + velocity * t)
-            out[..., k] = np.hypot(d[..., 0], d[..., 1]) - radius
-        k, centre, velocity, half = self._boxes
-        if len(k):
-            q = np.abs(p - (centre + velocity * t)) - half
-            outside = np.hypot(np.maximum(q[..., 0], 0.0), np.maximum(q[..., 1], 0.0))
-            out[..., k] = outside + np.minimum(q.max(axis=-1), 0.0)
+        in one kernel (:func:`_discs_and_boxes`), each polygon in one numpy pass."""
+        p = np.asarray(at, dtype=np.float64)
+        flat = np.ascontiguousarray(p.reshape(-1, 2))
+        times = np.array(np.broadcast_to(np.asarray(t, dtype=np.float64), p.shape[:-1])).ravel()
+        out = np.empty((len(flat), len(self.shapes)))
+        _discs_and_boxes(flat, times, *self._cylinders, *self._boxes, out)
         for i, polygon in self._polygons:
-            out[..., i] = polygon.distance(p[..., 0, :], t)
-        return out
+            out[:, i] = polygon.distance(flat, times)
+        return out.reshape((*p.shape[:-1], len(self.shapes)))
 
     @cached_property
     def _cylinders(self) -> tuple[npt.NDArray[np.intp], FloatArray, FloatArray, FloatArray]:
         """Their indices among the shapes, centres, velocities and radii."""
         k, centre, velocity, kept = _columns(self.shapes, Cylinder)
-        return k, centre, velocity, np.array([s.radius for s in kept])
+        return k, centre, velocity, np.array([s.radius for s in kept], dtype=np.float64)
 
     @cached_property
     def _boxes(self) -> tuple[npt.NDArray[np.intp], FloatArray, FloatArray, FloatArray]:
         """Their indices among the shapes, centres, velocities and half sizes."""
         k, centre, velocity, kept = _columns(self.shapes, Box)
-        return k, centre, velocity, np.array([s.size for s in kept]).reshape(-1, 2) / 2
+        half = np.array([s.size for s in kept], dtype=np.float64).reshape(-1, 2) / 2
+        return k, centre, velocity, half
 
     @cached_property
     def _polygons(self) -> list[tuple[int, Polygon]]:

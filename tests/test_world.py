@@ -79,6 +79,26 @@ def test_cell_map_distance_is_numpys_over_the_surface_cells_bit_for_bit(
     assert np.array_equal(cells.distance(p), expected)
 
 
+@given(st.integers(0, 2**32 - 1), st.booleans())
+def test_a_worlds_distances_are_each_shapes_own_float_for_float(seed: int, whole: bool) -> None:
+    """The discs' and boxes' kernel gives what each shape's own ``distance`` gives, moving ones
+    at each point's own time (the judge's 50 steps) or at one time (a scan), polygons beside."""
+    rng = np.random.default_rng(seed)
+    shapes: list[Box | Cylinder | Polygon] = [TRIANGLE]
+    for n, e, a, b, vn, ve in rng.uniform((-9, -9, 0.1, 0.1, -2, -2), (9, 9, 4, 4, 2, 2), (4, 6)):
+        if whole:  # a scenario file's integers
+            n, e, a, b = float(round(n)), float(round(e)), float(round(a) + 1), float(round(b))
+        shapes += [Box((n, e), (a, b), (vn, ve)), Cylinder((e, n), a / 2, (ve, 0.0))]
+    world = World(tuple(shapes))
+    points = rng.uniform(-12, 12, (int(rng.integers(1, 30)), 2))
+    times = rng.uniform(0, 5, len(points))
+    each = [[s.distance(p, float(t)) for s in shapes] for p, t in zip(points, times, strict=True)]
+    assert np.array_equal(world.shape_distances(points, times), np.array(each))
+    one = np.array([[s.distance(p, 1.5) for s in shapes] for p in points])
+    assert np.array_equal(world.shape_distances(points, 1.5), one)
+    assert np.array_equal(world.shape_distances(points[0], 1.5), one[0])
+
+
 def test_world_clearance_and_collision_use_the_vehicle_radius() -> None:
     world = World((BOX, CYLINDER))
     assert world.clearance((10.0, 3.0), 0.0) == pytest.approx(1.0)
