@@ -29,10 +29,13 @@ FIGURE = re.compile(r"([A-Za-z_][\w/-]*)[ :=]+(-?\d+(?:\.\d+)?) ?(ms|us|s|%|x)(?
 
 
 def figures(output: str) -> dict[str, float]:
-    """Each ``label number unit`` in ``output``, keyed by line number, first word and label."""
+    """Each ``label number unit`` in ``output``, keyed by line number, subject and label: the
+    subject is the line's first column (up to two spaces, as ``stages.py``'s stage names) when
+    that holds no figure, else its first word."""
     found: dict[str, float] = {}
     for line_number, line in enumerate(output.splitlines()):
-        subject = line.split(maxsplit=1)[0].rstrip(":,") if line.strip() else ""
+        head = re.split(r"\s{2,}", line.strip())[0]
+        subject = head if not FIGURE.search(head) else head.split(maxsplit=1)[0].rstrip(":,")
         for label, value, unit in FIGURE.findall(line):
             found[f"{line_number}:{subject} {label} [{unit}]"] = float(value)
     return found
@@ -88,7 +91,9 @@ def main() -> None:
         f"{options.script} {' '.join(options.args)}: {options.rev} on {options.before_python} "
         f"against this tree on {sys.executable}, median of {options.runs} runs each, taking turns"
     )
-    print(f"{'figure':<40} {'before':>10} {'after':>10} {'after/before':>13} {'quartiles':>11}")
+    width = max([40, *(len(key.split(":", 1)[1]) for key in after[0])])
+    heads = f"{'before':>10} {'after':>10} {'after/before':>13} {'quartiles':>11}"
+    print(f"{'figure':<{width}} {heads}")
     for key in after[0]:
         if not all(key in r for r in before + after):
             continue
@@ -100,7 +105,7 @@ def main() -> None:
             ratio = f"{statistics.median(pairs):.2f}"
             low, _, high = statistics.quantiles(pairs, n=4) if len(pairs) > 1 else pairs * 3
             spread = f"{low:.2f}-{high:.2f}"
-        print(f"{key.split(':', 1)[1]:<40} {b:>10.3g} {a:>10.3g} {ratio:>13} {spread:>11}")
+        print(f"{key.split(':', 1)[1]:<{width}} {b:>10.3g} {a:>10.3g} {ratio:>13} {spread:>11}")
 
 
 if __name__ == "__main__":

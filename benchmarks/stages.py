@@ -5,9 +5,11 @@ Flies ``--seeds`` of the suite's generated scenarios (``sim/generate.py``) in lo
 suite does (``realistic`` timing, the records alone) and prints, for each stage, its calls, its
 mean time a call and a tick, and its share of the flights' time. A stage's time includes the
 stages inside it (the navigator holds the descent), and the timing wrapper costs about a
-microsecond a call, so the small stages read a little high. ``--shipped u-trap,forest`` flies
-shipped scenarios instead. A stage's share of the flights holds still where the machine's noise
-moves every figure: the share of a stage a change did not touch tells how far the rest moved.
+microsecond a call, so the small stages read a little high. The simulator's stages (the PX4
+stub's physics, the judge's truth, the sensor's scans, the telemetry samples) are timed too.
+``--shipped u-trap,forest`` flies shipped scenarios instead. A stage's share of the flights
+holds still where the machine's noise moves every figure: the share of a stage a change did not
+touch tells how far the rest moved.
 ``--kernels`` times every compiled kernel too (numba's, the core's and the simulator's, each
 call from Python with its dispatch): how much of a tick is machine code already, and the
 kernels that take most of it. The libraries' calls a tick makes (jiter's JSON, pydantic's
@@ -44,7 +46,7 @@ from companion.core import (
     wire,
 )
 from companion.shell import flight_log
-from sim import flight, lockstep, sensor, suite
+from sim import autopilot, flight, lockstep, sensor, suite
 
 STAGES: tuple[tuple[Any, str, str], ...] = (  # where each is looked up when it is called
     (companion.Companion, "step", "the core's step"),
@@ -68,8 +70,12 @@ STAGES: tuple[tuple[Any, str, str], ...] = (  # where each is looked up when it 
     (record, "constructed", "  its construction"),
     (tracker.Tracker, "predicted", "tracks predicted"),
     (lockstep.Flight, "physics", "simulator: physics and judge"),
+    (autopilot.Autopilot, "advance", "  the PX4 stub's physics"),
+    (lockstep.Flight, "judge", "  the judge's truth"),
     (lockstep.Flight, "event", "simulator: events (ticks included)"),
-    (sensor, "to_json", "simulator: reports' JSON (pydantic)"),
+    (sensor.Sensor, "payload", "  the sensor's scans"),
+    (sensor, "to_json", "    their JSON (pydantic)"),
+    (lockstep.AutopilotLink, "telemetry", "  telemetry samples"),
     (flight_log.FlightLogWriter, "_write", "the log's records (pydantic, MCAP)"),
 )
 
