@@ -181,7 +181,7 @@ class CellMap:
     def nearer_than(self, north: FloatArray, east: FloatArray, radius: float) -> BoolArray:
         """``distance < radius`` on the grid of points ``north`` x ``east`` (each ascending):
         inside a blocked cell, or nearer than ``radius`` to an edge of a surface cell, each
-        surface cell measured, as :meth:`_edge_distance` measures, only at the points of its
+        surface cell measured, as :func:`_signed_distances` measures, only at the points of its
         square grown by ``radius`` (the nearest-cell search from every point of a room map's
         grid took 300 ms)."""
         out = self.occupied(np.stack(np.meshgrid(north, east, indexing="ij"), -1))
