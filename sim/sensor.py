@@ -149,9 +149,12 @@ class Sensor:
             )
         points: list[list[float]] = []  # pairs as lists: JSON has no tuples (20 us a map's scan)
         if self.world.cells is not None and spec.max_points > 0:
-            surface = self.world.cells.surface_points_within(position, spec.range_m)
-            kept = surface[self._in_view(position, yaw, surface)]
-            kept = kept[rng.random(len(kept)) >= spec.dropout]
+            kept = self.world.cells.surface_points_within(position, spec.range_m)
+            if spec.fov_deg < 360.0:  # the masks' copies of a thousand returns cost 10-20 us
+                kept = kept[self._in_view(position, yaw, kept)]
+            returned = rng.random(len(kept)) >= spec.dropout  # drawn with no dropout too: the
+            if spec.dropout > 0:  # scans' stream is the same whatever the spec's dropout
+                kept = kept[returned]
             if len(kept) > spec.max_points:
                 kept = kept[np.sort(rng.choice(len(kept), spec.max_points, replace=False))]
             noisy = kept + rng.normal(0.0, spec.noise_m, kept.shape)
