@@ -222,6 +222,9 @@ class Autopilot:
         self.battery = 1.0
         self.battery_floor = 1.0
         self.battery_failed: set[int] = set()
+        failures = enumerate(config.failures)
+        self.battery_failures = [(i, f) for i, f in failures if f.kind == "battery"]
+        """The scenario's battery failures, by their place among its failures."""
         self.position_lost_since: float | None = None
         self.pending: PendingFailsafe | None = None
         self.latched: set[str] = set()
@@ -776,8 +779,11 @@ class Autopilot:
         north, east, down = self.state.position.tolist()  # home is on the ground: down 0
         home_north, home_east = self.config.start[:2]
         horizontal, vertical = self.params["GF_MAX_HOR_DIST"], self.params["GF_MAX_VER_DIST"]
-        outside = (
-            horizontal > 0 and float(np.hypot(north - home_north, east - home_east)) > horizontal
+        dn, de = north - home_north, east - home_east
+        outside = (  # squared, well inside, first: numpy's hypot of two floats costs a microsecond
+            horizontal > 0
+            and dn * dn + de * de > (0.999 * horizontal) ** 2
+            and float(np.hypot(dn, de)) > horizontal
         ) or (vertical > 0 and -down > vertical)
         if not outside:
             self._clear("geofence")
@@ -866,7 +872,8 @@ class Autopilot:
 
     def advance(self, now: float) -> None:
         """Step the vehicle to ``now`` at the fixed physics step; stream what is due."""
-        self._send_requested(now)
+        if self.requested:
+            self._send_requested(now)
         dt = self.config.physics_dt_s
         while self.time + dt <= now:
             self.time += dt
@@ -887,18 +894,19 @@ class Autopilot:
         if not self.armed:
             return
         self.state = step(self.state, self._target(t), self.config.limits, self.config.physics_dt_s)
-        if self.on_ground and self.mode == LAND:
+        on_ground = self.on_ground
+        if on_ground and self.mode == LAND:
             self.landed_since = self.landed_since if self.landed_since is not None else t
             if t - self.landed_since >= self.params["COM_DISARM_LAND"] >= 0:
                 self._disarm(t, "Landed: auto-disarmed")
         else:
-            self.landed_since = t if self.on_ground else None
+            self.landed_since = t if on_ground else None
 
     def _battery(self, t: float) -> None:
         """SITL's battery: drains over SIM_BAT_DRAIN while armed, to SIM_BAT_MIN_PCT; a battery
         failure sets the level it reads from then on."""
-        for i, f in enumerate(self.config.failures):
-            if f.kind == "battery" and f.start <= t and i not in self.battery_failed:
+        for i, f in self.battery_failures:
+            if f.start <= t and i not in self.battery_failed:
                 self.battery_failed.add(i)
                 self.battery = self.battery_floor = min(self.battery, f.level)
         if self.armed:
