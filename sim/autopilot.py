@@ -222,8 +222,9 @@ class Autopilot:
         self.battery = 1.0
         self.battery_floor = 1.0
         self.battery_failed: set[int] = set()
-        failures = enumerate(config.failures)
-        self.battery_failures = [(i, f) for i, f in failures if f.kind == "battery"]
+        self.battery_failures = [
+            (i, f) for i, f in enumerate(config.failures) if f.kind == "battery"
+        ]
         """The scenario's battery failures, by their place among its failures."""
         self.position_lost_since: float | None = None
         self.pending: PendingFailsafe | None = None
