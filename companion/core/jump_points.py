@@ -21,7 +21,7 @@ from companion.core.grid import STEPS, BoolGrid, Cell, Grid
 from companion.core.heap import pop as heap_pop
 from companion.core.heap import push as heap_push
 from companion.core.planning import PlanResult, check_endpoints
-from companion.core.search import octile, scratch, searched
+from companion.core.search import octile, scratch, searched, walked_back
 
 NAME = "jps"
 
@@ -118,31 +118,6 @@ def _directions(
     return m
 
 
-@inlined
-def _filled(
-    parent: npt.NDArray[np.int64], source: int, target: int, width: int
-) -> npt.NDArray[np.int64]:
-    """The cells from ``source`` to ``target``, every cell of each line between two jump
-    points."""
-    steps, node = 0, target
-    while node != source:
-        before = parent[node]
-        steps += max(abs(node % width - before % width), abs(node // width - before // width))
-        node = before
-    path = np.empty((steps + 1, 2), dtype=np.int64)
-    path[0, 0], path[0, 1] = source % width, source // width
-    i, node = steps, target
-    while node != source:
-        before = parent[node]
-        x, y, bx, by = node % width, node // width, before % width, before // width
-        sx, sy = (bx > x) - (bx < x), (by > y) - (by < y)
-        while x != bx or y != by:
-            path[i, 0], path[i, 1] = x, y
-            i, x, y = i - 1, x + sx, y + sy
-        node = before
-    return path
-
-
 @compiled("Tuple((int64[:, ::1], int64, int64))(boolean[:, ::1], int64[::1])")
 def _search(
     blocked: BoolGrid, ends: npt.NDArray[np.int64]
@@ -203,4 +178,4 @@ def _search(
                 size += 1
     if not closed[target]:
         return np.empty((0, 2), dtype=np.int64), expanded, pushed
-    return _filled(parent, source, target, width), expanded, pushed
+    return walked_back(parent, source, target, width), expanded, pushed

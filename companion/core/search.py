@@ -68,6 +68,32 @@ def scratch(
     return cost, parent, closed
 
 
+@inlined
+def walked_back(
+    parent: npt.NDArray[np.int64], source: int, target: int, width: int
+) -> npt.NDArray[np.int64]:
+    """The cells from ``source`` to ``target`` by ``parent``, every cell of each straight or
+    diagonal line from a cell's parent to it: A*'s steps of one cell, jump point search's jumps
+    between its jump points."""
+    steps, node = 0, target
+    while node != source:
+        before = parent[node]
+        steps += max(abs(node % width - before % width), abs(node // width - before // width))
+        node = before
+    path = np.empty((steps + 1, 2), dtype=np.int64)
+    path[0, 0], path[0, 1] = source % width, source // width
+    i, node = steps, target
+    while node != source:
+        before = parent[node]
+        x, y, bx, by = node % width, node // width, before % width, before // width
+        sx, sy = (bx > x) - (bx < x), (by > y) - (by < y)
+        while x != bx or y != by:
+            path[i, 0], path[i, 1] = x, y
+            i, x, y = i - 1, x + sx, y + sy
+        node = before
+    return path
+
+
 @compiled("Tuple((int64[:, ::1], int64, int64))(boolean[:, ::1], int64[::1], float64)")
 def search_kernel(
     blocked: BoolGrid, ends: npt.NDArray[np.int64], weight: float
@@ -113,14 +139,4 @@ def search_kernel(
             size += 1
     if not closed[target]:
         return np.empty((0, 2), dtype=np.int64), expanded, pushed
-    steps = 0
-    node = target
-    while node != source:
-        node = parent[node]
-        steps += 1
-    path = np.empty((steps + 1, 2), dtype=np.int64)
-    node = target
-    for i in range(steps, -1, -1):
-        path[i, 0], path[i, 1] = node % width, node // width
-        node = parent[node]
-    return path, expanded, pushed
+    return walked_back(parent, source, target, width), expanded, pushed
