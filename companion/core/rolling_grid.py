@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Collection, Iterable
 from typing import Literal, NamedTuple
 
 import numpy as np
@@ -58,6 +58,8 @@ class Footprints(NamedTuple):
         return len(self.growth)
 
 
+NO_CELLS = np.empty((0, 2), dtype=np.int64)
+NO_STAMPS = np.empty(0, dtype=np.float64)
 MAX_WINDOW_CELLS = 1024
 """Cells per side of the window at most: 1 M cells, painted every tick (the default is 160)."""
 
@@ -132,10 +134,13 @@ class RollingGrid:
             tuple[tuple[int, int], float], Geofence | None, tuple[int, int, int, int]
         ] = (((0, 0), math.nan), None, (0, 0, 0, 0))
         """:meth:`_fence_runs`' last window and margin, fence, and runs."""
-        self.virtual_cells: dict[tuple[int, int], float] = {}
-        """World cells ``(i, j)`` of the remembered virtual obstacles, each with when it was
-        placed: a handful of cells (37 on average in movingai-room), where a stamped picture of
-        the window, shifted and compared whole, was 20 us a tick."""
+        self.virtual_cells = NO_CELLS
+        """World cells ``(i, j)`` of the remembered virtual obstacles, a row each, and when each
+        was placed (:attr:`virtual_stamps`): a handful of cells (23 a tick on average in the
+        shipped flights), kept and painted by kernels. A stamped picture of the window, shifted
+        and compared whole, was 20 us a tick; a dict of the cells, looped over in Python, 23.
+        A cell placed again has a row again: it is in force while its youngest row is."""
+        self.virtual_stamps = NO_STAMPS
         inflate = self.inflation_m / config.resolution_m
         r = math.ceil(inflate)
         self._disc_rows = np.array(
@@ -206,12 +211,7 @@ class RollingGrid:
             if self.newest_point_s > -math.inf:
                 _shift(self._point_stamps, *shift)
             self.origin = new
-            (ox, oy), n = new, self.cells  # those still in the window: inside()'s test, inlined
-            self.virtual_cells = {
-                c: t
-                for c, t in self.virtual_cells.items()
-                if 0 <= c[0] - ox < n and 0 <= c[1] - oy < n
-            }
+            self._keep_virtual(0.0, math.inf)  # of any age, those still in the window
         return shift
 
     # -- memory ---------------------------------------------------------------------------------
@@ -227,20 +227,22 @@ class RollingGrid:
                 np.maximum.at(self._point_stamps, (y[keep], x[keep]), e.stamp_s)
                 self.newest_point_s = max(self.newest_point_s, e.stamp_s)
 
-    def remember_virtual(self, cells: Iterable[tuple[int, int]], now: float) -> None:
-        ox, oy = self.origin
-        for x, y in cells:
-            if self.inside((x, y)):
-                self.virtual_cells[(x + ox, y + oy)] = now
+    def remember_virtual(self, cells: Collection[tuple[int, int]], now: float) -> None:
+        if not cells:  # most ticks: numpy's calls on nothing were 10 us
+            return
+        rows = np.array(list(cells), dtype=np.int64).reshape(-1, 2)
+        rows = rows[((rows >= 0) & (rows < self.cells)).all(axis=1)] + np.array(self.origin)
+        self.virtual_cells = np.concatenate((self.virtual_cells, rows))
+        self.virtual_stamps = np.concatenate((self.virtual_stamps, np.full(len(rows), now)))
 
-    def _virtual_in_force(self, now: float) -> list[tuple[int, int]]:
-        """The window cells of the virtual obstacles younger than their decay; one older is
-        forgotten for good (none is when the oldest is not: ``now - t`` falls as ``t`` grows)."""
-        decay = self.config.virtual_decay_s
-        if now - min(self.virtual_cells.values(), default=now) > decay:
-            self.virtual_cells = {c: t for c, t in self.virtual_cells.items() if now - t <= decay}
+    def _keep_virtual(self, now: float, decay_s: float) -> None:
+        """Forget for good the virtual obstacles outside the window or older than ``decay_s``."""
         ox, oy = self.origin
-        return [(x - ox, y - oy) for x, y in self.virtual_cells]
+        kept = _kept(self.virtual_cells, self.virtual_stamps, ox, oy, self.cells, now, decay_s)
+        self.virtual_cells, self.virtual_stamps = (
+            self.virtual_cells[:kept],
+            self.virtual_stamps[:kept],
+        )
 
     def virtual(self, now: float) -> BoolGrid:
         """The remembered virtual obstacles still in force."""
@@ -248,23 +250,24 @@ class RollingGrid:
 
     def any_virtual(self, now: float) -> bool:
         """Whether a virtual obstacle is still in force."""
-        return bool(self._virtual_in_force(now))
+        self._keep_virtual(now, self.config.virtual_decay_s)
+        return len(self.virtual_stamps) > 0
 
     def with_virtual(self, occupancy: BoolGrid, now: float) -> BoolGrid:
         """A copy of ``occupancy`` with the virtual obstacles in force set too."""
+        self._keep_virtual(now, self.config.virtual_decay_s)
         blocked = occupancy.copy()
-        for x, y in self._virtual_in_force(now):
-            blocked[y, x] = True
+        _set_cells(blocked, self.virtual_cells, *self.origin)
         return blocked
+
+    def forget_virtual(self) -> None:
+        self.virtual_cells, self.virtual_stamps = NO_CELLS, NO_STAMPS
 
     def point_cells(self, now: float) -> npt.NDArray[np.int64]:
         """The rows and the columns, ``(2, N)`` in ``np.nonzero``'s order, of the cells of
         point evidence still in force (younger than its decay time)."""
         stamps = np.ascontiguousarray(self.point_stamps)
         return _in_force(stamps, now, self.config.point_decay_s)
-
-    def forget_virtual(self) -> None:
-        self.virtual_cells = {}
 
     # -- painting -------------------------------------------------------------------------------
 
@@ -371,6 +374,35 @@ def _first_not(holds: Callable[[int], bool], guess: float, cells: int) -> int:
     while k < cells and holds(k):
         k += 1
     return k
+
+
+@compiled("int64(int64[:, ::1], float64[::1], int64, int64, int64, float64, float64)")
+def _kept(
+    cells: npt.NDArray[np.int64],
+    stamps: npt.NDArray[np.float64],
+    ox: int,
+    oy: int,
+    side: int,
+    now: float,
+    decay_s: float,
+) -> int:
+    """How many rows of world ``cells`` (and their ``stamps``) lie in the window of ``side``
+    cells at world cell ``(ox, oy)`` and are no older than ``decay_s`` (``now - stamp <=
+    decay_s``); those rows are moved, in order, to the front of both."""
+    kept = 0
+    for k in range(cells.shape[0]):
+        x, y = cells[k, 0] - ox, cells[k, 1] - oy
+        if 0 <= x < side and 0 <= y < side and now - stamps[k] <= decay_s:
+            cells[kept, 0], cells[kept, 1], stamps[kept] = cells[k, 0], cells[k, 1], stamps[k]
+            kept += 1
+    return kept
+
+
+@compiled("void(boolean[:, ::1], int64[:, ::1], int64, int64)")
+def _set_cells(grid: BoolGrid, cells: npt.NDArray[np.int64], ox: int, oy: int) -> None:
+    """Set on ``grid`` the window cells of world ``cells`` (all inside: :func:`_kept`'s)."""
+    for k in range(cells.shape[0]):
+        grid[cells[k, 1] - oy, cells[k, 0] - ox] = True
 
 
 @compiled("int64[:, ::1](float64[:, ::1], float64, float64)")
