@@ -28,8 +28,8 @@ never the virtual obstacles, which are the descent's memory and not the world):
 
 from __future__ import annotations
 
-import itertools
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import NamedTuple
@@ -154,17 +154,17 @@ class Navigator:
             return Decision(Setpoint.brake(position, yaw), None, ("no_free_cell",))
         if line_free(occupancy, start, target):
             local = toward(start, target, c.lookahead_m / grid.resolution)
-            route_cells = [start, local]
+            route = np.array([start, local], dtype=np.int64)
             reasons.append("direct")
             self.route = NO_ROUTE
         else:
-            route_cells = self._route(grid, occupancy, start, target, now)
-            if not route_cells:
+            route = self._route(grid, occupancy, start, target, now)
+            if not len(route):
                 return Decision(Setpoint.brake(position, yaw), None, ("no_path",))
-            local = along(route_cells, c.lookahead_m / grid.resolution)
+            local = along(route, c.lookahead_m / grid.resolution)
             reasons.append("route")
         result = self._descend(grid, occupancy, start, local, now, reasons)
-        path = list(result.path) if result.reached else route_cells
+        path = list(result.path) if result.reached else list(cells_of(route))
         if result.virtual_obstacles:
             reasons.append("escape")
         if not result.reached:
@@ -322,8 +322,8 @@ class Navigator:
 
     def _route(
         self, grid: RollingGrid, occupancy: BoolGrid, start: Cell, target: Cell, now: float
-    ) -> list[Cell]:
-        """The A* route to ``target`` (window cells), reused while valid and fresh."""
+    ) -> npt.NDArray[np.int64]:
+        """The A* route to ``target`` (window cells, a row each), reused while valid and fresh."""
         ox, oy = grid.origin
         world_target = (target[0] + ox, target[1] + oy)
         near = (
@@ -335,20 +335,18 @@ class Navigator:
             <= ROUTE_TARGET_SLACK_CELLS
         )  # a far goal's target cell slides with the window
         fresh = now - self.route_time < self.config.replan_s
-        kept: list[Cell] = []
-        nearest = _nearest_if_free(self.route, ox, oy, occupancy, *start) if near else -1
-        if nearest >= 0:  # still valid: from the vehicle on along it
-            ahead = self.route[nearest + 1 :]  # to window cells by columns, paired by zip
-            xs, ys = (ahead[:, 0] - ox).tolist(), (ahead[:, 1] - oy).tolist()
-            kept = [start, *zip(xs, ys, strict=True)]
-            if fresh:
-                return kept
+        kept = _ahead(self.route, ox, oy, occupancy, *start) if near else NO_ROUTE
+        if len(kept) and fresh:  # still valid: from the vehicle on along it
+            return kept
         path = coarse_route(occupancy, start, target) or fine_route(occupancy, start, target)
-        if kept and path_length_cells(path) > ROUTE_SWITCH_GAIN * path_length_cells(kept):
-            path = kept  # not enough shorter to turn for: a flickering gap must not flip it
-        self.route = np.array(path, dtype=np.int64).reshape(-1, 2) + np.array([ox, oy])
+        found = np.array(path, dtype=np.int64).reshape(-1, 2)
+        if len(kept) and path_length_cells(path) > ROUTE_SWITCH_GAIN * path_length_cells(
+            cells_of(kept)
+        ):
+            found = kept  # not enough shorter to turn for: a flickering gap must not flip it
+        self.route = found + np.array([ox, oy])
         self.route_time, self.route_target = now, world_target
-        return path
+        return found
 
 
 def joined(occupancy: BoolGrid, a: Cell, b: Cell) -> bool:
@@ -423,18 +421,11 @@ def visible_carrot(
     for it cuts no corner into the inflation and the governor's braking ray ahead is free (seen
     from the cell's centre instead, a vehicle off the centre beside a door headed into the
     inflation and was braked to zero for ever). When it sees none (it is inside the inflation),
-    the plan's first step. The lines of sight in one kernel call (:func:`_in_sight`), not a
-    call a cell."""
-    ahead: list[Cell] = []
-    travelled = 0.0
-    for a, b in itertools.pairwise(path):
-        travelled += math.hypot(b[0] - a[0], b[1] - a[1])
-        if travelled > cells:
-            break
-        ahead.append(b)
-    cells_ahead = np.array(ahead, dtype=np.int64).reshape(-1, 2)
-    seen = _in_sight(np.ascontiguousarray(occupancy), cells_ahead, at[0], at[1])
-    carrot = ahead[seen - 1] if seen else path[0]
+    the plan's first step. A path's steps are a cell or more (a move, or a line between a coarse
+    route's corners), so the cells within ``cells`` are among its first ``cells + 1``: those go
+    to one kernel call (:func:`_in_sight`), not a Python loop over them."""
+    rows = np.array(path[: math.floor(cells) + 1], dtype=np.int64)
+    carrot = path[_in_sight(np.ascontiguousarray(occupancy), rows, cells, at[0], at[1])]
     return carrot if carrot != path[0] or len(path) == 1 else path[1]
 
 
@@ -458,37 +449,51 @@ def _sampled_free(
     return True
 
 
-@compiled("int64(boolean[:, ::1], int64[:, ::1], float64, float64)")
-def _in_sight(occupancy: BoolGrid, cells: npt.NDArray[np.int64], ax: float, ay: float) -> int:
-    """How many of ``cells``, in order, are seen from ``(ax, ay)`` (window cells, fractional):
-    the straight line to each one's centre on free cells only, sampled every third of a cell."""
-    count: int = cells.shape[0]
-    for k in range(count):
-        bx, by = cells[k, 0] + 0.5, cells[k, 1] + 0.5
-        steps = math.ceil(max(abs(bx - ax), abs(by - ay)) * 3) + 1
-        if not _sampled_free(occupancy, ax, ay, bx, by, steps, False):
-            return k
-    return count
-
-
-@compiled("int64(int64[:, ::1], int64, int64, boolean[:, ::1], int64, int64)")
-def _nearest_if_free(
-    route: npt.NDArray[np.int64], ox: int, oy: int, occupancy: BoolGrid, x: int, y: int
+@compiled("int64(boolean[:, ::1], int64[:, ::1], float64, float64, float64)")
+def _in_sight(
+    occupancy: BoolGrid, path: npt.NDArray[np.int64], cells: float, ax: float, ay: float
 ) -> int:
-    """The index of the first of the ``route``'s cells (world cells, the window's origin at
-    ``(ox, oy)``) nearest window cell ``(x, y)``; -1 if it has none, or one outside the window
-    or on an obstacle (that check and the search for the nearest in Python loops made a call
-    of :meth:`Navigator._route` 55 us on average; 45 with this)."""
+    """The last row of ``path`` within ``cells`` of travel along it (its steps' lengths as
+    :func:`_along` sums them) that is seen from ``(ax, ay)`` (window cells, fractional) with
+    every row before it: the straight line to each one's centre on free cells only, sampled
+    every third of a cell. 0 when the first step is not."""
+    count: int = path.shape[0]
+    travelled = 0.0
+    for k in range(1, count):
+        dx, dy = path[k, 0] - path[k - 1, 0], path[k, 1] - path[k - 1, 1]
+        travelled += math.sqrt(dx * dx + dy * dy)
+        bx, by = path[k, 0] + 0.5, path[k, 1] + 0.5
+        steps = math.ceil(max(abs(bx - ax), abs(by - ay)) * 3) + 1
+        if travelled > cells or not _sampled_free(occupancy, ax, ay, bx, by, steps, False):
+            return k - 1
+    return count - 1
+
+
+@compiled("int64[:, ::1](int64[:, ::1], int64, int64, boolean[:, ::1], int64, int64)")
+def _ahead(
+    route: npt.NDArray[np.int64], ox: int, oy: int, occupancy: BoolGrid, x: int, y: int
+) -> npt.NDArray[np.int64]:
+    """The route on from window cell ``(x, y)``, in window cells: that cell, then the
+    ``route``'s cells (world cells, the window's origin at ``(ox, oy)``) after the first one
+    nearest it; none if the route has no cells, or one outside the window or on an obstacle.
+    In Python loops, the check and the search for the nearest made a call of
+    :meth:`Navigator._route` 55 us on average, and the cells on, listed, 13."""
     height, width = occupancy.shape
     nearest, least = -1, 0
     for k in range(route.shape[0]):
         cx, cy = route[k, 0] - ox, route[k, 1] - oy
         if not (0 <= cx < width and 0 <= cy < height) or occupancy[cy, cx]:
-            return -1
+            return np.empty((0, 2), dtype=np.int64)
         d = (cx - x) ** 2 + (cy - y) ** 2
         if nearest < 0 or d < least:
             nearest, least = k, d
-    return nearest
+    if nearest < 0:
+        return np.empty((0, 2), dtype=np.int64)
+    ahead = np.empty((route.shape[0] - nearest, 2), dtype=np.int64)
+    ahead[0, 0], ahead[0, 1] = x, y
+    for k in range(nearest + 1, route.shape[0]):
+        ahead[k - nearest, 0], ahead[k - nearest, 1] = route[k, 0] - ox, route[k, 1] - oy
+    return ahead
 
 
 @compiled("boolean(boolean[:, ::1], int64, int64, int64, int64)")
@@ -536,16 +541,28 @@ def toward(start: Cell, target: Cell, cells: float) -> Cell:
     return (start[0] + round(dx * cells / length), start[1] + round(dy * cells / length))
 
 
-def path_length_cells(path: list[Cell]) -> float:
+def path_length_cells(path: Sequence[Cell]) -> float:
     """The sum of the steps' lengths (``math.dist`` is ``math.hypot`` of the differences)."""
     return sum(map(math.dist, path, path[1:]))
 
 
-def along(path: list[Cell], cells: float) -> Cell:
-    """The first cell of ``path`` at least ``cells`` from its start (path length), or its end."""
+def along(path: npt.NDArray[np.int64], cells: float) -> Cell:
+    """The first cell of ``path`` (a row each) at least ``cells`` from its start (path
+    length), or its end."""
+    x, y = path[_along(path, cells)].tolist()
+    return (x, y)
+
+
+@compiled("int64(int64[:, ::1], float64)")
+def _along(path: npt.NDArray[np.int64], cells: float) -> int:
+    """:func:`along`'s row. A step's length is ``sqrt(dx^2 + dy^2)``: for whole cells the
+    float ``math.hypot`` gives (every pair up to 1100 checked); in a Python loop over the
+    route's cells this was 13 us a tick."""
+    count: int = path.shape[0]
     travelled = 0.0
-    for a, b in itertools.pairwise(path):
-        travelled += math.hypot(b[0] - a[0], b[1] - a[1])
+    for k in range(1, count):
+        dx, dy = path[k, 0] - path[k - 1, 0], path[k, 1] - path[k - 1, 1]
+        travelled += math.sqrt(dx * dx + dy * dy)
         if travelled >= cells:
-            return b
-    return path[-1]
+            return k
+    return count - 1
