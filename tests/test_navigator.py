@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import itertools
+import math
+
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 from scipy import ndimage
 
@@ -15,9 +18,11 @@ from companion.core.grid import Grid, connected
 from companion.core.navigator import (
     Navigator,
     NavigatorConfig,
+    along,
     coarse_route,
     nearest_free,
     path_length_cells,
+    visible_carrot,
 )
 from companion.core.rolling_grid import GridConfig, RollingGrid
 
@@ -172,3 +177,65 @@ def test_the_same_window_start_and_goal_reuse_the_last_descent_and_any_change_de
     assert moved.path[0] == (2, 11)
     nav.planner = PlannerConfig()  # another planner's config, the same window
     assert nav.planned(walled, (2, 11), (18, 10)) is not moved
+
+
+def walks(max_step: int) -> st.SearchStrategy[list[tuple[int, int]]]:
+    """Paths of distinct consecutive cells, steps of up to ``max_step`` cells each way (a coarse
+    route's lines between corners are long ones). A travel of whole cells is drawn too: a path
+    of straight steps ends on it exactly, where ``>`` and ``>=`` differ."""
+    step = st.tuples(st.integers(-max_step, max_step), st.integers(-max_step, max_step)).filter(
+        lambda d: d != (0, 0)
+    )
+    return st.lists(step, min_size=0, max_size=40).map(
+        lambda steps: [
+            (0, 0),
+            *itertools.accumulate(steps, lambda a, d: (a[0] + d[0], a[1] + d[1])),
+        ]
+    )
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    st.one_of(walks(1), walks(60)), st.one_of(st.integers(0, 80).map(float), st.floats(0.0, 80.0))
+)
+def test_the_local_goal_is_the_first_cell_of_the_route_as_far_as_the_lookahead_by_its_steps(
+    path: list[tuple[int, int]], cells: float
+) -> None:
+    travelled, expected = 0.0, path[-1]
+    for a, b in itertools.pairwise(path):
+        travelled += math.hypot(b[0] - a[0], b[1] - a[1])
+        if travelled >= cells:
+            expected = b
+            break
+    assert along(np.array(path, dtype=np.int64), cells) == expected
+
+
+@settings(max_examples=300, deadline=None)
+@example([(0, 0), (1, 0), (2, 0), (3, 0)], 2.0)  # a travel that ends on a cell: it is within
+@given(
+    st.one_of(walks(1), walks(3)), st.one_of(st.integers(1, 12).map(float), st.floats(0.5, 12.0))
+)
+def test_in_the_open_the_carrot_is_the_farthest_cell_of_the_path_within_its_travel(
+    path: list[tuple[int, int]], cells: float
+) -> None:
+    path = [(x + 100, y + 100) for x, y in path]  # all inside a window of 200 x 200 cells
+    within, travelled = [], 0.0
+    for a, b in itertools.pairwise(path):
+        travelled += math.hypot(b[0] - a[0], b[1] - a[1])
+        if travelled > cells:
+            break
+        within.append(b)
+    expected = within[-1] if within else path[0]
+    if expected == path[0] and len(path) > 1:  # never the vehicle's own cell: the first step
+        expected = path[1]
+    free = np.zeros((200, 200), dtype=np.bool_)
+    assert visible_carrot(free, path, cells, (100.5, 100.5)) == expected
+
+
+def test_the_carrot_is_the_last_cell_before_the_first_one_hidden_by_a_wall() -> None:
+    occupancy = np.zeros((20, 20), dtype=np.bool_)
+    occupancy[5, 3:8] = True  # a wall the path goes round by its east end
+    path = [(5, 2), (6, 2), (7, 2), (8, 3), (8, 4), (8, 5), (8, 6), (7, 7), (6, 8), (5, 8)]
+    # the line from the vehicle to (8, 6)'s centre crosses the wall's row at x = 7.375
+    assert visible_carrot(occupancy, path, 12.0, (5.5, 2.5)) == (8, 5)
+    assert visible_carrot(occupancy, path, 4.0, (5.5, 2.5)) == (8, 3)  # its travel ends first

@@ -315,3 +315,13 @@ def test_the_point_cells_in_force_are_the_stamps_younger_than_the_decay(
     g.point_stamps[:] = np.array(stamps).reshape(16, 16)
     in_force = now - g.point_stamps <= g.config.point_decay_s
     np.testing.assert_array_equal(g.point_cells(now), np.array(np.nonzero(in_force)))
+
+
+def test_a_virtual_obstacle_placed_again_is_in_force_until_its_latest_placing_decays() -> None:
+    g = grid_at(0.0, 0.0, virtual_decay_s=2.0)
+    g.remember_virtual([(1, 2), (3, 4)], now=10.0)
+    g.remember_virtual([(1, 2)], now=11.0)
+    assert np.argwhere(g.virtual(12.0)).tolist() == [[2, 1], [4, 3]]
+    assert np.argwhere(g.virtual(12.5)).tolist() == [[2, 1]]  # (3, 4)'s only placing decayed
+    assert np.argwhere(g.virtual(13.0)).tolist() == [[2, 1]]
+    assert not g.any_virtual(13.5)
