@@ -13,13 +13,12 @@ import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 from pydantic import Field
 
-from companion.core.compiled import compiled
+from companion.core.compiled import compiled, inlined
 from companion.core.descent import PlannerConfig
 from companion.core.governor import FreeDistance, GovernorConfig, govern
 from companion.core.navigator import Decision, Navigator, NavigatorConfig
@@ -180,67 +179,129 @@ def free_distance_of(
     """
     distances, within = sample_distances(grid.resolution, reach_m)
     window = np.ascontiguousarray(occupancy)
-    lazy: dict[str, npt.NDArray[Any]] = {}
-
-    def to_points(at: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
-        """Distance from the cell of each point of ``at`` (P, 2) to the nearest cell of a
-        remembered point, centre to centre [m]: a distance transform's value, for the few
-        cells asked (the whole window's transform was a tick's p99)."""
-        x, y, inside = grid.to_cells(at)
-        return _to_nearest(x, y, inside, lazy["points"], grid.resolution)
+    lazy: list[npt.NDArray[np.int64]] = []
 
     def free(north: float, east: float, dn: float, de: float) -> float:
         x, y = grid.to_cell(north, east)
-        if grid.inside((x, y)) and occupancy[y, x]:
-            if "points" not in lazy:  # only here, and once per tick
-                lazy["points"] = grid.point_cells(now)
-                lazy["painted"] = np.append(tracks.growth, grid.inflation_m)
-                lazy["still"] = np.zeros_like(tracks.sweep)
-                lazy["real"] = np.append(~tracks.intent, True)
-            at = np.array([(north, east), *((north + dn * d, east + de * d) for d in within)])
-            d = np.column_stack((clearances(tracks, tracks.sweep, at), to_points(at)))
-            here, there, painted = d[0], d[1:], lazy["painted"]
-            blocked = ((there < here) & (there <= painted)).any(axis=1)
-            first = int(np.argmax(blocked)) if blocked.any() else len(within)
-            if first == 0:
-                return 0.0
-            real = lazy["real"] & (here <= painted)
-            now_clear = np.append(clearances(tracks, lazy["still"], at[:1])[0], here[-1])
-            left = float(np.min(now_clear[real], initial=np.inf)) - grid.radius
-            return min(float(within[first - 1]), max(left, CREEP_M))
         ox, oy = grid.origin
+        if grid.inside((x, y)) and occupancy[y, x]:
+            if not lazy:  # only here, and once per tick
+                lazy.append(grid.point_cells(now))
+            return _free_in_margin(
+                tracks.position,
+                tracks.half,
+                tracks.circle,
+                tracks.sweep,
+                tracks.intent,
+                tracks.growth,
+                lazy[0],
+                within,
+                np.array([north, east, dn, de, grid.resolution, grid.inflation_m, grid.radius]),
+                np.array([ox, oy, grid.cells]),
+            )
         first = _first_occupied(window, distances, north, east, dn, de, grid.resolution, ox, oy)
         return float(distances[first - 1]) if first > 0 else 0.0
 
     return free
 
 
-@compiled("float64[::1](int64[::1], int64[::1], boolean[::1], int64[:, ::1], float64)")
+@inlined
+def _swept_clearance(
+    north: float,
+    east: float,
+    centre: npt.NDArray[np.float64],
+    sn: float,
+    se: float,
+    half: npt.NDArray[np.float64],
+    circle: bool,
+) -> float:
+    """Signed distance from ``(north, east)`` to a footprint (a disc of radius ``half[0]``, or
+    an axis-aligned box of half sizes ``half``) at ``centre`` swept along ``(sn, se)``, from the
+    nearest point of its sweep [m]."""
+    dn, de, hn, he = north - centre[0], east - centre[1], float(half[0]), float(half[1])
+    u = min(max((dn * sn + de * se) / max(sn * sn + se * se, 1e-12), 0.0), 1.0)
+    off_n, off_e = dn - u * sn, de - u * se
+    if circle:
+        return math.hypot(off_n, off_e) - hn
+    qn, qe = abs(off_n) - hn, abs(off_e) - he
+    return math.hypot(max(qn, 0.0), max(qe, 0.0)) + min(max(qn, qe), 0.0)
+
+
+@inlined
 def _to_nearest(
-    x: npt.NDArray[np.int64],
-    y: npt.NDArray[np.int64],
-    inside: npt.NDArray[np.bool_],
+    north: float,
+    east: float,
     cells: npt.NDArray[np.int64],
     resolution: float,
-) -> npt.NDArray[np.float64]:
-    """For each window cell ``(x, y)`` inside the window, the distance to the nearest of
-    ``cells`` (rows, columns), centre to centre [m]; inf for the others, or with none: the
-    squared distances in integers, as numpy's arrays of every pair made them (those arrays
-    were most of a tick in a margin)."""
-    out = np.full(x.shape[0], np.inf)
-    if cells.shape[1] == 0:
-        return out
-    for i in range(x.shape[0]):
-        if not inside[i]:
-            continue
-        nearest = -1
-        for k in range(cells.shape[1]):
-            dx, dy = x[i] - cells[1, k], y[i] - cells[0, k]
-            squared = dx * dx + dy * dy
-            if nearest < 0 or squared < nearest:
-                nearest = squared
-        out[i] = math.sqrt(nearest) * resolution
-    return out
+    window: npt.NDArray[np.int64],
+) -> float:
+    """From the cell of ``(north, east)`` (:meth:`RollingGrid.to_cells`' cell) to the nearest
+    of ``cells`` (rows, columns), centre to centre [m]: a distance transform's value, for the
+    few cells asked (the whole window's transform was a tick's p99); inf outside the window,
+    or with none."""
+    x = int(np.floor(east / resolution)) - window[0]
+    y = int(np.floor(north / resolution)) - window[1]
+    if cells.shape[1] == 0 or not (0 <= x < window[2] and 0 <= y < window[2]):
+        return np.inf
+    nearest = -1
+    for k in range(cells.shape[1]):
+        dx, dy = x - cells[1, k], y - cells[0, k]
+        squared = dx * dx + dy * dy
+        if nearest < 0 or squared < nearest:
+            nearest = squared
+    return math.sqrt(nearest) * resolution
+
+
+@compiled(
+    "float64(float64[:, :], float64[:, :], boolean[:], float64[:, :], boolean[:], float64[:],"
+    " int64[:, ::1], Array(float64, 1, 'C', readonly=True), float64[::1], int64[::1])"
+)
+def _free_in_margin(
+    position: npt.NDArray[np.float64],
+    half: npt.NDArray[np.float64],
+    circle: npt.NDArray[np.bool_],
+    sweep: npt.NDArray[np.float64],
+    intent: npt.NDArray[np.bool_],
+    growth: npt.NDArray[np.float64],
+    points: npt.NDArray[np.int64],
+    within: npt.NDArray[np.float64],
+    where: npt.NDArray[np.float64],
+    window: npt.NDArray[np.int64],
+) -> float:
+    """:func:`free_distance_of` from inside the margin, the tracks' footprints (``position`` to
+    ``growth``, :class:`Footprints`' columns) and the remembered ``points`` (rows, columns) each
+    judged apart; ``where`` is ``north, east, dn, de``, the resolution, the inflation and the
+    radius, ``window`` its origin's world cell and its side. The obstacles' clearances at the
+    vehicle and at each of ``within`` ahead: a column each, the points' last. In numpy this
+    was two dozen calls on arrays of a few rows, 0.3 ms a tick in a margin."""
+    north, east, dn, de, resolution, inflation, radius = where
+    tracks, ahead = position.shape[0], within.shape[0]
+    clearance = np.empty((ahead + 1, tracks + 1))
+    for p in range(ahead + 1):
+        n = north if p == 0 else north + dn * within[p - 1]
+        e = east if p == 0 else east + de * within[p - 1]
+        for k in range(tracks):
+            clearance[p, k] = _swept_clearance(
+                n, e, position[k], sweep[k, 0], sweep[k, 1], half[k], circle[k]
+            )
+        clearance[p, tracks] = _to_nearest(n, e, points, resolution, window)
+    here = clearance[0]
+    first = ahead  # the first point ahead nearer some obstacle than now and inside its margin
+    for p in range(ahead, 0, -1):
+        for k in range(tracks + 1):
+            painted = growth[k] if k < tracks else inflation
+            if clearance[p, k] < here[k] and clearance[p, k] <= painted:
+                first = p - 1
+    if first == 0:
+        return 0.0
+    left = np.inf  # before contact with the nearest real obstacle whose margin it is in
+    for k in range(tracks):
+        if not intent[k] and here[k] <= growth[k]:
+            still = _swept_clearance(north, east, position[k], 0.0, 0.0, half[k], circle[k])
+            left = min(left, still)
+    if here[tracks] <= inflation:
+        left = min(left, here[tracks])
+    return min(within[first - 1], max(left - radius, CREEP_M))
 
 
 @functools.lru_cache(maxsize=8)
@@ -284,21 +345,3 @@ def _first_occupied(
         if 0 <= x < width and 0 <= y < height and occupancy[y, x]:
             return k
     return count
-
-
-def clearances(
-    tracks: Footprints, sweeps: npt.NDArray[np.float64], at: npt.NDArray[np.float64]
-) -> npt.NDArray[np.float64]:
-    """Signed distance from each point of ``at`` (P, 2) to each track's footprint swept along
-    ``sweeps`` (``tracks.sweep`` as it is painted, or none): a disc's or an axis-aligned box's,
-    from the nearest point of its sweep [m], (P, T)."""
-    d = at[:, None, :] - tracks.position
-    length2 = np.maximum((sweeps**2).sum(axis=1), 1e-12)
-    u = np.clip((d * sweeps).sum(axis=2) / length2, 0.0, 1.0)
-    off = d - u[:, :, None] * sweeps
-    half = tracks.half
-    q = np.abs(off) - half
-    out = np.maximum(q, 0.0)
-    boxed = np.hypot(out[..., 0], out[..., 1]) + np.minimum(q.max(axis=2), 0.0)
-    round_ = np.hypot(off[..., 0], off[..., 1]) - half[:, 0]
-    return np.asarray(np.where(tracks.circle, round_, boxed), dtype=np.float64)
