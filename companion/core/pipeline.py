@@ -287,7 +287,7 @@ def _free_in_margin(
         clearance[p, tracks] = _to_nearest(n, e, points, resolution, window)
     here = clearance[0]
     first = ahead  # the first point ahead nearer some obstacle than now and inside its margin
-    for p in range(ahead, 0, -1):
+    for p in range(ahead, 0, -1):  # from the far end: the last one found is the first
         for k in range(tracks + 1):
             painted = growth[k] if k < tracks else inflation
             if clearance[p, k] < here[k] and clearance[p, k] <= painted:
