@@ -19,6 +19,7 @@ import numpy as np
 import numpy.typing as npt
 
 from companion.core.compiled import compiled
+from companion.core.footprint import footprint_distance
 from companion.core.polygon import ConvexPolygon
 
 Vector2 = tuple[float, float]
@@ -246,13 +247,15 @@ def _discs_and_boxes(
     for i in range(points.shape[0]):
         north, east, t = points[i, 0], points[i, 1], times[i]
         for j in range(discs.shape[0]):
-            dn = north - (disc_centre[j, 0] + disc_velocity[j, 0] * t)
-            de = east - (disc_centre[j, 1] + disc_velocity[j, 1] * t)
-            out[i, discs[j]] = math.hypot(dn, de) - radius[j]
+            cn = disc_centre[j, 0] + disc_velocity[j, 0] * t
+            ce = disc_centre[j, 1] + disc_velocity[j, 1] * t
+            r = radius[j]
+            out[i, discs[j]] = footprint_distance(north, east, cn, ce, 0.0, 0.0, r, r, True)
         for j in range(boxes.shape[0]):
-            qn = abs(north - (box_centre[j, 0] + box_velocity[j, 0] * t)) - half[j, 0]
-            qe = abs(east - (box_centre[j, 1] + box_velocity[j, 1] * t)) - half[j, 1]
-            out[i, boxes[j]] = math.hypot(max(qn, 0.0), max(qe, 0.0)) + min(max(qn, qe), 0.0)
+            cn = box_centre[j, 0] + box_velocity[j, 0] * t
+            ce = box_centre[j, 1] + box_velocity[j, 1] * t
+            hn, he = half[j, 0], half[j, 1]
+            out[i, boxes[j]] = footprint_distance(north, east, cn, ce, 0.0, 0.0, hn, he, False)
 
 
 @compiled("float64[::1](boolean[:, ::1], boolean[:, ::1], float64, float64[:, ::1])")

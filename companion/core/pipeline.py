@@ -20,6 +20,7 @@ from pydantic import Field
 
 from companion.core.compiled import compiled, inlined
 from companion.core.descent import PlannerConfig
+from companion.core.footprint import footprint_distance
 from companion.core.governor import FreeDistance, GovernorConfig, govern
 from companion.core.navigator import Decision, Navigator, NavigatorConfig
 from companion.core.rolling_grid import Footprints, GridConfig, RollingGrid
@@ -206,28 +207,6 @@ def free_distance_of(
 
 
 @inlined
-def _swept_clearance(
-    north: float,
-    east: float,
-    centre: npt.NDArray[np.float64],
-    sn: float,
-    se: float,
-    half: npt.NDArray[np.float64],
-    circle: bool,
-) -> float:
-    """Signed distance from ``(north, east)`` to a footprint (a disc of radius ``half[0]``, or
-    an axis-aligned box of half sizes ``half``) at ``centre`` swept along ``(sn, se)``, from the
-    nearest point of its sweep [m]."""
-    dn, de, hn, he = north - centre[0], east - centre[1], float(half[0]), float(half[1])
-    u = min(max((dn * sn + de * se) / max(sn * sn + se * se, 1e-12), 0.0), 1.0)
-    off_n, off_e = dn - u * sn, de - u * se
-    if circle:
-        return math.hypot(off_n, off_e) - hn
-    qn, qe = abs(off_n) - hn, abs(off_e) - he
-    return math.hypot(max(qn, 0.0), max(qe, 0.0)) + min(max(qn, qe), 0.0)
-
-
-@inlined
 def _to_nearest(
     north: float,
     east: float,
@@ -281,9 +260,9 @@ def _free_in_margin(
         n = north if p == 0 else north + dn * within[p - 1]
         e = east if p == 0 else east + de * within[p - 1]
         for k in range(tracks):
-            clearance[p, k] = _swept_clearance(
-                n, e, position[k], sweep[k, 0], sweep[k, 1], half[k], circle[k]
-            )
+            pn, pe, hn, he = position[k, 0], position[k, 1], half[k, 0], half[k, 1]
+            sn, se = sweep[k, 0], sweep[k, 1]
+            clearance[p, k] = footprint_distance(n, e, pn, pe, sn, se, hn, he, circle[k])
         clearance[p, tracks] = _to_nearest(n, e, points, resolution, window)
     here = clearance[0]
     first = ahead  # the first point ahead nearer some obstacle than now and inside its margin
@@ -297,7 +276,8 @@ def _free_in_margin(
     left = np.inf  # before contact with the nearest real obstacle whose margin it is in
     for k in range(tracks):
         if not intent[k] and here[k] <= growth[k]:
-            still = _swept_clearance(north, east, position[k], 0.0, 0.0, half[k], circle[k])
+            pn, pe, hn, he = position[k, 0], position[k, 1], half[k, 0], half[k, 1]
+            still = footprint_distance(north, east, pn, pe, 0.0, 0.0, hn, he, circle[k])
             left = min(left, still)
     if here[tracks] <= inflation:
         left = min(left, here[tracks])
