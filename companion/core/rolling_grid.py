@@ -230,10 +230,10 @@ class RollingGrid:
     def remember_virtual(self, cells: Collection[tuple[int, int]], now: float) -> None:
         if not cells:  # most ticks: numpy's calls on nothing were 10 us
             return
-        rows = np.array(list(cells), dtype=np.int64).reshape(-1, 2)
-        rows = rows[((rows >= 0) & (rows < self.cells)).all(axis=1)] + np.array(self.origin)
+        rows = np.array(list(cells), dtype=np.int64).reshape(-1, 2) + np.array(self.origin)
         self.virtual_cells = np.concatenate((self.virtual_cells, rows))
         self.virtual_stamps = np.concatenate((self.virtual_stamps, np.full(len(rows), now)))
+        self._keep_virtual(now, self.config.virtual_decay_s)  # none outside the window
 
     def _keep_virtual(self, now: float, decay_s: float) -> None:
         """Forget for good the virtual obstacles outside the window or older than ``decay_s``."""
