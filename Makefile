@@ -20,6 +20,7 @@ $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet -e '.[dev,clients,reference]'
+	$(BIN)/python -m pip install --quiet --no-deps 'mavproxy>=1.8.75'  # why: pyproject, `clients`
 	$(BIN)/python -m compileall -q companion sim
 	touch $@
 
