@@ -40,7 +40,7 @@ from pydantic import Field
 from scipy import ndimage
 
 from companion.core import descent
-from companion.core.compiled import compiled
+from companion.core.compiled import compiled, inlined
 from companion.core.descent import PlannerConfig
 from companion.core.grid import Cell, Grid, cells_of, connected, open_travel, region, travel
 from companion.core.planning import PlanResult, ScalarField
@@ -449,19 +449,26 @@ def _sampled_free(
     return True
 
 
+@inlined
+def _step(path: npt.NDArray[np.int64], k: int) -> float:
+    """The length of the step into row ``k`` of ``path``, ``sqrt(dx^2 + dy^2)``: for whole
+    cells the float ``math.hypot`` gives (every pair up to 1100 checked)."""
+    dx, dy = path[k, 0] - path[k - 1, 0], path[k, 1] - path[k - 1, 1]
+    return math.sqrt(dx * dx + dy * dy)
+
+
 @compiled("int64(boolean[:, ::1], int64[:, ::1], float64, float64, float64)")
 def _in_sight(
     occupancy: BoolGrid, path: npt.NDArray[np.int64], cells: float, ax: float, ay: float
 ) -> int:
-    """The last row of ``path`` within ``cells`` of travel along it (its steps' lengths as
-    :func:`_along` sums them) that is seen from ``(ax, ay)`` (window cells, fractional) with
+    """The last row of ``path`` within ``cells`` of travel along it (its steps' lengths by
+    :func:`_step`) that is seen from ``(ax, ay)`` (window cells, fractional) with
     every row before it: the straight line to each one's centre on free cells only, sampled
     every third of a cell. 0 when the first step is not."""
     count: int = path.shape[0]
     travelled = 0.0
     for k in range(1, count):
-        dx, dy = path[k, 0] - path[k - 1, 0], path[k, 1] - path[k - 1, 1]
-        travelled += math.sqrt(dx * dx + dy * dy)
+        travelled += _step(path, k)
         bx, by = path[k, 0] + 0.5, path[k, 1] + 0.5
         steps = math.ceil(max(abs(bx - ax), abs(by - ay)) * 3) + 1
         if travelled > cells or not _sampled_free(occupancy, ax, ay, bx, by, steps, False):
@@ -555,14 +562,12 @@ def along(path: npt.NDArray[np.int64], cells: float) -> Cell:
 
 @compiled("int64(int64[:, ::1], float64)")
 def _along(path: npt.NDArray[np.int64], cells: float) -> int:
-    """:func:`along`'s row. A step's length is ``sqrt(dx^2 + dy^2)``: for whole cells the
-    float ``math.hypot`` gives (every pair up to 1100 checked); in a Python loop over the
-    route's cells this was 13 us a tick."""
+    """:func:`along`'s row, its steps' lengths summed by :func:`_step` (in a Python loop over
+    the route's cells this was 13 us a tick)."""
     count: int = path.shape[0]
     travelled = 0.0
     for k in range(1, count):
-        dx, dy = path[k, 0] - path[k - 1, 0], path[k, 1] - path[k - 1, 1]
-        travelled += math.sqrt(dx * dx + dy * dy)
+        travelled += _step(path, k)
         if travelled >= cells:
             return k
     return count - 1
